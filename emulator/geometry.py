@@ -1,0 +1,359 @@
+"""Plane geometry for the emulated world: shapes, ray casting and clearances (plain numpy).
+
+Shapes are frozen dataclasses in world coordinates (metres, radians). For the vectorized queries a set of
+shapes is flattened into a :class:`Geometry`: an ``(M, 4)`` array of segments ``x1 y1 x2 y2``, a ``(K, 3)``
+array of circles ``cx cy r`` and, for the closed shapes (box, polygon), their edges again so that a point
+inside can be detected (signed distances are negative inside a closed shape). Every segment and circle
+carries an *owner* index: the shape (or group of shapes, e.g. a whole ``.map``) it came from, so that
+clearances and contacts can be reported per object.
+
+All queries broadcast over many points or rays at once (rays x segments, rays x circles, points x
+segments), so that the world never loops over robots in Python.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "Box",
+    "Circle",
+    "Geometry",
+    "Polygon",
+    "Segment",
+    "Shape",
+    "build_geometry",
+    "point_in_shape",
+    "ray_cast",
+    "shape_edges",
+    "shape_extent",
+    "signed_distance",
+    "translate_shape",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+
+
+@dataclass(frozen=True, slots=True)
+class Circle:
+    """A disc: centre (m) and radius (m)."""
+
+    cx: float
+    cy: float
+    radius: float
+
+    def __post_init__(self) -> None:
+        if not self.radius > 0.0:
+            raise ValueError(f"circle radius must be > 0, got {self.radius}")
+
+
+@dataclass(frozen=True, slots=True)
+class Box:
+    """A rectangle: centre (m), ``width`` along its own x axis, ``height`` along its y, ``angle`` (rad)."""
+
+    cx: float
+    cy: float
+    width: float
+    height: float
+    angle: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (self.width > 0.0 and self.height > 0.0):
+            raise ValueError(f"box size must be > 0, got {self.width} x {self.height}")
+
+    def corners(self) -> tuple[tuple[float, float], ...]:
+        """The four corners, counter-clockwise."""
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        hw, hh = self.width / 2.0, self.height / 2.0
+        local = ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))
+        return tuple((self.cx + c * x - s * y, self.cy + s * x + c * y) for x, y in local)
+
+
+@dataclass(frozen=True, slots=True)
+class Polygon:
+    """A closed simple polygon given by its vertices (m), either orientation; at least 3 vertices."""
+
+    points: tuple[tuple[float, float], ...]
+
+    def __post_init__(self) -> None:
+        if len(self.points) < 3:
+            raise ValueError(f"polygon needs at least 3 points, got {len(self.points)}")
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A thin wall from (x1, y1) to (x2, y2), m."""
+
+    x1: float
+    y1: float
+    x2: float
+    y2: float
+
+
+Shape = Circle | Box | Polygon | Segment
+
+
+def translate_shape(shape: Shape, dx: float, dy: float) -> Shape:
+    """The same shape moved by (dx, dy)."""
+    if isinstance(shape, Circle):
+        return Circle(shape.cx + dx, shape.cy + dy, shape.radius)
+    if isinstance(shape, Box):
+        return Box(shape.cx + dx, shape.cy + dy, shape.width, shape.height, shape.angle)
+    if isinstance(shape, Polygon):
+        return Polygon(tuple((x + dx, y + dy) for x, y in shape.points))
+    return Segment(shape.x1 + dx, shape.y1 + dy, shape.x2 + dx, shape.y2 + dy)
+
+
+def shape_edges(shape: Shape) -> list[tuple[float, float, float, float]]:
+    """The boundary segments of a shape (none for a circle; the closing edge included for polygons)."""
+    if isinstance(shape, Circle):
+        return []
+    if isinstance(shape, Segment):
+        return [(shape.x1, shape.y1, shape.x2, shape.y2)]
+    pts = shape.corners() if isinstance(shape, Box) else shape.points
+    return [(*pts[k], *pts[(k + 1) % len(pts)]) for k in range(len(pts))]
+
+
+def shape_extent(shape: Shape) -> tuple[float, float, float, float]:
+    """Axis-aligned bounds ``(xmin, ymin, xmax, ymax)``."""
+    if isinstance(shape, Circle):
+        r = shape.radius
+        return (shape.cx - r, shape.cy - r, shape.cx + r, shape.cy + r)
+    edges = np.array(shape_edges(shape), dtype=np.float64)
+    xs = np.concatenate([edges[:, 0], edges[:, 2]])
+    ys = np.concatenate([edges[:, 1], edges[:, 3]])
+    return (float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
+
+
+def _empty(cols: int) -> FloatArray:
+    return np.zeros((0, cols), dtype=np.float64)
+
+
+@dataclass(frozen=True, slots=True)
+class Geometry:
+    """Shapes flattened into arrays for vectorized queries.
+
+    ``segs`` (M, 4) and ``seg_owner`` (M,); ``circles`` (K, 3) and ``circ_owner`` (K,); ``poly_edges``
+    (E, 4) the edges of the closed shapes again, grouped contiguously per polygon, with ``poly_start`` (P,)
+    the first edge of each polygon and ``poly_owner`` (P,); ``seg_poly`` (M,) is the closed polygon a
+    segment bounds (-1 for a free segment). ``n_owners`` is one more than the largest owner.
+    """
+
+    segs: FloatArray = field(default_factory=lambda: _empty(4))
+    seg_owner: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    circles: FloatArray = field(default_factory=lambda: _empty(3))
+    circ_owner: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    poly_edges: FloatArray = field(default_factory=lambda: _empty(4))
+    poly_start: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    poly_owner: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    seg_poly: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    n_owners: int = 0
+
+    @property
+    def empty(self) -> bool:
+        return len(self.segs) == 0 and len(self.circles) == 0
+
+    def translated(self, offsets: FloatArray, *, seg_item: IntArray, circ_item: IntArray,
+                   poly_item: IntArray) -> Geometry:
+        """A copy with every element moved by ``offsets[item]`` (offsets (n, 2); item maps elements to rows).
+
+        Used for the movers: their shapes are built once around the origin and shifted each step.
+        """
+        so = offsets[seg_item]
+        segs = self.segs + np.concatenate([so, so], axis=1)
+        circles = self.circles.copy()
+        circles[:, :2] += offsets[circ_item]
+        pe_item = np.repeat(poly_item, np.diff(np.append(self.poly_start, len(self.poly_edges))))
+        po = offsets[pe_item]
+        poly_edges = self.poly_edges + np.concatenate([po, po], axis=1)
+        return Geometry(segs, self.seg_owner, circles, self.circ_owner, poly_edges, self.poly_start,
+                        self.poly_owner, self.seg_poly, self.n_owners)
+
+
+def build_geometry(shapes: Sequence[Shape], owners: Sequence[int] | None = None,
+                   n_owners: int | None = None) -> Geometry:
+    """Flatten shapes into a :class:`Geometry`; ``owners[k]`` is shape k's owner (default: k)."""
+    own = list(range(len(shapes))) if owners is None else list(owners)
+    if len(own) != len(shapes):
+        raise ValueError("one owner per shape")
+    segs: list[tuple[float, float, float, float]] = []
+    seg_owner: list[int] = []
+    circles: list[tuple[float, float, float]] = []
+    circ_owner: list[int] = []
+    poly_edges: list[tuple[float, float, float, float]] = []
+    poly_start: list[int] = []
+    poly_owner: list[int] = []
+    seg_poly: list[int] = []
+    for shape, o in zip(shapes, own, strict=True):
+        if isinstance(shape, Circle):
+            circles.append((shape.cx, shape.cy, shape.radius))
+            circ_owner.append(o)
+            continue
+        edges = shape_edges(shape)
+        segs.extend(edges)
+        seg_owner.extend([o] * len(edges))
+        seg_poly.extend([-1 if isinstance(shape, Segment) else len(poly_start)] * len(edges))
+        if not isinstance(shape, Segment):
+            poly_start.append(len(poly_edges))
+            poly_edges.extend(edges)
+            poly_owner.append(o)
+    n = (max(own) + 1 if own else 0) if n_owners is None else n_owners
+    return Geometry(
+        np.array(segs, dtype=np.float64).reshape(-1, 4),
+        np.array(seg_owner, dtype=np.intp),
+        np.array(circles, dtype=np.float64).reshape(-1, 3),
+        np.array(circ_owner, dtype=np.intp),
+        np.array(poly_edges, dtype=np.float64).reshape(-1, 4),
+        np.array(poly_start, dtype=np.intp),
+        np.array(poly_owner, dtype=np.intp),
+        np.array(seg_poly, dtype=np.intp),
+        n,
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Ray casting
+# ---------------------------------------------------------------------------------------------------------
+
+
+def ray_segments(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray,
+                 segs: FloatArray) -> FloatArray:
+    """Distance along each ray (unit direction) to the nearest segment, ``inf`` if none; rays x segments."""
+    if len(segs) == 0:
+        return np.full(ox.shape, np.inf)
+    ax, ay = segs[:, 0], segs[:, 1]
+    ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
+    # o + t d = a + u e  ->  t = cross(a - o, e) / cross(d, e), u = cross(a - o, d) / cross(d, e)
+    wx = ax[None, :] - ox[:, None]
+    wy = ay[None, :] - oy[:, None]
+    dxc, dyc = dx[:, None], dy[:, None]
+    denom = dxc * ey[None, :] - dyc * ex[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / denom
+        t = (wx * ey[None, :] - wy * ex[None, :]) * inv
+        u = (wx * dyc - wy * dxc) * inv
+    ok = (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    t = np.where(ok, t, np.inf)
+    result: FloatArray = t.min(axis=1)
+    return result
+
+
+def ray_circles(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray,
+                circles: FloatArray) -> FloatArray:
+    """Distance along each ray (unit direction) to the nearest circle, ``inf`` if none, 0 from inside."""
+    if len(circles) == 0:
+        return np.full(ox.shape, np.inf)
+    mx = ox[:, None] - circles[None, :, 0]
+    my = oy[:, None] - circles[None, :, 1]
+    b = mx * dx[:, None] + my * dy[:, None]
+    c = mx * mx + my * my - circles[None, :, 2] ** 2
+    disc = b * b - c
+    with np.errstate(invalid="ignore"):
+        t = -b - np.sqrt(disc)
+    t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
+    result: FloatArray = t.min(axis=1)
+    return result
+
+
+def ray_cast(ox: FloatArray, oy: FloatArray, angle: FloatArray, geom: Geometry) -> FloatArray:
+    """Distance from each ray origin along ``angle`` (rad) to the nearest segment or circle (or ``inf``)."""
+    dx, dy = np.cos(angle), np.sin(angle)
+    return np.minimum(ray_segments(ox, oy, dx, dy, geom.segs), ray_circles(ox, oy, dx, dy, geom.circles))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Distances
+# ---------------------------------------------------------------------------------------------------------
+
+
+def point_segment_distance(px: FloatArray, py: FloatArray, segs: FloatArray
+                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Distances (N, M) from points to segments and the nearest points' coordinates (N, M) each."""
+    ax, ay = segs[None, :, 0], segs[None, :, 1]
+    ex, ey = segs[None, :, 2] - ax, segs[None, :, 3] - ay
+    ll = ex * ex + ey * ey
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = ((px[:, None] - ax) * ex + (py[:, None] - ay) * ey) / ll
+    u = np.clip(np.nan_to_num(u, nan=0.0), 0.0, 1.0)
+    qx = ax + u * ex
+    qy = ay + u * ey
+    d = np.hypot(px[:, None] - qx, py[:, None] - qy)
+    return d, qx, qy
+
+
+def points_in_polygons(px: FloatArray, py: FloatArray, geom: Geometry) -> npt.NDArray[np.bool_]:
+    """(N, P): is point n inside closed polygon p (crossing-number test)."""
+    n_poly = len(geom.poly_start)
+    if n_poly == 0:
+        return np.zeros((len(px), 0), dtype=bool)
+    e = geom.poly_edges
+    y1, y2 = e[None, :, 1], e[None, :, 3]
+    x1, x2 = e[None, :, 0], e[None, :, 2]
+    pyc = py[:, None]
+    straddle = (y1 > pyc) != (y2 > pyc)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xi = x1 + (pyc - y1) * (x2 - x1) / (y2 - y1)
+    cross = straddle & (px[:, None] < xi)
+    counts = np.add.reduceat(cross.astype(np.intp), geom.poly_start, axis=1)
+    inside: npt.NDArray[np.bool_] = (counts % 2) == 1
+    return inside
+
+
+def signed_distance(px: FloatArray, py: FloatArray, geom: Geometry, *, per_owner: bool = False
+                    ) -> FloatArray:
+    """Signed distance from points to the geometry's surfaces (negative inside a circle or closed shape).
+
+    Returns (N,) the minimum over everything, or (N, n_owners) the minimum per owner (``inf`` where an
+    owner has no element) when ``per_owner``. Subtract a radius to get a circle's clearance.
+    """
+    n = len(px)
+    if per_owner:
+        out = np.full((n, geom.n_owners), np.inf)
+    else:
+        out1 = np.full(n, np.inf)
+    if len(geom.segs):
+        d, _, _ = point_segment_distance(px, py, geom.segs)
+        if len(geom.poly_start):
+            inside = points_in_polygons(px, py, geom)
+            if inside.any():
+                # a closed shape's edge distance is negated for the points inside that shape
+                closed = geom.seg_poly >= 0
+                neg = np.zeros(d.shape, dtype=bool)
+                neg[:, closed] = inside[:, geom.seg_poly[closed]]
+                d = np.where(neg, -d, d)
+        if per_owner:
+            _min_into(out, d, geom.seg_owner)
+        else:
+            out1 = np.minimum(out1, d.min(axis=1))
+    if len(geom.circles):
+        dc = np.hypot(px[:, None] - geom.circles[None, :, 0], py[:, None] - geom.circles[None, :, 1])
+        dc = dc - geom.circles[None, :, 2]
+        if per_owner:
+            _min_into(out, dc, geom.circ_owner)
+        else:
+            out1 = np.minimum(out1, dc.min(axis=1))
+    return out if per_owner else out1
+
+
+def _min_into(out: FloatArray, d: FloatArray, owner: IntArray) -> None:
+    """out[:, owner[m]] = min(out[:, owner[m]], d[:, m]) for every column m (owners need not be sorted)."""
+    if len(owner) == 0:
+        return
+    order = np.argsort(owner, kind="stable")
+    so = owner[order]
+    starts = np.flatnonzero(np.r_[True, so[1:] != so[:-1]])
+    mins = np.minimum.reduceat(d[:, order], starts, axis=1)
+    cols = so[starts]
+    out[:, cols] = np.minimum(out[:, cols], mins)
+
+
+def point_in_shape(x: float, y: float, shape: Shape) -> bool:
+    """Is the point inside (or on) a circle or closed shape; on a segment within 1e-9 m."""
+    g = build_geometry([shape])
+    return bool(signed_distance(np.array([x]), np.array([y]), g)[0] <= 1e-9)
