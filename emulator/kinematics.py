@@ -1,0 +1,314 @@
+"""Drive state of every robot in SI units, vectorized across robots (the paper's unicycle, eq. 4).
+
+One :class:`Drive` holds N robots as numpy arrays: the true pose ``x, y, th`` and the wheel-level velocities
+``v`` (m/s) and ``w`` (rad/s), plus what each robot was last told to do. The motion commands of the
+reference §3 map onto methods (the session converts robot units to SI before calling them):
+
+==============  ====================================================================================
+VEL             ``set_vel(i, mps)``: translational velocity mode (cancels a MOVE)
+RVEL, ROTATE    ``set_rot_vel(i, radps)``: rotational velocity mode (cancels a HEAD/DHEAD)
+HEAD            ``set_heading(i, rad)``: turn to an absolute heading and hold it
+DHEAD           ``delta_heading(i, rad)``: the same, relative to the current heading
+MOVE            ``move(i, m)``: move a distance along the heading and stop there
+VEL2            ``set_vel2(i, left_mps, right_mps)``: wheel velocities -> v = (R+L)/2,
+                w = (R-L)/2 [mm/s] x DiffConvFactor (rad/s per mm/s), reference §6; both velocity modes
+STOP            ``stop(i)``: both velocities to 0 at the normal decelerations
+ESTOP           ``estop(i)``: stop at MobileSim's "fake top" deceleration 9999 mm/s^2 (and 9999 deg/s^2);
+                motion commands are ignored until the robot stands still (reference §8)
+ENABLE          ``enable(i, on)``: disabled motors -> targets 0 (the robot decelerates), motion commands
+                ignored while disabled. Robots start enabled (the session may disable them)
+SETV, SETRV     ``set_max_vel``, ``set_max_rot_vel``: limits for VEL/RVEL and the MOVE/HEAD speeds
+SETA, SETRA     ``set_trans_accel/decel``, ``set_rot_accel/decel`` (values <= 0 are ignored)
+==============  ====================================================================================
+
+Every commanded velocity is also capped by the model's absolute limits ``params.max_vel`` and
+``params.max_rot_vel``. Velocities approach their targets at the acceleration limit when speeding up and at
+the deceleration limit when slowing down (or reversing). MOVE and HEAD use the deceleration profile
+``v = sqrt(2 a d)`` so that they stop on the distance/heading, and never overshoot in the last step. The
+MOVE distance counts the wheels' travel (odometry), so a MOVE against a wall ends although the body stopped.
+
+Watchdog (used by the session): :meth:`Drive.hold` stops the robot like STOP but remembers the current
+command; :meth:`Drive.release` restores it (a MOVE continues with what is left of its distance). Any motion
+command given while held replaces the remembered one and ends the hold.
+
+Robots may rotate freely in contact (the footprint is a circle), so :meth:`Drive.step` applies the rotation
+itself and returns the translation proposal of eq. 4, which the world cuts back at contacts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from arcos.params import RobotParams
+
+__all__ = ["ESTOP_ROT_DECEL", "ESTOP_TRANS_DECEL", "Drive", "wrap_angle"]
+
+FloatArray = npt.NDArray[np.float64]
+
+ESTOP_TRANS_DECEL = 9.999  # m/s^2: MobileSim's 9999 mm/s^2
+ESTOP_ROT_DECEL = math.radians(9999.0)  # rad/s^2
+
+_VEL, _MOVE = 0, 1  # translational modes
+_RVEL, _HEAD = 0, 1  # rotational modes
+_DONE_M = 1e-6  # a MOVE closer than this to its end is done
+
+
+def wrap_angle(a: FloatArray) -> FloatArray:
+    """Angles wrapped to [-pi, pi)."""
+    out: FloatArray = (a + np.pi) % (2.0 * np.pi) - np.pi
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Command:
+    trans_mode: int
+    v_cmd: float
+    rot_mode: int
+    w_cmd: float
+    heading: float
+
+
+class Drive:
+    """Velocities, commands and true poses of N robots (arrays indexed by robot)."""
+
+    def __init__(self, params: Sequence[RobotParams], poses: Sequence[tuple[float, float, float]] | None = None
+                 ) -> None:
+        n = len(params)
+        self.n = n
+        self.params = tuple(params)
+        p = np.zeros((n, 3)) if poses is None else np.array(poses, dtype=np.float64).reshape(n, 3)
+        self.x: FloatArray = p[:, 0].copy()
+        self.y: FloatArray = p[:, 1].copy()
+        self.th: FloatArray = wrap_angle(p[:, 2].copy())
+        self.v: FloatArray = np.zeros(n)
+        self.w: FloatArray = np.zeros(n)
+        self.v_cmd: FloatArray = np.zeros(n)
+        self.w_cmd: FloatArray = np.zeros(n)
+        self.trans_mode = np.zeros(n, dtype=np.int8)
+        self.rot_mode = np.zeros(n, dtype=np.int8)
+        self.move_left: FloatArray = np.zeros(n)  # m, signed
+        self.heading_target: FloatArray = np.zeros(n)  # rad
+        self.trans_accel = np.array([q.trans_accel for q in params], dtype=np.float64)
+        self.trans_decel = np.array([q.trans_decel for q in params], dtype=np.float64)
+        self.rot_accel = np.array([q.rot_accel for q in params], dtype=np.float64)
+        self.rot_decel = np.array([q.rot_decel for q in params], dtype=np.float64)
+        self.v_max = np.array([q.trans_vel_max_default for q in params], dtype=np.float64)
+        self.w_max = np.array([q.rot_vel_max_default for q in params], dtype=np.float64)
+        self.v_cap = np.array([q.max_vel for q in params], dtype=np.float64)
+        self.w_cap = np.array([q.max_rot_vel for q in params], dtype=np.float64)
+        self.diff_conv = np.array([q.diff_conv for q in params], dtype=np.float64)
+        self.enabled = np.ones(n, dtype=bool)
+        self.estopped = np.zeros(n, dtype=bool)
+        self.held = np.zeros(n, dtype=bool)
+        self._saved: dict[int, _Command] = {}
+
+    # -- commands -------------------------------------------------------------------------------------
+
+    def _accepts(self, i: int) -> bool:
+        """A motion command is taken unless the motors are off or an ESTOP is still stopping the robot."""
+        if not self.enabled[i] or self.estopped[i]:
+            return False
+        if self.held[i]:
+            self.held[i] = False
+            self._saved.pop(i, None)
+        return True
+
+    def set_vel(self, i: int, mps: float) -> bool:
+        """VEL: translational velocity (m/s). Returns False when the command is ignored."""
+        if not self._accepts(i):
+            return False
+        self.trans_mode[i] = _VEL
+        self.v_cmd[i] = mps
+        return True
+
+    def set_rot_vel(self, i: int, radps: float) -> bool:
+        """RVEL / ROTATE: rotational velocity (rad/s)."""
+        if not self._accepts(i):
+            return False
+        self.rot_mode[i] = _RVEL
+        self.w_cmd[i] = radps
+        return True
+
+    def set_heading(self, i: int, rad: float) -> bool:
+        """HEAD: turn to the absolute heading (rad) at up to SETRV and hold it."""
+        if not self._accepts(i):
+            return False
+        self.rot_mode[i] = _HEAD
+        self.heading_target[i] = float(wrap_angle(np.array(rad)))
+        return True
+
+    def delta_heading(self, i: int, rad: float) -> bool:
+        """DHEAD: turn by ``rad`` from the current heading."""
+        return self.set_heading(i, float(self.th[i]) + rad)
+
+    def move(self, i: int, m: float) -> bool:
+        """MOVE: travel ``m`` metres (negative: backwards) at up to SETV, stopping on the distance."""
+        if not self._accepts(i):
+            return False
+        self.trans_mode[i] = _MOVE
+        self.move_left[i] = m
+        return True
+
+    def set_vel2(self, i: int, left_mps: float, right_mps: float) -> bool:
+        """VEL2: wheel velocities (m/s) -> v = (R+L)/2, w = (R-L)/2 x DiffConvFactor (per mm/s), §6."""
+        if not self._accepts(i):
+            return False
+        self.trans_mode[i] = _VEL
+        self.rot_mode[i] = _RVEL
+        self.v_cmd[i] = (left_mps + right_mps) / 2.0
+        self.w_cmd[i] = (right_mps - left_mps) * 1000.0 / 2.0 * self.diff_conv[i]
+        return True
+
+    def _zero_targets(self, i: int) -> None:
+        self.trans_mode[i] = _VEL
+        self.rot_mode[i] = _RVEL
+        self.v_cmd[i] = 0.0
+        self.w_cmd[i] = 0.0
+
+    def stop(self, i: int) -> bool:
+        """STOP: both velocities to zero at the normal decelerations (ends a hold, too)."""
+        self.held[i] = False
+        self._saved.pop(i, None)
+        self._zero_targets(i)
+        return True
+
+    def estop(self, i: int) -> bool:
+        """ESTOP: stop at the 9999 mm/s^2 deceleration; motion commands ignored until stopped."""
+        self.stop(i)
+        self.estopped[i] = True
+        return True
+
+    def enable(self, i: int, on: bool) -> None:
+        """ENABLE: motors on or off; off stops the robot (normal deceleration) and ignores motion commands."""
+        self.enabled[i] = bool(on)
+        if not on:
+            self.stop(i)
+
+    def hold(self, i: int) -> None:
+        """Watchdog stop: like STOP, remembering the current command for :meth:`release`."""
+        if self.held[i]:
+            return
+        self._saved[i] = _Command(int(self.trans_mode[i]), float(self.v_cmd[i]), int(self.rot_mode[i]),
+                                  float(self.w_cmd[i]), float(self.heading_target[i]))
+        self._zero_targets(i)
+        self.held[i] = True
+
+    def release(self, i: int) -> None:
+        """End a watchdog stop: the remembered command is in force again (no-op when not held)."""
+        if not self.held[i]:
+            return
+        self.held[i] = False
+        c = self._saved.pop(i, None)
+        if c is None or not self.enabled[i] or self.estopped[i]:
+            return
+        self.trans_mode[i], self.v_cmd[i] = c.trans_mode, c.v_cmd
+        self.rot_mode[i], self.w_cmd[i], self.heading_target[i] = c.rot_mode, c.w_cmd, c.heading
+
+    def set_trans_accel(self, i: int, mps2: float) -> None:
+        """SETA +: translational acceleration (m/s^2)."""
+        if mps2 > 0.0:
+            self.trans_accel[i] = mps2
+
+    def set_trans_decel(self, i: int, mps2: float) -> None:
+        """SETA -: translational deceleration (m/s^2, give it positive)."""
+        if mps2 > 0.0:
+            self.trans_decel[i] = mps2
+
+    def set_rot_accel(self, i: int, radps2: float) -> None:
+        """SETRA +: rotational acceleration (rad/s^2)."""
+        if radps2 > 0.0:
+            self.rot_accel[i] = radps2
+
+    def set_rot_decel(self, i: int, radps2: float) -> None:
+        """SETRA -: rotational deceleration (rad/s^2, give it positive)."""
+        if radps2 > 0.0:
+            self.rot_decel[i] = radps2
+
+    def set_max_vel(self, i: int, mps: float) -> None:
+        """SETV: maximum translational velocity (m/s), also the MOVE speed."""
+        self.v_max[i] = abs(mps)
+
+    def set_max_rot_vel(self, i: int, radps: float) -> None:
+        """SETRV: maximum rotational velocity (rad/s), also the HEAD/DHEAD speed."""
+        self.w_max[i] = abs(radps)
+
+    def reset(self, i: int, x: float, y: float, th: float) -> None:
+        """Put robot i at a pose, standing still with no command (SIM_RESET); limits are kept."""
+        self.stop(i)
+        self.estopped[i] = False
+        self.v[i] = self.w[i] = 0.0
+        self.move_left[i] = 0.0
+        self.x[i], self.y[i], self.th[i] = x, y, float(wrap_angle(np.array(th)))
+
+    @property
+    def moving(self) -> npt.NDArray[np.bool_]:
+        """Robots whose velocities are not both zero."""
+        out: npt.NDArray[np.bool_] = (self.v != 0.0) | (self.w != 0.0)
+        return out
+
+    # -- physics ----------------------------------------------------------------------------------------
+
+    def step(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Advance the velocities by ``dt`` and turn the robots; return the translations (dx, dy) of eq. 4.
+
+        Eq. 4: x += v cos(th) dt, y += v sin(th) dt, th += w dt, with th the heading at the step's start.
+        """
+        active = self.enabled & ~self.estopped
+        v_lim = np.minimum(self.v_max, self.v_cap)
+        w_lim = np.minimum(self.w_max, self.w_cap)
+        move = self.trans_mode == _MOVE
+        head = self.rot_mode == _HEAD
+
+        # translational target: velocity mode, or MOVE's deceleration profile sqrt(2 a d)
+        vt = np.clip(self.v_cmd, -v_lim, v_lim)
+        left = self.move_left
+        vt = np.where(move, np.sign(left) * np.minimum(v_lim, np.sqrt(2.0 * self.trans_decel * np.abs(left))), vt)
+        vt = np.where(active, vt, 0.0)
+        # rotational target: velocity mode, or HEAD's profile on the heading error
+        err = wrap_angle(self.heading_target - self.th)
+        wt = np.clip(self.w_cmd, -w_lim, w_lim)
+        wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
+        wt = np.where(active, wt, 0.0)
+
+        speeding_v = (np.abs(vt) > np.abs(self.v)) & (self.v * vt >= 0.0)
+        a_v = np.where(speeding_v, self.trans_accel, self.trans_decel)
+        a_v = np.where(self.estopped, ESTOP_TRANS_DECEL, a_v)
+        speeding_w = (np.abs(wt) > np.abs(self.w)) & (self.w * wt >= 0.0)
+        a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
+        a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
+        v = self.v + np.clip(vt - self.v, -a_v * dt, a_v * dt)
+        w = self.w + np.clip(wt - self.w, -a_w * dt, a_w * dt)
+        # MOVE / HEAD: never overshoot the end in the last step
+        mv = move & active & (v * left > 0.0)
+        v = np.where(mv, np.sign(v) * np.minimum(np.abs(v), np.abs(left) / dt), v)
+        hd = head & active & (w * err > 0.0)
+        w = np.where(hd, np.sign(w) * np.minimum(np.abs(w), np.abs(err) / dt), w)
+        # hard caps
+        v = np.clip(v, -self.v_cap, self.v_cap)
+        w = np.clip(w, -self.w_cap, self.w_cap)
+
+        v_step = v.copy()
+        self.move_left = left - v * dt
+        done = move & (np.abs(self.move_left) < _DONE_M)
+        if done.any():
+            self.move_left[done] = 0.0
+            self.trans_mode[done] = _VEL
+            self.v_cmd[done] = 0.0
+            v[done] = 0.0
+        self.v, self.w = v, w
+        self.estopped &= (v != 0.0) | (w != 0.0)
+
+        c, s = np.cos(self.th), np.sin(self.th)
+        self.th = wrap_angle(self.th + w * dt)
+        return v_step * c * dt, v_step * s * dt
+
+    def advance(self, dt: float) -> None:
+        """Step with no obstacles: the translations are applied as they are (for tests and free space)."""
+        dx, dy = self.step(dt)
+        self.x += dx
+        self.y += dy
