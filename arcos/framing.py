@@ -3,7 +3,9 @@
 ``Framer.feed`` takes bytes in any chunking and returns complete frame bodies (the type/command byte and the
 payload). Garbage before a header, bad checksums and impossible counts are dropped and counted, and the framer
 looks for ``FA FB`` again right after the first byte of the bad candidate, so a valid frame hidden inside
-junk is still found (pymodbus-style sliding resync).
+junk is still found (pymodbus-style sliding resync). A false header whose count points past the bytes received
+so far is abandoned as soon as a complete valid frame is found after it, so junk cannot hold up the stream
+until more bytes arrive (ARIA instead gives up on a partial packet after 100 ms; ``reset()`` does that).
 """
 
 from __future__ import annotations
@@ -99,7 +101,15 @@ class Framer:
                 continue
             end = pos + 3 + count
             if end > n:
-                break
+                # Incomplete. If a complete, valid frame starts later in the buffer, this candidate was a
+                # false header inside garbage: skip it now instead of waiting for bytes that may never come.
+                later = self._complete_frame_after(pos + 1)
+                if later < 0:
+                    break
+                stats.bad_counts += 1
+                stats.garbage_bytes += later - pos
+                pos = later
+                continue
             body = bytes(buf[pos + 3 : end - 2])
             if checksum(body) == (buf[end - 2] << 8 | buf[end - 1]):
                 out.append(body)
@@ -111,3 +121,18 @@ class Framer:
                 pos += 1
         del buf[:pos]
         return out
+
+    def _complete_frame_after(self, start: int) -> int:
+        """Offset of the first complete, checksum-valid frame at or after ``start``, or -1."""
+        buf = self._buf
+        n = len(buf)
+        h = buf.find(HEADER, start)
+        while h >= 0 and h + 3 <= n:
+            count = buf[h + 2]
+            end = h + 3 + count
+            if _MIN_COUNT <= count <= self.max_count and end <= n:
+                body = buf[h + 3 : end - 2]
+                if checksum(body) == (buf[end - 2] << 8 | buf[end - 1]):
+                    return h
+            h = buf.find(HEADER, h + 1)
+        return -1

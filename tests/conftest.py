@@ -1,0 +1,31 @@
+"""Shared fixtures: where the shared golden data lives, and a guard against leaked threads."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+
+@pytest.fixture
+def shared_dir() -> Path:
+    if not SHARED.is_dir():
+        pytest.skip(f"shared data not found at {SHARED}")
+    return SHARED
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_threads() -> Iterator[None]:
+    """Fail a test that leaves a non-daemon or helper thread running (pymodbus-style guard)."""
+    before = set(threading.enumerate())
+    yield
+    for _ in range(50):
+        leaked = [t for t in threading.enumerate() if t not in before and t.is_alive()]
+        if not leaked:
+            return
+        threading.Event().wait(0.02)
+    pytest.fail(f"test left threads running: {[t.name for t in leaked]}")
