@@ -24,6 +24,7 @@ __all__ = [
     "Box",
     "Circle",
     "Geometry",
+    "OwnerDistance",
     "Polygon",
     "Segment",
     "Shape",
@@ -357,3 +358,51 @@ def point_in_shape(x: float, y: float, shape: Shape) -> bool:
     """Is the point inside (or on) a circle or closed shape; on a segment within 1e-9 m."""
     g = build_geometry([shape])
     return bool(signed_distance(np.array([x]), np.array([y]), g)[0] <= 1e-9)
+
+
+class OwnerDistance:
+    """Per-owner signed distances for one geometry layout, with the grouping work done once.
+
+    ``per_owner(px, py)`` equals ``signed_distance(px, py, geom, per_owner=True)``; a translated copy of the
+    same geometry (same owners, e.g. the movers at a later time) may be passed as ``geom``.
+    """
+
+    def __init__(self, geom: Geometry) -> None:
+        self.geom = geom
+        self.n_owners = geom.n_owners
+        self._seg = _grouping(geom.seg_owner)
+        self._circ = _grouping(geom.circ_owner)
+
+    def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
+        g = self.geom if geom is None else geom
+        out = np.full((len(px), self.n_owners), np.inf)
+        if len(g.segs):
+            d, _, _ = point_segment_distance(px, py, g.segs)
+            if len(g.poly_start):
+                inside = points_in_polygons(px, py, g)
+                if inside.any():
+                    closed = g.seg_poly >= 0
+                    neg = np.zeros(d.shape, dtype=bool)
+                    neg[:, closed] = inside[:, g.seg_poly[closed]]
+                    d = np.where(neg, -d, d)
+            _reduce_into(out, d, self._seg)
+        if len(g.circles):
+            dc = np.hypot(px[:, None] - g.circles[None, :, 0], py[:, None] - g.circles[None, :, 1])
+            _reduce_into(out, dc - g.circles[None, :, 2], self._circ)
+        return out
+
+
+def _grouping(owner: IntArray) -> tuple[IntArray, IntArray, IntArray, bool]:
+    order = np.argsort(owner, kind="stable")
+    so = owner[order]
+    starts = np.flatnonzero(np.r_[True, so[1:] != so[:-1]]) if len(so) else np.zeros(0, dtype=np.intp)
+    identity = bool(np.array_equal(order, np.arange(len(owner))))
+    return order, starts, so[starts] if len(so) else np.zeros(0, dtype=np.intp), identity
+
+
+def _reduce_into(out: FloatArray, d: FloatArray, grouping: tuple[IntArray, IntArray, IntArray, bool]) -> None:
+    order, starts, cols, identity = grouping
+    if len(order) == 0:
+        return
+    mins = np.minimum.reduceat(d if identity else d[:, order], starts, axis=1)
+    out[:, cols] = np.minimum(out[:, cols], mins)

@@ -1,0 +1,411 @@
+"""Scenario files (SPEC "Scenario files (TOML)") parsed once into validated, typed configuration.
+
+``load_scenario(path)`` reads the TOML with :mod:`tomllib` and returns a :class:`Scenario`, or raises
+:class:`ScenarioError` whose ``str`` is ``FILE: KEY: reason`` (``KEY`` like ``robots[1].start`` or
+``obstacles[0].radius``; for problems with the file as a whole, such as a missing file, bad TOML or bad
+UTF-8, the key is empty and the message is ``FILE: reason``). Bad input never gives a traceback.
+
+Units: the file gives metres and degrees; the records hold metres and radians.
+
+Checked: unknown keys (at every level), missing required keys, wrong types (a bool is not a number),
+bad values (names ``[a-z0-9-]+`` and unique across robots, obstacles and movers; radius and sizes > 0;
+speed >= 0; time limit > 0; paths >= 2 points; polygons >= 3 points; segments exactly 2 points; mover
+shape not ``segment``; robot model known to :mod:`arcos.params`), a robot whose start footprint (a circle
+of the model's ``radius``) overlaps a static obstacle, the map, a mover at t = 0 or another robot's
+footprint, and a goal inside a static obstacle or the map's cells.
+
+Additions to the SPEC form, both optional: ``name`` on obstacles and movers (defaults ``obstacle1``...,
+``mover1``..., used in contact events and trajectories). A mover's shape is given around its reference
+point, which follows ``path``: ``radius`` (circle), ``size`` and ``angle`` (box, centred), or ``points``
+(polygon, offsets from the reference point); it has no ``center``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arcos.params import ROBOT_PARAMS, RobotParams, params_for
+from emulator.geometry import Box, Circle, Polygon, Segment, Shape, build_geometry, signed_distance
+from emulator.mapfile import MapError, MobileSimMap, load_map
+from emulator.movers import MODES, Mover
+
+__all__ = [
+    "DEFAULT_GOAL_TOLERANCE_M",
+    "MoverConfig",
+    "ObstacleConfig",
+    "RobotConfig",
+    "Scenario",
+    "ScenarioError",
+    "load_scenario",
+    "parse_scenario",
+]
+
+DEFAULT_GOAL_TOLERANCE_M = 0.10
+_NAME = re.compile(r"^[a-z0-9-]+$")
+SHAPES = ("circle", "box", "polygon", "segment")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is unusable: ``str`` is ``FILE: KEY: reason``."""
+
+    def __init__(self, file: str, key: str, reason: str) -> None:
+        self.file = file
+        self.key = key
+        self.reason = reason
+        super().__init__(f"{file}: {key}: {reason}" if key else f"{file}: {reason}")
+
+
+@dataclass(frozen=True, slots=True)
+class RobotConfig:
+    """One robot: name, model (an arcos.params subtype), start (x m, y m, heading rad), goal (x m, y m)."""
+
+    name: str
+    model: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+
+    @property
+    def params(self) -> RobotParams:
+        return params_for(self.model)
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleConfig:
+    """A static obstacle: its name, the shape keyword of the file and the shape in world coordinates."""
+
+    name: str
+    kind: str
+    shape: Shape
+
+
+@dataclass(frozen=True, slots=True)
+class MoverConfig:
+    """A moving obstacle: shape around its reference point, waypoints, speed, mode, start delay."""
+
+    name: str
+    kind: str
+    shape: Shape
+    path: tuple[tuple[float, float], ...]
+    speed: float
+    mode: str = "pingpong"
+    start_delay_s: float = 0.0
+
+    def to_mover(self) -> Mover:
+        return Mover(self.name, self.shape, self.path, self.speed, self.mode, self.start_delay_s)
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A validated scenario. ``map_path`` is resolved against the scenario file; ``map`` is its content."""
+
+    name: str
+    description: str
+    time_limit_s: float
+    goal_tolerance_m: float
+    map_path: Path | None
+    robots: tuple[RobotConfig, ...]
+    obstacles: tuple[ObstacleConfig, ...]
+    movers: tuple[MoverConfig, ...]
+    source: Path
+    map: MobileSimMap | None = None
+
+    def robot_index(self, name: str) -> int:
+        for k, r in enumerate(self.robots):
+            if r.name == name:
+                return k
+        raise KeyError(name)
+
+
+class _Reader:
+    """Typed access to one TOML table with key paths for the error messages."""
+
+    def __init__(self, file: str, table: dict[str, Any], prefix: str) -> None:
+        self.file = file
+        self.table = table
+        self.prefix = prefix
+
+    def key(self, k: str) -> str:
+        return f"{self.prefix}.{k}" if self.prefix else k
+
+    def fail(self, k: str, reason: str) -> ScenarioError:
+        return ScenarioError(self.file, self.key(k), reason)
+
+    def check_keys(self, allowed: tuple[str, ...]) -> None:
+        for k in self.table:
+            if k not in allowed:
+                raise self.fail(k, f"unknown key (allowed here: {', '.join(allowed)})")
+
+    def has(self, k: str) -> bool:
+        return k in self.table
+
+    def _get(self, k: str, required: bool) -> Any:
+        if k not in self.table:
+            if required:
+                raise ScenarioError(self.file, self.key(k), "required key is missing")
+            return None
+        return self.table[k]
+
+    def string(self, k: str, *, required: bool = True, default: str = "") -> str:
+        v = self._get(k, required)
+        if v is None:
+            return default
+        if not isinstance(v, str):
+            raise self.fail(k, f"must be a string, got {_tname(v)}")
+        return v
+
+    def number(self, k: str, *, required: bool = True, default: float = 0.0) -> float:
+        v = self._get(k, required)
+        if v is None:
+            return default
+        return _number(v, lambda reason: self.fail(k, reason))
+
+    def point(self, k: str, n: int = 2, *, required: bool = True) -> tuple[float, ...]:
+        v = self._get(k, required)
+        return _point(v, n, lambda reason: self.fail(k, reason))
+
+    def points(self, k: str, *, minimum: int, exact: bool = False) -> tuple[tuple[float, float], ...]:
+        v = self._get(k, True)
+        if not isinstance(v, list):
+            raise self.fail(k, f"must be a list of [x, y] points, got {_tname(v)}")
+        if exact and len(v) != minimum:
+            raise self.fail(k, f"needs exactly {minimum} points, got {len(v)}")
+        if len(v) < minimum:
+            raise self.fail(k, f"needs at least {minimum} points, got {len(v)}")
+        out = []
+        for j, p in enumerate(v):
+            x, y = _point(p, 2, lambda reason, j=j: ScenarioError(self.file, f"{self.key(k)}[{j}]", reason))
+            out.append((x, y))
+        return tuple(out)
+
+
+def _tname(v: object) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _number(v: object, fail: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise fail(f"must be a number, got {_tname(v)}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise fail("must be a finite number")
+    return f
+
+
+def _point(v: object, n: int, fail: Any) -> tuple[float, ...]:
+    if not isinstance(v, list) or len(v) != n:
+        what = "[x, y]" if n == 2 else "[x, y, heading_deg]"
+        raise fail(f"must be {what}, got {v!r}")
+    return tuple(_number(c, fail) for c in v)
+
+
+def _name(r: _Reader, k: str, default: str | None) -> str:
+    name = r.string(k, required=default is None, default=default or "")
+    if not _NAME.match(name):
+        raise r.fail(k, f"must match [a-z0-9-]+, got {name!r}")
+    return name
+
+
+def _shape(r: _Reader, kind: str, *, mover: bool) -> Shape:
+    """The shape of an obstacle (world coordinates) or a mover (around its reference point)."""
+    if kind == "circle":
+        cx, cy = (0.0, 0.0) if mover else r.point("center")
+        radius = r.number("radius")
+        if radius <= 0.0:
+            raise r.fail("radius", f"must be > 0, got {radius}")
+        return Circle(cx, cy, radius)
+    if kind == "box":
+        cx, cy = (0.0, 0.0) if mover else r.point("center")
+        w, h = r.point("size")
+        if w <= 0.0 or h <= 0.0:
+            raise r.fail("size", f"width and height must be > 0, got [{w}, {h}]")
+        return Box(cx, cy, w, h, math.radians(r.number("angle", required=False, default=0.0)))
+    if kind == "polygon":
+        pts = r.points("points", minimum=3)
+        if abs(_area(pts)) < 1e-12:
+            raise r.fail("points", "polygon has zero area")
+        return Polygon(pts)
+    (x1, y1), (x2, y2) = r.points("points", minimum=2, exact=True)
+    if (x1, y1) == (x2, y2):
+        raise r.fail("points", "segment has zero length")
+    return Segment(x1, y1, x2, y2)
+
+
+def _area(pts: tuple[tuple[float, float], ...]) -> float:
+    return 0.5 * sum(x1 * y2 - x2 * y1 for (x1, y1), (x2, y2) in zip(pts, pts[1:] + pts[:1], strict=True))
+
+
+_SHAPE_KEYS = {
+    "circle": ("center", "radius"),
+    "box": ("center", "size", "angle"),
+    "polygon": ("points",),
+    "segment": ("points",),
+}
+
+
+def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
+    """Validate a decoded TOML document (``source`` names the file and anchors the map path)."""
+    file = str(source)
+    top = _Reader(file, data, "")
+    top.check_keys(("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles",
+                    "movers"))
+    name = _name(top, "name", None)
+    description = top.string("description", required=False)
+    time_limit = top.number("time_limit_s")
+    if time_limit <= 0.0:
+        raise top.fail("time_limit_s", f"must be > 0, got {time_limit}")
+    tol = top.number("goal_tolerance_m", required=False, default=DEFAULT_GOAL_TOLERANCE_M)
+    if tol <= 0.0:
+        raise top.fail("goal_tolerance_m", f"must be > 0, got {tol}")
+
+    map_path: Path | None = None
+    the_map: MobileSimMap | None = None
+    if top.has("map"):
+        rel = top.string("map")
+        map_path = (source.parent / rel).resolve()
+        try:
+            the_map = load_map(map_path)
+        except MapError as exc:
+            raise top.fail("map", str(exc)) from None
+
+    def tables(key: str, required: bool) -> list[dict[str, Any]]:
+        v = data.get(key)
+        if v is None:
+            if required:
+                raise top.fail(key, "required: at least one [[" + key + "]] table")
+            return []
+        if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+            raise top.fail(key, f"must be an array of tables ([[{key}]]), got {_tname(v)}")
+        if required and not v:
+            raise top.fail(key, "needs at least one entry")
+        return v
+
+    names: dict[str, str] = {}
+
+    def claim(r: _Reader, nm: str) -> None:
+        if nm in names:
+            raise r.fail("name", f"duplicate name {nm!r} (already used by {names[nm]})")
+        names[nm] = r.prefix
+
+    robots: list[RobotConfig] = []
+    for k, t in enumerate(tables("robots", True)):
+        r = _Reader(file, t, f"robots[{k}]")
+        r.check_keys(("name", "model", "start", "goal"))
+        rname = _name(r, "name", None)
+        claim(r, rname)
+        model = r.string("model", required=False, default="p3dx").lower()
+        if model not in ROBOT_PARAMS:
+            raise r.fail("model", f"unknown model {model!r} (known: {', '.join(sorted(ROBOT_PARAMS))})")
+        x, y, th = r.point("start", 3)
+        gx, gy = r.point("goal")
+        robots.append(RobotConfig(rname, model, (x, y, math.radians(th)), (gx, gy)))
+
+    obstacles: list[ObstacleConfig] = []
+    for k, t in enumerate(tables("obstacles", False)):
+        r = _Reader(file, t, f"obstacles[{k}]")
+        kind = r.string("shape")
+        if kind not in SHAPES:
+            raise r.fail("shape", f"must be one of {', '.join(SHAPES)}, got {kind!r}")
+        r.check_keys(("shape", "name", *_SHAPE_KEYS[kind]))
+        oname = _name(r, "name", f"obstacle{k + 1}")
+        claim(r, oname)
+        obstacles.append(ObstacleConfig(oname, kind, _shape(r, kind, mover=False)))
+
+    movers: list[MoverConfig] = []
+    for k, t in enumerate(tables("movers", False)):
+        r = _Reader(file, t, f"movers[{k}]")
+        kind = r.string("shape")
+        if kind == "segment":
+            raise r.fail("shape", "a mover cannot be a segment (use circle, box or polygon)")
+        if kind not in SHAPES:
+            raise r.fail("shape", f"must be one of circle, box, polygon, got {kind!r}")
+        shape_keys = tuple(s for s in _SHAPE_KEYS[kind] if s != "center")
+        r.check_keys(("shape", "name", "path", "speed", "mode", "start_delay_s", *shape_keys))
+        mname = _name(r, "name", f"mover{k + 1}")
+        claim(r, mname)
+        shape = _shape(r, kind, mover=True)
+        path = r.points("path", minimum=2)
+        speed = r.number("speed")
+        if speed < 0.0:
+            raise r.fail("speed", f"must be >= 0, got {speed}")
+        mode = r.string("mode", required=False, default="pingpong")
+        if mode not in MODES:
+            raise r.fail("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
+        delay = r.number("start_delay_s", required=False, default=0.0)
+        if delay < 0.0:
+            raise r.fail("start_delay_s", f"must be >= 0, got {delay}")
+        movers.append(MoverConfig(mname, kind, shape, path, speed, mode, delay))
+
+    scenario = Scenario(name, description, time_limit, tol, map_path, tuple(robots), tuple(obstacles),
+                        tuple(movers), source, the_map)
+    _check_placement(scenario)
+    return scenario
+
+
+def _check_placement(sc: Scenario) -> None:
+    """Start footprints free of obstacles, the map, movers at t = 0 and each other; goals not inside."""
+    file = str(sc.source)
+    shapes: list[Shape] = [o.shape for o in sc.obstacles]
+    labels = [f"obstacle {o.name!r}" for o in sc.obstacles]
+    if sc.map is not None:
+        mshapes = sc.map.shapes()
+        shapes += mshapes
+        labels += ["the map"] * len(mshapes)
+    n_static = len(shapes)
+    for m in sc.movers:
+        shapes.append(m.to_mover().shape_at(0.0))
+        labels.append(f"mover {m.name!r} (at t = 0)")
+    if shapes:
+        geom = build_geometry(shapes)
+        sx = np.array([r.start[0] for r in sc.robots])
+        sy = np.array([r.start[1] for r in sc.robots])
+        d_start = signed_distance(sx, sy, geom, per_owner=True)
+        gx = np.array([r.goal[0] for r in sc.robots])
+        gy = np.array([r.goal[1] for r in sc.robots])
+        d_goal = signed_distance(gx, gy, geom, per_owner=True)
+        for k, r in enumerate(sc.robots):
+            j = int(np.argmin(d_start[k]))
+            if d_start[k, j] < r.params.radius:
+                raise ScenarioError(file, f"robots[{k}].start",
+                                    f"the robot's footprint (radius {r.params.radius} m) overlaps {labels[j]}")
+            if n_static:
+                j = int(np.argmin(d_goal[k, :n_static]))
+                if d_goal[k, j] <= 0.0:
+                    raise ScenarioError(file, f"robots[{k}].goal", f"the goal is inside {labels[j]}")
+    for k, a in enumerate(sc.robots):
+        for j in range(k):
+            b = sc.robots[j]
+            d = math.hypot(a.start[0] - b.start[0], a.start[1] - b.start[1])
+            if d < a.params.radius + b.params.radius:
+                raise ScenarioError(file, f"robots[{k}].start",
+                                    f"the robot's footprint overlaps robot {b.name!r} ({d:.3f} m apart)")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read, parse and validate a scenario file; every problem is a :class:`ScenarioError`."""
+    p = Path(path)
+    file = str(p)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(file, "", "file not found") from None
+    except IsADirectoryError:
+        raise ScenarioError(file, "", "is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(file, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(file, "", f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(file, "", f"not valid TOML: {exc}") from None
+    return parse_scenario(data, p)
