@@ -1,0 +1,258 @@
+"""The per-cycle particle swarm of DC-F² (paper §III-C, eqs. 4 and 16-19).
+
+Every cycle a swarm searches X = [k_r, k_v, k_f, Q, k_dmin] (eq. 19) inside ``PsoBounds``. A particle's
+fitness (``CycleFitness``) is computed from the current obstacle points: its parameters give a control
+(v, ω) through the field (eqs. 5-15), eq. 4 predicts the robot's position after Δt, and the fitness is
+``φ1 · Path + φ2 · Σ_j Dist_j`` (eqs. 16-18) over the ``m`` obstacle points nearest to the robot.
+
+``ParticleSwarm`` is a global-best PSO with Clerc's constriction coefficients written in inertia form
+(w = 0.7298, c1 = c2 = 1.49618), velocity clamping, positions clipped to the bounds, and a warm start: the
+previous cycle's best is seeded as particle 0, so the returned fitness is never worse than the warm start's
+fitness in the current cycle. All work is vectorized over particles and obstacle points; the only Python
+loop is over iterations. Buffers are allocated once in the constructor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.field import FieldSettings, field_control, obstacle_geometry
+
+__all__ = [
+    "DEFAULT_BOUNDS",
+    "CycleFitness",
+    "ParticleSwarm",
+    "PsoBounds",
+    "PsoResult",
+    "PsoSettings",
+    "dist_cost",
+    "fitness",
+    "path_cost",
+    "predict_position",
+]
+
+FloatArray = NDArray[np.float64]
+Fitness = Callable[[FloatArray], FloatArray]
+
+PARAM_NAMES: tuple[str, ...] = ("k_r", "k_v", "k_f", "Q", "k_dmin")
+
+
+@dataclass(frozen=True, slots=True)
+class PsoBounds:
+    """Box bounds of X = [k_r, k_v, k_f, Q, k_dmin] (eq. 19); every value must be positive, ``k_dmin < 1``."""
+
+    lower: tuple[float, float, float, float, float]
+    upper: tuple[float, float, float, float, float]
+
+    def __post_init__(self) -> None:
+        if len(self.lower) != 5 or len(self.upper) != 5:
+            raise ValueError("bounds need five values: k_r, k_v, k_f, Q, k_dmin")
+        for name, lo, hi in zip(PARAM_NAMES, self.lower, self.upper, strict=True):
+            if not 0.0 < lo <= hi:
+                raise ValueError(f"bound of {name}: need 0 < lower <= upper, got [{lo}, {hi}]")
+        if self.upper[4] >= 1.0:
+            raise ValueError("k_dmin must stay below 1 (eq. 12)")
+
+    def arrays(self) -> tuple[FloatArray, FloatArray]:
+        return np.array(self.lower, dtype=np.float64), np.array(self.upper, dtype=np.float64)
+
+    def contains(self, x: FloatArray) -> bool:
+        lo, hi = self.arrays()
+        return bool(np.all((x >= lo) & (x <= hi)))
+
+
+#: Default search box (docs/planner.md explains each range).
+#: k_r ∈ [1, 6]: at full speed the lobe reaches 0.4-2.4 m ahead for k_v = 1.5;
+#: k_v ∈ [1.1, 3]: E_r ≤ 0.91 at v_max so the eq. 14 clip rarely binds, and the field never vanishes;
+#: k_f ∈ [1, 30]: at most F_max, so eq. 11 never decreases when an obstacle enters D_min;
+#: Q ∈ [1, 20]: the attraction stays comparable to the band's repulsion;
+#: k_dmin ∈ [0.1, 0.6]: a band always remains between D_min and D_max.
+DEFAULT_BOUNDS = PsoBounds(lower=(1.0, 1.1, 1.0, 1.0, 0.1), upper=(6.0, 3.0, 30.0, 20.0, 0.6))
+
+
+@dataclass(frozen=True, slots=True)
+class PsoSettings:
+    """Swarm size, iterations, the m of eq. 18 and the update coefficients."""
+
+    particles: int = 16
+    iterations: int = 8
+    m_nearest: int = 5
+    w: float = 0.7298
+    c1: float = 1.49618
+    c2: float = 1.49618
+    v_clamp: float = 0.25  # fraction of each bound's width per iteration
+
+    def __post_init__(self) -> None:
+        if self.particles < 1 or self.iterations < 1 or self.m_nearest < 1:
+            raise ValueError("particles, iterations and m_nearest must be at least 1")
+        if not 0.0 < self.v_clamp <= 1.0:
+            raise ValueError("v_clamp must lie in (0, 1]")
+
+
+@dataclass(frozen=True, slots=True)
+class PsoResult:
+    """Best parameter vector found, its fitness and the number of fitness evaluations (particles)."""
+
+    best: FloatArray
+    fitness: float
+    evaluations: int
+
+
+def predict_position(
+    x: float, y: float, theta_t: float, v: FloatArray, w: FloatArray, dt: float, turn_first: bool = False
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 4: ``x_{t+1} = x_t + v cos θ_t Δt``, ``y_{t+1} = y_t + v sin θ_t Δt``.
+
+    Eq. 4 moves along the current heading θ_t, so the predicted position does not depend on ω. With
+    ``turn_first`` the position is advanced along ``θ_{t+1} = θ_t + ω Δt`` (eq. 4's third row) instead,
+    which lets the fitness see the turn; the planner uses the paper's form by default.
+    """
+    if turn_first:
+        heading = theta_t + np.asarray(w) * dt
+        step = np.asarray(v) * dt
+        return x + step * np.cos(heading), y + step * np.sin(heading)
+    step = np.asarray(v) * dt
+    return x + step * math.cos(theta_t), y + step * math.sin(theta_t)
+
+
+def path_cost(xp: FloatArray, yp: FloatArray, goal: tuple[float, float]) -> FloatArray:
+    """Eq. 16: ``Path = sqrt((x − x_tg)² + (y − y_tg)²)`` at the predicted position; ``(P,)``."""
+    out: FloatArray = np.hypot(xp - goal[0], yp - goal[1])
+    return out
+
+
+def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 1e-3) -> FloatArray:
+    """Eq. 17 summed over j: ``Σ_j 1 / |p − A_j|`` over the m nearest points ``nearest`` (m, 2); ``(P,)``.
+
+    A distance below ``eps`` counts as ``eps`` (the term stays finite). No points gives 0.
+    """
+    if nearest.shape[0] == 0:
+        return np.zeros(np.shape(xp))
+    d = np.hypot(xp[:, None] - nearest[:, 0], yp[:, None] - nearest[:, 1])
+    out: FloatArray = (1.0 / np.maximum(d, eps)).sum(axis=1)
+    return out
+
+
+def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) -> FloatArray:
+    """Eq. 18: ``fitness = φ1 · Path + φ2 · Σ_j Dist_j`` (to minimize)."""
+    out: FloatArray = phi1 * path + phi2 * dist_sum
+    return out
+
+
+class CycleFitness:
+    """The fitness of eq. 18 for one control cycle: the robot state and obstacle points are fixed.
+
+    ``controls(X)`` gives the field's (v, ω, max |F_rep|) for parameter vectors X (P, 5); calling the object
+    gives the fitness (P,).
+    """
+
+    __slots__ = (
+        "_geometry", "_goal", "_nearest", "_phi1", "_phi2", "_settings", "_state", "_turn_first", "escape_side",
+    )
+
+    def __init__(
+        self,
+        x: float,
+        y: float,
+        theta_t: float,
+        v_r: float,
+        goal: tuple[float, float],
+        points: FloatArray,
+        settings: FieldSettings,
+        *,
+        phi1: float = 0.3,
+        phi2: float = 0.7,
+        m_nearest: int = 5,
+        turn_first: bool = False,
+        escape_side: float | None = None,
+    ) -> None:
+        self.escape_side = escape_side
+        self._state = (x, y, theta_t, v_r)
+        self._goal = goal
+        self._settings = settings
+        self._phi1, self._phi2 = phi1, phi2
+        self._turn_first = turn_first
+        self._geometry = obstacle_geometry(x, y, theta_t, points, settings.r_r)
+        n = points.shape[0]
+        if n > m_nearest:
+            idx = np.argpartition(self._geometry.centre, m_nearest - 1)[:m_nearest]
+            self._nearest: FloatArray = points[idx]
+        else:
+            self._nearest = points
+
+    @property
+    def nearest_edge_distance(self) -> float:
+        """Smallest D_j (m) among the points, ``inf`` with none."""
+        g = self._geometry
+        return float(g.d_j.min()) if g.count else math.inf
+
+    def controls(self, params: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(v, ω, max |F_rep|, escape side) for parameter vectors (P, 5)."""
+        x, y, theta_t, v_r = self._state
+        return field_control(
+            params, x, y, theta_t, v_r, self._goal, self._geometry, self._settings, self.escape_side
+        )
+
+    def __call__(self, params: FloatArray) -> FloatArray:
+        x, y, theta_t, _ = self._state
+        v, w, _max_rep, _side = self.controls(params)
+        xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._turn_first)
+        return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
+
+
+class ParticleSwarm:
+    """Global-best PSO over a box, one instance per planner; buffers are reused every cycle."""
+
+    def __init__(self, bounds: PsoBounds, settings: PsoSettings, rng: np.random.Generator) -> None:
+        self.bounds = bounds
+        self.settings = settings
+        self._rng = rng
+        self._lo, self._hi = bounds.arrays()
+        self._vmax = settings.v_clamp * (self._hi - self._lo)
+        n = settings.particles
+        self._x = np.empty((n, 5))
+        self._v = np.empty((n, 5))
+        self._pbest = np.empty((n, 5))
+        self._pbest_f = np.empty(n)
+        self._r = np.empty((2, n, 5))
+
+    def optimize(self, fitness_fn: Fitness, warm_start: FloatArray | None = None) -> PsoResult:
+        """Minimize ``fitness_fn`` (maps (P, 5) to (P,)); ``warm_start`` (5,) is seeded as particle 0."""
+        s, rng = self.settings, self._rng
+        lo, hi, vmax = self._lo, self._hi, self._vmax
+        x, v, pbest, pbest_f, r = self._x, self._v, self._pbest, self._pbest_f, self._r
+        rng.random(out=x)
+        x *= hi - lo
+        x += lo
+        if warm_start is not None:
+            np.clip(warm_start, lo, hi, out=x[0])
+        rng.random(out=v)
+        v -= 0.5
+        v *= vmax
+        pbest[:] = x
+        pbest_f.fill(np.inf)
+        g = 0
+        for it in range(s.iterations):
+            f = fitness_fn(x)
+            improved = f < pbest_f
+            pbest[improved] = x[improved]
+            pbest_f[improved] = f[improved]
+            g = int(np.argmin(pbest_f))
+            if it == s.iterations - 1:
+                break
+            rng.random(out=r)
+            # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), then clamp and move
+            v *= s.w
+            v += s.c1 * r[0] * (pbest - x)
+            v += s.c2 * r[1] * (pbest[g] - x)
+            np.clip(v, -vmax, vmax, out=v)
+            x += v
+            np.clip(x, lo, hi, out=x)
+        return PsoResult(
+            best=pbest[g].copy(), fitness=float(pbest_f[g]), evaluations=s.particles * s.iterations
+        )
