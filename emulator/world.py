@@ -1,0 +1,412 @@
+"""The emulated world: robots, static obstacles, a MobileSim map and movers, stepped in plain numpy.
+
+``World.step(dt)`` advances simulated time ``t`` by ``dt`` in fixed physics substeps (``physics_dt``, default
+10 ms, well under the 100 ms SIP period; the remainder is carried to the next call). Each substep:
+
+1. the movers go to their positions at the substep's end time (a pure function of time, ``emulator.movers``);
+   a robot they now overlap is pushed out (below);
+2. every robot's drive advances (``emulator.kinematics``: acceleration limits, then the unicycle of the
+   paper's eq. 4) and proposes a translation;
+3. contacts cut the translation back (below); the rotation is never blocked;
+4. contacts are tracked and counted.
+
+Robot footprint: a circle of ``params.radius`` (0.25 m, ARIA's RobotRadius for the P3-DX) around the robot's
+origin. MobileSim's octagon body is close to it (0.511 x 0.4 m) but a circle makes the clearance and
+separation metrics of the SPEC exact and the collision test cheap.
+
+Contacts. A robot never passes through anything (static obstacles, map cells, other robots, movers). A
+translation that would make the robot's clearance negative, and smaller than before, is cut back to the
+fraction that just touches (found by a secant search on the clearance, a few iterations, vectorized over
+the robots concerned); a translation that does not reduce the clearance is always allowed, so a robot in
+contact can still rotate, back away or move along a flat wall. Two robots that would collide are checked
+against each other's proposed positions (a robot that is itself cut back counts at its old position).
+A robot touches an object when its footprint is within ``CONTACT_EPS`` (1 mm) of the object's surface;
+while it touches anything its ``stalled`` flag is set (the server copies it into the SIP stall bits). A
+contact with a given object is counted once, when it starts; it ends when the gap grows beyond
+``CONTACT_RELEASE`` (5 mm), so a robot grinding against a wall does not count again every step. Each start
+is kept as a :class:`ContactEvent` (a robot-robot contact gives one event per robot). Objects are the static
+obstacles one by one, the whole map as one object named ``map``, each mover, and each other robot.
+
+Movers do not react to robots. When a mover overlaps a robot after moving, the robot is pushed out along
+the contact normal (from the mover's nearest surface point through the robot's centre) to just touch it;
+this counts as a contact like any other. If the pushed position would overlap a static obstacle, the map
+or another robot more than the robot already does, the robot stays where it is and the overlap with the
+mover is allowed (and counted): nothing is ever pushed through a wall. Robots are never pushed by other
+robots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from arcos.params import P3DX, RobotParams
+from emulator.geometry import (
+    Geometry,
+    OwnerDistance,
+    Shape,
+    build_geometry,
+    point_segment_distance,
+    translate_shape,
+)
+from emulator.kinematics import Drive, wrap_angle
+from emulator.mapfile import MobileSimMap
+from emulator.movers import Mover, MoverSet
+from emulator.scenario import Scenario
+from emulator.sonar import SonarRing
+
+__all__ = ["CONTACT_EPS", "CONTACT_RELEASE", "ContactEvent", "MoverPose", "RobotSpec", "World"]
+
+FloatArray = npt.NDArray[np.float64]
+CONTACT_EPS = 1e-3  # m: a footprint this close to a surface touches it
+CONTACT_RELEASE = 5e-3  # m: a contact ends when the gap grows beyond this
+_CUT_MARGIN = 1e-3  # relative safety margin of a cut-back translation
+_PUSH_GAP = 1e-6  # m: a pushed robot ends this far outside the mover
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """A robot of the world: name, parameters, start pose (x m, y m, th rad), optional goal (x m, y m)."""
+
+    name: str
+    params: RobotParams = P3DX
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    goal: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ContactEvent:
+    """A contact began at simulated time ``t`` between robot ``robot_name`` and object ``other_name``."""
+
+    t: float
+    robot_name: str
+    other_name: str
+
+
+@dataclass(frozen=True, slots=True)
+class MoverPose:
+    """Where a mover is: its name, reference point (m) and its shape in world coordinates."""
+
+    name: str
+    x: float
+    y: float
+    shape: Shape
+
+
+class World:
+    """Robots, obstacles, a map and movers; ``step(dt)`` advances the simulation (module docstring)."""
+
+    def __init__(self, robots: Sequence[RobotSpec], rng: np.random.Generator, *,
+                 obstacles: Sequence[tuple[str, Shape]] = (), movers: Sequence[Mover] = (),
+                 map: MobileSimMap | None = None, sonar_noise: float = 0.0, sonar_rays: int = 1,
+                 physics_dt: float = 0.01) -> None:
+        if not robots:
+            raise ValueError("a world needs at least one robot")
+        if physics_dt <= 0.0:
+            raise ValueError("physics_dt must be > 0")
+        self.robots = tuple(robots)
+        self.rng = rng
+        self.physics_dt = physics_dt
+        self.t = 0.0
+        self._carry = 0.0
+        self._index = {r.name: k for k, r in enumerate(self.robots)}
+        if len(self._index) != len(self.robots):
+            raise ValueError("robot names must be unique")
+        n = len(self.robots)
+        self.n = n
+        self.drive = Drive([r.params for r in self.robots], [r.start for r in self.robots])
+        self.radius = np.array([r.params.radius for r in self.robots], dtype=np.float64)
+
+        # static objects: each obstacle, then the map as one object
+        shapes = [s for _, s in obstacles]
+        owners = list(range(len(obstacles)))
+        names = [nm for nm, _ in obstacles]
+        if map is not None:
+            mshapes = map.shapes()
+            shapes += mshapes
+            owners += [len(names)] * len(mshapes)
+            names.append("map")
+        self.map = map
+        self.obstacles = tuple(obstacles)
+        self.static = build_geometry(shapes, owners, len(names))
+        self._static_dist = OwnerDistance(self.static)
+        self._n_static = len(names)
+
+        # movers: shapes built around the origin once, shifted every step
+        self.movers = MoverSet(movers)
+        self._mover_template = build_geometry([m.shape for m in movers], None, len(movers))
+        self._mover_items = (self._mover_template.seg_owner, self._mover_template.circ_owner,
+                             self._mover_template.poly_owner)
+        self._mover_dist = OwnerDistance(self._mover_template)
+        self._mover_geom = self._place_movers(0.0)
+        self._n_movers = len(movers)
+
+        self.object_names: tuple[str, ...] = (*names, *(m.name for m in movers), *(r.name for r in self.robots))
+        self._robot_col0 = self._n_static + self._n_movers
+        self.sonar = SonarRing([r.params for r in self.robots], rays=sonar_rays, noise=sonar_noise, rng=rng)
+
+        self.contact_events: list[ContactEvent] = []
+        self._contact_counts = np.zeros(n, dtype=np.int64)
+        self._in_contact = np.zeros((n, len(self.object_names)), dtype=bool)
+        self._stalled: npt.NDArray[np.bool_] = np.zeros(n, dtype=bool)
+        self.ground_v = np.zeros(n)  # m/s actually travelled along the heading in the last substep
+        self._refresh()
+
+    # -- construction ---------------------------------------------------------------------------------
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, rng: np.random.Generator, *, sonar_noise: float = 0.0,
+                      sonar_rays: int = 1, physics_dt: float = 0.01) -> World:
+        """The world of a validated scenario (robots at their start poses, the map, obstacles, movers)."""
+        robots = [RobotSpec(r.name, r.params, r.start, r.goal) for r in scenario.robots]
+        return cls(robots, rng, obstacles=[(o.name, o.shape) for o in scenario.obstacles],
+                   movers=[m.to_mover() for m in scenario.movers], map=scenario.map,
+                   sonar_noise=sonar_noise, sonar_rays=sonar_rays, physics_dt=physics_dt)
+
+    @classmethod
+    def empty(cls, n_robots: int, rng: np.random.Generator | None = None, *, params: RobotParams = P3DX,
+              sonar_noise: float = 0.0, sonar_rays: int = 1, physics_dt: float = 0.01) -> World:
+        """``n_robots`` robots ``r1``, ``r2``, ... at (0, 0), (0, 1), ... m facing +x, nothing else."""
+        robots = [RobotSpec(f"r{k + 1}", params, (0.0, float(k), 0.0)) for k in range(n_robots)]
+        return cls(robots, np.random.default_rng(0) if rng is None else rng, sonar_noise=sonar_noise,
+                   sonar_rays=sonar_rays, physics_dt=physics_dt)
+
+    # -- queries --------------------------------------------------------------------------------------
+
+    def index_of(self, name: str) -> int:
+        """Index of the robot called ``name`` (KeyError if none)."""
+        return self._index[name]
+
+    def params(self, i: int) -> RobotParams:
+        """Robot i's model parameters."""
+        return self.robots[i].params
+
+    def stalled(self, i: int) -> bool:
+        """Is robot i touching something now (SIP stall bits)."""
+        return bool(self._stalled[i])
+
+    def stalled_flags(self) -> npt.NDArray[np.bool_]:
+        """(N,) stall flags of every robot."""
+        return self._stalled.copy()
+
+    def pose(self, i: int) -> tuple[float, float, float]:
+        """Robot i's true pose (x m, y m, th rad in [-pi, pi))."""
+        d = self.drive
+        return float(d.x[i]), float(d.y[i]), float(d.th[i])
+
+    def poses(self) -> FloatArray:
+        """(N, 3) true poses."""
+        return np.stack([self.drive.x, self.drive.y, self.drive.th], axis=1)
+
+    def velocity(self, i: int) -> tuple[float, float]:
+        """Robot i's wheel-level velocities (v m/s, w rad/s) after the acceleration limits.
+
+        Against an obstacle the wheels keep their speed (what the SIP reports) while the body does not
+        move; :attr:`ground_v` has the speed actually travelled.
+        """
+        return float(self.drive.v[i]), float(self.drive.w[i])
+
+    def sonar_ranges(self, i: int) -> FloatArray:
+        """Robot i's sonar ranges (m), one per transducer (16 for a P3-DX)."""
+        out: FloatArray = self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._geoms(),
+                                            self.radius, np.array([i], dtype=np.intp))[0]
+        return out
+
+    def all_sonar_ranges(self) -> FloatArray:
+        """(N, 16) sonar ranges (m) of every robot, in one vectorized cast."""
+        return self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._geoms(), self.radius)
+
+    def clearances(self) -> FloatArray:
+        """(N,) footprint to the nearest obstacle surface, static, map or mover (not robots), m.
+
+        Negative when overlapping. ``inf`` in a world with no obstacles.
+        """
+        d = self._D[:, : self._robot_col0]
+        if not d.shape[1]:
+            return np.full(self.n, np.inf)
+        out: FloatArray = d.min(axis=1)
+        return out
+
+    def clearance(self, i: int) -> float:
+        """Robot i's clearance (:meth:`clearances`)."""
+        return float(self.clearances()[i])
+
+    def robot_separation(self, i: int) -> float | None:
+        """Smallest footprint-to-footprint distance from robot i to another robot (None with one robot)."""
+        if self.n == 1:
+            return None
+        return float(self._D[i, self._robot_col0:].min())
+
+    def contact_count(self, i: int) -> int:
+        """Contacts robot i has had (each counted once, when it began)."""
+        return int(self._contact_counts[i])
+
+    def contact_counts(self) -> list[int]:
+        return [int(c) for c in self._contact_counts]
+
+    def in_contact_with(self, i: int) -> list[str]:
+        """Names of the objects robot i is in contact with now."""
+        return [self.object_names[j] for j in np.flatnonzero(self._in_contact[i])]
+
+    def mover_poses(self) -> list[MoverPose]:
+        """Every mover's current position and shape (world coordinates)."""
+        pos = self.movers.positions(self.t)
+        return [MoverPose(m.name, float(p[0]), float(p[1]), translate_shape(m.shape, float(p[0]), float(p[1])))
+                for m, p in zip(self.movers.movers, pos, strict=True)]
+
+    # -- commands outside the drive ------------------------------------------------------------------
+
+    def set_pose(self, i: int, x: float, y: float, th: float) -> None:
+        """SIM_SET_POSE: put robot i at a true pose; its velocities and command are kept. Overlaps allowed."""
+        self.drive.x[i], self.drive.y[i] = x, y
+        self.drive.th[i] = float(wrap_angle(np.array(th)))
+        self._refresh()
+
+    def reset_robot(self, i: int) -> None:
+        """SIM_RESET: back to the start pose, stopped, no command; limits kept."""
+        self.drive.reset(i, *self.robots[i].start)
+        self._refresh()
+
+    # -- simulation -----------------------------------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        """Advance simulated time by ``dt`` s in fixed substeps of ``physics_dt`` (remainder carried)."""
+        if dt < 0.0:
+            raise ValueError("dt must be >= 0")
+        total = self._carry + dt
+        n = int(total / self.physics_dt + 1e-9)
+        self._carry = max(total - n * self.physics_dt, 0.0)
+        for _ in range(n):
+            self._substep(self.physics_dt)
+
+    def _geoms(self) -> list[Geometry]:
+        return [self.static, self._mover_geom] if self._n_movers else [self.static]
+
+    def _place_movers(self, t: float) -> Geometry:
+        if not len(self.movers):
+            return self._mover_template
+        seg_i, circ_i, poly_i = self._mover_items
+        return self._mover_template.translated(self.movers.positions(t), seg_item=seg_i, circ_item=circ_i,
+                                               poly_item=poly_i)
+
+    def _distances(self, px: FloatArray, py: FloatArray, rx: FloatArray, ry: FloatArray,
+                   rows: npt.NDArray[np.intp] | None = None) -> FloatArray:
+        """Footprint clearances (len(px), objects) of the robots ``rows`` (default all) placed at (px, py)
+        to every static object, mover and robot, the robots being at (rx, ry)."""
+        r_rows = self.radius if rows is None else self.radius[rows]
+        parts = []
+        if self._n_static:
+            parts.append(self._static_dist.per_owner(px, py) - r_rows[:, None])
+        if self._n_movers:
+            parts.append(self._mover_dist.per_owner(px, py, self._mover_geom) - r_rows[:, None])
+        dr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :]) - r_rows[:, None] - self.radius
+        own = np.arange(self.n) if rows is None else rows
+        dr[np.arange(len(px)), own] = np.inf
+        parts.append(dr)
+        return np.concatenate(parts, axis=1) if len(parts) > 1 else dr
+
+    def _refresh(self) -> None:
+        """Recompute the distance matrix and contact flags after a pose changed outside a step."""
+        d = self.drive
+        self._D = self._distances(d.x, d.y, d.x, d.y)
+        self._track_contacts(self._D)
+
+    def _substep(self, dt: float) -> None:
+        t_new = self.t + dt
+        d = self.drive
+        if self._n_movers:
+            self._mover_geom = self._place_movers(t_new)
+            self._push_by_movers()
+        x, y = d.x.copy(), d.y.copy()
+        dx, dy = d.step(dt)
+        cx, cy = x + dx, y + dy
+        D = self._distances(cx, cy, cx, cy)
+        c1 = D.min(axis=1)
+        c0 = self._D.min(axis=1)
+        blocked = ((dx != 0.0) | (dy != 0.0)) & (c1 < 0.0) & (c1 < c0)
+        if blocked.any():
+            b = np.flatnonzero(blocked)
+            ox = np.where(blocked, x, cx)
+            oy = np.where(blocked, y, cy)
+            c0b = self._distances(x[b], y[b], ox, oy, b).min(axis=1)
+            floor = np.minimum(c0b, 0.0)
+            s = np.zeros(len(b))
+            cs = c1[b]
+            hi = np.ones(len(b))
+            for _ in range(4):
+                # secant between s = 0 (clearance c0b) and the last rejected fraction hi (clearance cs)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    trial = np.where(c0b > 0.0, hi * c0b / (c0b - cs), 0.0)
+                trial = np.clip(np.nan_to_num(trial) * (1.0 - _CUT_MARGIN), 0.0, 1.0)
+                px, py = x[b] + trial * dx[b], y[b] + trial * dy[b]
+                ct = self._distances(px, py, ox, oy, b).min(axis=1)
+                ok = ct >= floor - 1e-12
+                s = np.where(ok, trial, s)
+                if ok.all():
+                    break
+                hi = np.where(ok, hi, trial)
+                cs = np.where(ok, cs, ct)
+                if not (trial[~ok] > 0.0).any():
+                    break
+            cx[b] = x[b] + s * dx[b]
+            cy[b] = y[b] + s * dy[b]
+            D = self._distances(cx, cy, cx, cy)
+        c = np.cos(d.th - d.w * dt)
+        sn = np.sin(d.th - d.w * dt)
+        self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
+        d.x, d.y = cx, cy
+        self.t = t_new
+        self._D = D
+        self._track_contacts(D)
+
+    def _push_by_movers(self) -> None:
+        """Push robots out of movers that moved into them (module docstring); rare, so a plain loop."""
+        d = self.drive
+        dm = self._mover_dist.per_owner(d.x, d.y, self._mover_geom) - self.radius[:, None]
+        for i in np.flatnonzero(dm.min(axis=1) < 0.0):
+            k = int(np.argmin(dm[i]))
+            g = self._mover_geom
+            px, py = float(d.x[i]), float(d.y[i])
+            r = float(self.radius[i])
+            cands: list[tuple[float, float, float]] = []  # (distance, qx, qy) nearest surface points
+            for cx_, cy_, cr in g.circles[g.circ_owner == k]:
+                vx, vy = px - cx_, py - cy_
+                L = float(np.hypot(vx, vy)) or 1e-12
+                cands.append((abs(L - cr), cx_ + vx / L * cr, cy_ + vy / L * cr))
+            segs = g.segs[g.seg_owner == k]
+            if len(segs):
+                dist, qx, qy = point_segment_distance(np.array([px]), np.array([py]), segs)
+                j = int(np.argmin(dist[0]))
+                cands.append((float(dist[0, j]), float(qx[0, j]), float(qy[0, j])))
+            _, qx_, qy_ = min(cands)
+            inside = dm[i, k] + r < 0.0
+            nx, ny = (qx_ - px, qy_ - py) if inside else (px - qx_, py - qy_)
+            L = float(np.hypot(nx, ny))
+            if L < 1e-12:
+                nx, ny, L = np.cos(d.th[i]), np.sin(d.th[i]), 1.0
+            newx, newy = qx_ + nx / L * (r + _PUSH_GAP), qy_ + ny / L * (r + _PUSH_GAP)
+            rows = np.array([i], dtype=np.intp)
+            before = self._others_clearance(np.array([px]), np.array([py]), rows)
+            after = self._others_clearance(np.array([newx]), np.array([newy]), rows)
+            if after >= min(before, 0.0) - 1e-12:
+                d.x[i], d.y[i] = newx, newy
+
+    def _others_clearance(self, px: FloatArray, py: FloatArray, rows: npt.NDArray[np.intp]) -> float:
+        """Clearance of a robot at (px, py) to everything but the movers."""
+        D = self._distances(px, py, self.drive.x, self.drive.y, rows)
+        keep = np.r_[0 : self._n_static, self._robot_col0 : D.shape[1]]
+        return float(D[0, keep].min()) if len(keep) else float("inf")
+
+    def _track_contacts(self, D: FloatArray) -> None:
+        touch = D <= CONTACT_EPS
+        state = np.where(self._in_contact, D <= CONTACT_RELEASE, touch)
+        new = state & ~self._in_contact
+        if new.any():
+            for i, j in zip(*np.nonzero(new), strict=True):
+                self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
+                self._contact_counts[i] += 1
+        self._in_contact = state
+        self._stalled = np.asarray(touch.any(axis=1), dtype=bool)
