@@ -1,0 +1,90 @@
+"""``python -m emulator``: the MobileSim-compatible emulator (SPEC "python -m emulator")."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from arcos.params import P3DX
+from emulator.mapfile import MapError, load_map
+from emulator.scenario import ScenarioError, load_scenario
+from emulator.server import EmulatorServer, ServerConfig
+from emulator.world import RobotSpec, World
+
+__all__ = ["main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m emulator", description=__doc__)
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8101, help="first robot's TCP port; 0 picks free ports")
+    p.add_argument("--robots", type=int, default=None, help="N robots in an empty world (without --scenario)")
+    p.add_argument("--scenario", type=Path, help="scenario file (TOML): obstacles, movers, robot start poses")
+    p.add_argument("--map", type=Path, help="MobileSim .map file whose lines become walls")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated time runs this many times the wall clock")
+    p.add_argument("--sip-ms", type=int, default=100, help="SIP period in simulated ms (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random generator (sonar noise)")
+    p.add_argument("--sonar-noise", type=float, default=0.0, help="uniform sonar noise half-width in m")
+    p.add_argument("--sonar-rays", type=int, default=1, help="rays per sonar beam (1 = MobileSim's single ray)")
+    p.add_argument("--serial", action="store_true", help="serve each robot on a pseudo-terminal instead of TCP")
+    p.add_argument("--watchdog-warn", action="store_true", help="watchdog only warns (MobileSim) instead of stopping")
+    p.add_argument("--allow-sim-exit", action="store_true", help="honour SIM_EXIT (command 239)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log every session event")
+    return p
+
+
+def make_world(args: argparse.Namespace) -> World:
+    """The world the command line describes: a scenario or N robots, plus an optional map."""
+    rng = np.random.default_rng(args.seed)
+    extra_map = load_map(args.map) if args.map is not None else None
+    if args.scenario is not None:
+        sc = load_scenario(args.scenario)
+        robots = [RobotSpec(r.name, r.params, r.start, r.goal) for r in sc.robots]
+        obstacles = [(o.name, o.shape) for o in sc.obstacles]
+        movers = [m.to_mover() for m in sc.movers]
+        the_map = extra_map or sc.map
+    else:
+        n = args.robots or 1
+        robots = [RobotSpec(f"r{k + 1}", P3DX, (0.0, float(k), 0.0)) for k in range(n)]
+        obstacles, movers, the_map = [], [], extra_map
+    return World(robots, rng, obstacles=obstacles, movers=movers, map=the_map, sonar_noise=args.sonar_noise,
+                 sonar_rays=args.sonar_rays)
+
+
+async def serve(args: argparse.Namespace) -> int:
+    world = make_world(args)
+    cfg = ServerConfig(host=args.host, port=args.port, sip_ms=args.sip_ms, speed=args.speed,
+                       watchdog="warn" if args.watchdog_warn else "stop", allow_sim_exit=args.allow_sim_exit,
+                       serial=args.serial)
+    server = EmulatorServer(world, cfg)
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, server.stop, 0)
+    try:
+        for ep in await server.start():
+            print(ep.describe(), flush=True)
+        return await server.run()
+    finally:
+        await server.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        return asyncio.run(serve(args))
+    except (ScenarioError, MapError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2

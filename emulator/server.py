@@ -1,0 +1,347 @@
+"""The asyncio server that plays MobileSim's part: one TCP port (or pseudo-terminal) per robot (reference §8).
+
+``EmulatorServer`` owns a ``World`` and one ``RobotSession`` per robot, listens on consecutive ports from
+``port`` (8101, 8102, ...; port 0 picks free ports), and runs the world loop on a clock: the world is stepped
+every ``step_s`` of simulated time and every ``sip_ms`` each open session gets its SIP (with SIMSTAT when asked).
+``speed`` scales simulated time against the wall clock (``arcos.clock.ScaledClock``).
+
+Connections, as documented for users:
+
+* One client per robot at a time, as MobileSim. A second client that connects while the port is in use is
+  closed at once without a byte (MobileSim closes its listening socket instead, so such a client is refused;
+  for the client both mean "no robot here now").
+* After CLOSE, or when the client drops, the robot is stopped and the port takes the next client; odometry
+  starts at (0, 0, 0) for each new session while the true pose stays.
+* A client that connects and never completes the handshake is dropped after ``handshake_timeout_s`` of wall
+  time (MobileSim: 10 s); a client that sends nothing at all for ``idle_timeout_s`` of simulated time is
+  dropped (MobileSim only warns after 60 s), so that no client can block a port for ever. The watchdog stops
+  a silent client's robot long before that.
+* A client that stops reading cannot make the emulator queue SIPs for ever: when more than
+  ``write_buffer_limit`` bytes wait in its socket buffer, SIPs for it are dropped and counted; the other robots'
+  timing is unaffected because nothing ever waits on a socket.
+* With ``serial=True`` each robot is served on a pseudo-terminal instead (``robot <i> <name> serial on <dev>``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+from arcos.clock import Clock, ScaledClock
+from emulator.session import RobotSession
+from emulator.world import World
+
+__all__ = ["EmulatorServer", "Endpoint", "ServerConfig"]
+
+log = logging.getLogger("emulator.server")
+
+
+@dataclass(frozen=True, slots=True)
+class ServerConfig:
+    """Every behaviour switch of the server in one place (STYLE: h2's config object)."""
+
+    host: str = "127.0.0.1"
+    port: int = 8101
+    sip_ms: int = 100
+    speed: float = 1.0
+    step_s: float = 0.02  # simulated seconds per world step (physics substeps inside)
+    watchdog: Literal["stop", "warn"] = "stop"
+    allow_sim_exit: bool = False
+    serial: bool = False
+    handshake_timeout_s: float = 10.0  # wall seconds
+    idle_timeout_s: float = 60.0  # simulated seconds without any byte from the client
+    write_buffer_limit: int = 64 * 1024
+    max_catch_up_steps: int = 50  # after a stall, at most this many steps are run back to back
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    index: int  # 1-based, as printed
+    name: str
+    host: str
+    port: int  # 0 for serial
+    device: str = ""
+
+    def describe(self) -> str:
+        if self.device:
+            return f"robot {self.index} {self.name} serial on {self.device}"
+        return f"robot {self.index} {self.name} listening on {self.host}:{self.port}"
+
+
+@dataclass(slots=True)
+class PortStats:
+    accepted: int = 0
+    rejected_busy: int = 0
+    dropped_sips: int = 0
+    handshake_timeouts: int = 0
+    idle_timeouts: int = 0
+    sip_times: list[float] = field(default_factory=list)  # wall times of SIP writes (for jitter figures)
+
+
+class _Writer:
+    """Where a session's frames go: a TCP transport or a pty master fd."""
+
+    def __init__(self, transport: asyncio.Transport | None = None, fd: int = -1) -> None:
+        self.transport = transport
+        self.fd = fd
+
+    def buffered(self) -> int:
+        return self.transport.get_write_buffer_size() if self.transport is not None else 0
+
+    def write(self, data: bytes) -> None:
+        if self.transport is not None:
+            if not self.transport.is_closing():
+                self.transport.write(data)
+        elif self.fd >= 0:
+            with contextlib.suppress(BlockingIOError, OSError):
+                os.write(self.fd, data)
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
+
+
+class _Port:
+    """One robot's endpoint: its session and the connection currently attached to it."""
+
+    def __init__(self, server: EmulatorServer, session: RobotSession, name: str) -> None:
+        self.server = server
+        self.session = session
+        self.name = name
+        self.writer: _Writer | None = None
+        self.connected_wall = 0.0
+        self.last_rx_sim = 0.0
+        self.stats = PortStats()
+        self.keep_sip_times = False
+
+    def attach(self, writer: _Writer) -> bool:
+        if self.writer is not None:
+            self.stats.rejected_busy += 1
+            return False
+        self.writer = writer
+        self.stats.accepted += 1
+        self.connected_wall = time.monotonic()
+        self.last_rx_sim = self.server.world.t
+        self.session.connection_made()
+        return True
+
+    def detach(self, writer: _Writer) -> None:
+        if self.writer is writer:
+            self.writer = None
+            self.session.connection_lost()
+
+    def received(self, data: bytes) -> None:
+        w = self.writer
+        if w is None:
+            return
+        self.last_rx_sim = self.server.world.t
+        frames = self.session.data_received(data)
+        if frames:
+            w.write(b"".join(frames))
+        if self.session.closed:
+            if w.transport is not None:
+                w.close()  # MobileSim closes the socket on CLOSE; connection_lost detaches
+            else:
+                self.session.connection_lost()
+                self.session.connection_made()  # serial: the line stays, the next SYNC0 starts again
+
+    def tick(self, sonar_m: list[float] | None) -> None:
+        w = self.writer
+        if w is None:
+            return
+        frames = self.session.tick(sonar_m)
+        cfg = self.server.config
+        if not self.session.sync.in_session and w.transport is not None:
+            if time.monotonic() - self.connected_wall > cfg.handshake_timeout_s:
+                self.stats.handshake_timeouts += 1
+                log.info("%s: no handshake within %.0f s: closing", self.name, cfg.handshake_timeout_s)
+                w.close()
+                return
+        elif w.transport is not None and self.server.world.t - self.last_rx_sim > cfg.idle_timeout_s:
+            self.stats.idle_timeouts += 1
+            log.info("%s: nothing received for %.0f s: closing", self.name, cfg.idle_timeout_s)
+            w.close()
+            return
+        if not frames:
+            return
+        if w.buffered() > cfg.write_buffer_limit:
+            self.stats.dropped_sips += 1
+            return
+        w.write(b"".join(frames))
+        if self.keep_sip_times:
+            self.stats.sip_times.append(time.monotonic())
+
+
+class _TcpConnection(asyncio.Protocol):
+    def __init__(self, port: _Port) -> None:
+        self.port = port
+        self.writer: _Writer | None = None
+        self.attached = False
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        assert isinstance(transport, asyncio.Transport)
+        self.writer = _Writer(transport)
+        self.attached = self.port.attach(self.writer)
+        if not self.attached:
+            transport.close()
+            return
+        self.port.server.connections.add(transport)
+
+    def data_received(self, data: bytes) -> None:
+        if self.attached:
+            self.port.received(data)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if self.writer is not None and self.writer.transport is not None:
+            self.port.server.connections.discard(self.writer.transport)
+        if self.attached and self.writer is not None:
+            self.port.detach(self.writer)
+
+
+class EmulatorServer:
+    """The emulator: world + sessions + listeners + world loop. Use ``async with`` or start()/close()."""
+
+    def __init__(self, world: World, config: ServerConfig | None = None, clock: Clock | None = None) -> None:
+        self.world = world
+        self.config = config or ServerConfig()
+        self.clock: Clock = clock or ScaledClock(self.config.speed, start=world.t)
+        self.exit_code: int | None = None
+        self.connections: set[asyncio.Transport] = set()
+        self.endpoints: list[Endpoint] = []
+        self.steps_late = 0
+        self._servers: list[asyncio.Server] = []
+        self._ptys: list[tuple[int, int]] = []
+        self._loop_task: asyncio.Task[None] | None = None
+        self._stopped = asyncio.Event()
+        self.ports = [
+            _Port(self, RobotSession(world, i, sip_ms=self.config.sip_ms, watchdog=self.config.watchdog,
+                                     allow_sim_exit=self.config.allow_sim_exit, on_sim_exit=self._sim_exit),
+                  world.robots[i].name)
+            for i in range(world.n)
+        ]
+        self.on_step: list[Callable[[World], None]] = []  # called after every world step (the runner records)
+
+    # --- life cycle ------------------------------------------------------------------------------------
+
+    async def start(self) -> list[Endpoint]:
+        """Open every robot's endpoint and start the world loop; returns the endpoints in robot order."""
+        loop = asyncio.get_running_loop()
+        cfg = self.config
+        for i, port in enumerate(self.ports):
+            if cfg.serial:
+                self.endpoints.append(self._open_pty(i, port, loop))
+                continue
+            want = 0 if cfg.port == 0 else cfg.port + i
+            srv = await loop.create_server(lambda p=port: _TcpConnection(p), cfg.host, want)  # type: ignore[misc]
+            self._servers.append(srv)
+            got = srv.sockets[0].getsockname()[1]
+            self.endpoints.append(Endpoint(i + 1, port.name, cfg.host, got))
+        self._loop_task = asyncio.create_task(self._world_loop(), name="emulator-world")
+        return list(self.endpoints)
+
+    def _open_pty(self, i: int, port: _Port, loop: asyncio.AbstractEventLoop) -> Endpoint:
+        import tty
+
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._ptys.append((master, slave))
+        writer = _Writer(fd=master)
+        port.attach(writer)
+
+        def readable() -> None:
+            try:
+                data = os.read(master, 4096)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                data = b""
+            if data:
+                port.received(data)
+
+        loop.add_reader(master, readable)
+        return Endpoint(i + 1, port.name, "", 0, device=os.ttyname(slave))
+
+    async def run(self) -> int:
+        """Wait until stopped (stop(), SIM_EXIT when allowed); returns the exit code."""
+        await self._stopped.wait()
+        return self.exit_code or 0
+
+    def stop(self, exit_code: int = 0) -> None:
+        if self.exit_code is None:
+            self.exit_code = exit_code
+        self._stopped.set()
+
+    def _sim_exit(self, code: int) -> None:
+        asyncio.get_running_loop().call_later(self.clock.to_wall(1.5), self.stop, code)  # MobileSim: after 1.5 s
+
+    async def close(self) -> None:
+        """Stop the loop and close every listener, connection and pty (Server.close() alone leaves clients)."""
+        self._stopped.set()
+        if self._loop_task is not None:
+            self._loop_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._loop_task
+            self._loop_task = None
+        for srv in self._servers:
+            srv.close()
+        for t in list(self.connections):
+            t.close()
+        for srv in self._servers:
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(srv.wait_closed(), 2.0)
+        self._servers.clear()
+        loop = asyncio.get_running_loop()
+        for master, slave in self._ptys:
+            loop.remove_reader(master)
+            for fd in (master, slave):
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._ptys.clear()
+        await asyncio.sleep(0)
+
+    async def __aenter__(self) -> EmulatorServer:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+    # --- the world loop --------------------------------------------------------------------------------
+
+    async def _world_loop(self) -> None:
+        cfg = self.config
+        step = cfg.step_s
+        sip_s = cfg.sip_ms / 1000.0
+        world = self.world
+        next_t = self.clock.now()
+        next_sip = world.t + sip_s
+        while not self._stopped.is_set():
+            next_t += step
+            if self.clock.now() < next_t:
+                await self.clock.sleep_until(next_t)
+            elif self.clock.now() - next_t > step * cfg.max_catch_up_steps:
+                self.steps_late += 1
+                next_t = self.clock.now()  # too far behind: drop the backlog rather than spin
+            world.step(step)
+            for cb in self.on_step:
+                cb(world)
+            if world.t + 1e-9 >= next_sip:
+                next_sip += sip_s
+                self._send_sips()
+            if self.clock.now() >= next_t:
+                await asyncio.sleep(0)  # let connections run even when catching up
+
+    def _send_sips(self) -> None:
+        active = [p for p in self.ports if p.writer is not None]
+        if not active:
+            return
+        sonar = self.world.all_sonar_ranges()
+        for p in active:
+            p.tick([float(r) for r in sonar[p.session.index]])

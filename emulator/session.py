@@ -1,0 +1,353 @@
+"""One robot's protocol side: the ARCOS server end that MobileSim's EmulatePioneer plays (reference §3-§5, §8).
+
+A ``RobotSession`` is sans-IO like the protocol core: ``data_received(bytes)`` and ``tick()`` return the frames
+to send, and the server (``emulator.server``) writes them. It owns the handshake (``arcos.sync.RobotSync``),
+the command decoder, the odometry frame of the current client, the SIP contents, the SIM_STAT mode and the
+watchdog. The world (``emulator.world.World``) owns the physics; all times are the world's simulated time.
+
+Behaviour, as MobileSim unless said otherwise:
+
+* Every new client session starts with odometry at (0, 0, 0) while the true pose stays (§8), with the motors
+  disabled (as a real robot after OPEN; MobileSim's recording shows FLAGS 0x1E before ENABLE) and the sonar on.
+* SIPs are type 0x32 with all 16 sonar readings, positions as 16-bit counters of odometry ÷ DistConvFactor
+  (the client keeps 15 bits), the stall bits 0 and 8 set while in contact, FLAGS bit 0 for the motors and
+  bits 1-4 for the sonar, and MobileSim's trailing fields (DIGIN/DIGOUT 0xFF, temperature -127) (§5.1).
+* SIM_STAT 1 sends one SIMSTAT after the next SIP (as the recording shows), SIM_STAT 2 one before every SIP.
+* Watchdog (§4.3, pitfall 12): by default like a real robot: no packet for the watchdog time (2 s) holds the
+  robot stopped and the next command releases it; ``watchdog="warn"`` only logs, like MobileSim.
+* Command 62 is BATTERYINFO and is ignored (pitfall 16); SIM_EXIT is honoured only when allowed; every other
+  command this emulator does not implement is ignored with one log line per command number.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
+
+from arcos.codec import encode_robot_packet
+from arcos.commands import CommandPacket, decode_command
+from arcos.constants import Command
+from arcos.errors import ArcosError
+from arcos.framing import Framer, encode_frame
+from arcos.packets import ConfigPacket, RobotPacket, SimDevice, SimInfo, SimStat, Sip, SonarReading, SyncReply
+from arcos.params import RobotParams
+from arcos.sync import Closed, CommandReceived, HandshakeFailed, Opened, RobotSync, SessionStarted
+from arcos.units import Units, wrap_angle
+
+if TYPE_CHECKING:
+    from emulator.world import World
+
+__all__ = ["EMULATOR_NAME", "RobotSession", "SessionStats", "config_packet"]
+
+log = logging.getLogger("emulator.session")
+
+EMULATOR_NAME = "dcf2-emulator"  # the SYNC2 reply names the emulator honestly (issue 4)
+EMULATOR_VERSION = "0.1"
+RECEIVE_MAX_COUNT = 204  # MobileSim: 202 data bytes + 2 checksum (ClientPacketReceiver.h)
+_SIM_CTRL_SIMINFO = 6
+
+
+def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max: int, rot_vel_max: int,
+                  trans_accel: int, trans_decel: int, rot_accel: int, rot_decel: int) -> ConfigPacket:
+    """CONFIG as MobileSim writes it (§5.2), serial number "SIM" so ARIA treats us as a simulator (§8)."""
+    return ConfigPacket(
+        robot_type=params.robot_class, subtype=params.subtype, serial_number="SIM", four_mots=0,
+        rot_vel_top=9999, trans_vel_top=9999, rot_accel_top=9999, trans_accel_top=9999, pwm_max=400, name=name,
+        sip_cycle=min(sip_ms, 255), host_baud=0, aux1_baud=0, has_gripper=0, front_sonar=1, rear_sonar=1,
+        low_battery=0, rev_count=0, watchdog=round(params.watchdog_s * 1000), normal_mpacs=0, stall_val=0,
+        stall_count=0, joy_vel=0, joy_rot_vel=0, rot_vel_max=rot_vel_max, trans_vel_max=trans_vel_max,
+        rot_accel=rot_accel, rot_decel=rot_decel, rot_kp=0, rot_kv=0, rot_ki=0, trans_accel=trans_accel,
+        trans_decel=trans_decel, trans_kp=0, trans_kv=0, trans_ki=0, front_bumps=0, rear_bumps=0, has_charger=0,
+        sonar_cycle=0, reset_baud=2, gyro_type=0, drift_factor=0, aux2_baud=0, aux3_baud=0, ticks_mm=0,
+        shutdown_voltage=0, firmware_version="S.0", gyro_cw=0, gyro_ccw=0, kinematics_delay=0, lat_vel_top=9999,
+        lat_accel_top=9999, lat_vel_max=0, lat_accel=0, lat_decel=0, powerbot_charge_threshold=0,
+    )
+
+
+@dataclass(slots=True)
+class SessionStats:
+    """What one robot port has seen, for tests, logs and the reliability figures."""
+
+    sessions: int = 0
+    commands: int = 0
+    bad_commands: int = 0  # frames whose argument could not be decoded
+    ignored_commands: int = 0
+    sips_sent: int = 0
+    watchdog_stops: int = 0
+    handshake_failures: int = 0
+    ignored_numbers: set[int] = field(default_factory=set)
+
+
+class RobotSession:
+    """The protocol side of robot ``index`` of ``world``. One client at a time (see ``emulator.server``)."""
+
+    def __init__(self, world: World, index: int, *, sip_ms: int = 100, watchdog: Literal["stop", "warn"] = "stop",
+                 allow_sim_exit: bool = False, on_sim_exit: Callable[[int], None] | None = None) -> None:
+        self.world = world
+        self.index = index
+        self.params: RobotParams = world.params(index)
+        self.units = Units(self.params)
+        self.sip_ms = sip_ms
+        self.watchdog_mode = watchdog
+        self.allow_sim_exit = allow_sim_exit
+        self.on_sim_exit = on_sim_exit
+        self.stats = SessionStats()
+        self.identity = SyncReply(2, EMULATOR_NAME, self.params.robot_class, self.params.subtype)
+        self.framer = Framer(max_count=RECEIVE_MAX_COUNT)
+        self.sync = RobotSync(self.identity)
+        self.closed = False  # CLOSE received: the server ends the connection
+        self._odom_origin = (0.0, 0.0, 0.0)  # true pose at which the odometry reads (0, 0, 0)
+        self._sonar_on = True
+        self._sim_stat_mode = 0
+        self._sim_stat_once = False
+        self._bump_stall = 0
+        self._last_packet_t = 0.0
+        self._watchdog_tripped = False
+        self._config_limits = dict(
+            trans_vel_max=round(self.params.trans_vel_max_default * 1000),
+            rot_vel_max=round(math.degrees(self.params.rot_vel_max_default)),
+            trans_accel=round(self.params.trans_accel * 1000), trans_decel=round(self.params.trans_decel * 1000),
+            rot_accel=round(math.degrees(self.params.rot_accel)), rot_decel=round(math.degrees(self.params.rot_decel)),
+        )
+
+    # --- connection life cycle -------------------------------------------------------------------------
+
+    def connection_made(self) -> None:
+        """A new client connected: fresh framer and handshake."""
+        self.framer = Framer(max_count=RECEIVE_MAX_COUNT)
+        self.sync = RobotSync(self.identity)
+        self.closed = False
+        self._last_packet_t = self.world.t
+
+    def connection_lost(self) -> None:
+        """The client went away (CLOSE or a dropped connection): stop the robot, as a real one would."""
+        self.world.drive.stop(self.index)
+        self.world.drive.release(self.index)
+        self._sim_stat_mode = 0
+        self._sim_stat_once = False
+
+    @property
+    def open(self) -> bool:
+        """SIPs flowing."""
+        return self.sync.state.value == "open"
+
+    # --- input -----------------------------------------------------------------------------------------
+
+    def data_received(self, data: bytes) -> list[bytes]:
+        """Bytes from the client; returns frames to send (handshake replies, CONFIG, SIMINFO ...)."""
+        out: list[bytes] = []
+        now = self.world.t
+        for body in self.framer.feed(data):
+            try:
+                cmd = decode_command(body)
+            except ArcosError as e:
+                self.stats.bad_commands += 1
+                log.debug("robot %d: dropped command frame %s: %s", self.index, body.hex(" "), e)
+                continue
+            self._last_packet_t = now
+            if self._watchdog_tripped:
+                self._watchdog_tripped = False
+                self.world.drive.release(self.index)
+            for ev in self.sync.receive(cmd, now):
+                if isinstance(ev, SessionStarted):
+                    self._start_session()
+                elif isinstance(ev, CommandReceived):
+                    out += self._command(ev.command)
+                elif isinstance(ev, Closed):
+                    self.closed = True
+                elif isinstance(ev, Opened):
+                    pass
+                elif isinstance(ev, HandshakeFailed):
+                    self.stats.handshake_failures += 1
+            out += self.sync.data_to_send()
+            if self.closed:
+                break
+        return out
+
+    def _start_session(self) -> None:
+        self.stats.sessions += 1
+        x, y, th = self.world.pose(self.index)
+        self._odom_origin = (x, y, th)
+        self._sonar_on = True
+        self._sim_stat_mode = 0
+        self.world.drive.enable(self.index, False)
+        self.world.drive.release(self.index)
+
+    # --- output ----------------------------------------------------------------------------------------
+
+    def tick(self, sonar_m: list[float] | None) -> list[bytes]:
+        """Called once per SIP period by the server with this robot's 16 sonar ranges (m); returns frames."""
+        now = self.world.t
+        for ev in self.sync.poll(now):
+            if isinstance(ev, HandshakeFailed):
+                self.stats.handshake_failures += 1
+                log.info("robot %d: %s", self.index, ev.reason)
+        self._check_watchdog(now)
+        if not self.open:
+            return []
+        out: list[bytes] = []
+        if self._sim_stat_mode == 2:
+            out.append(self._frame(self.sim_stat()))
+        out.append(self._frame(self.sip(sonar_m)))
+        self.stats.sips_sent += 1
+        if self._sim_stat_once:
+            self._sim_stat_once = False
+            out.append(self._frame(self.sim_stat()))
+        return out
+
+    def _check_watchdog(self, now: float) -> None:
+        wd = self.params.watchdog_s
+        if not self.sync.in_session or wd <= 0 or self._watchdog_tripped:
+            return
+        if now - self._last_packet_t > wd:
+            self._watchdog_tripped = True
+            self.stats.watchdog_stops += 1
+            if self.watchdog_mode == "stop":
+                self.world.drive.hold(self.index)
+                log.info("robot %d: no packet for %.1f s: watchdog stop", self.index, wd)
+            else:
+                log.warning("robot %d: no packet for %.1f s (watchdog warning only)", self.index, wd)
+
+    @staticmethod
+    def _frame(p: RobotPacket) -> bytes:
+        return encode_frame(encode_robot_packet(p))
+
+    def odometry(self) -> tuple[float, float, float]:
+        """The pose in this client's odometry frame (SI)."""
+        x, y, th = self.world.pose(self.index)
+        ox, oy, oth = self._odom_origin
+        dx, dy = x - ox, y - oy
+        c, s = math.cos(oth), math.sin(oth)
+        return (c * dx + s * dy, -s * dx + c * dy, wrap_angle(th - oth))
+
+    def sip(self, sonar_m: list[float] | None) -> Sip:
+        u = self.units
+        x, y, th = self.odometry()
+        v, w = self.world.velocity(self.index)
+        left, right = u.wheels_raw(v, w)
+        stalled = self.world.stalled(self.index)
+        drive = self.world.drive
+        flags = (0x01 if drive.enabled[self.index] else 0) | (0x1E if self._sonar_on else 0)
+        sonar: tuple[SonarReading, ...] = ()
+        if self._sonar_on and sonar_m is not None:
+            sonar = tuple(SonarReading(i, u.range_raw(r)) for i, r in enumerate(sonar_m))
+        return Sip(
+            x=u.position_raw(x), y=u.position_raw(y), th=u.heading_raw(th), left_vel=left, right_vel=right,
+            battery=130, stall_bumpers=0x0101 if stalled else 0, control=0, flags=flags, compass=0, sonar=sonar,
+            grip_state=0, an_port=0, analog=0, digin=0xFF, digout=0xFF, battery_x10=130, charge_state=0,
+            rot_vel=u.rotvel_raw(w), fault_flags=0, lat_vel=0, temperature=-127, state_of_charge=0,
+        )
+
+    def sim_stat(self) -> SimStat:
+        x, y, th = self.world.pose(self.index)
+        step = self.sip_ms
+        return SimStat(flags=0, sim_interval=step, real_interval=step, last_interval=step,
+                       true_x=round(x * 1000), true_y=round(y * 1000), true_z=0, true_th=round(math.degrees(th)),
+                       gps_dop=-1)
+
+    # --- commands --------------------------------------------------------------------------------------
+
+    def _command(self, cmd: CommandPacket) -> list[bytes]:
+        self.stats.commands += 1
+        i, drive = self.index, self.world.drive
+        c = cmd.command
+        v = cmd.int_or(0)
+        if c == Command.PULSE:
+            return []
+        if c == Command.ENABLE:
+            drive.enable(i, v != 0)
+        elif c == Command.SONAR:
+            self._sonar_on = v != 0
+        elif c in (Command.VEL, ):
+            drive.set_vel(i, v / 1000.0)
+        elif c in (Command.RVEL, Command.ROTATE):
+            drive.set_rot_vel(i, math.radians(v))
+        elif c == Command.HEAD:
+            drive.set_heading(i, math.radians(v) + self._odom_origin[2])
+        elif c == Command.DHEAD:
+            drive.delta_heading(i, math.radians(v))
+        elif c == Command.MOVE:
+            drive.move(i, v / 1000.0)
+        elif c == Command.VEL2:
+            left, right = cmd.bytes_pair if cmd.value is not None else (0, 0)
+            div = self.params.vel2_divisor / 1000.0
+            drive.set_vel2(i, left * div, right * div)
+        elif c == Command.STOP:
+            drive.stop(i)
+        elif c == Command.ESTOP:
+            drive.estop(i)
+        elif c == Command.SETV:
+            drive.set_max_vel(i, v / 1000.0)
+            self._config_limits["trans_vel_max"] = abs(v)
+        elif c == Command.SETRV:
+            drive.set_max_rot_vel(i, math.radians(v))
+            self._config_limits["rot_vel_max"] = abs(v)
+        elif c == Command.SETA:
+            self._set_accel(v, drive.set_trans_accel, drive.set_trans_decel, "trans", 1000.0)
+        elif c == Command.SETRA:
+            self._set_accel(v, drive.set_rot_accel, drive.set_rot_decel, "rot", 180.0 / math.pi)
+        elif c == Command.SETO:
+            self._odom_origin = self.world.pose(i)
+        elif c == Command.BUMPSTALL:
+            self._bump_stall = v
+        elif c == Command.CONFIG:
+            return [self._frame(config_packet(self.params, EMULATOR_NAME, sip_ms=self.sip_ms, **self._config_limits))]
+        elif c == Command.SIM_SET_POSE and cmd.pose is not None:
+            odom = self.odometry()
+            px, py, pth = cmd.pose
+            self.world.set_pose(i, px / 1000.0, py / 1000.0, math.radians(pth))
+            self._keep_odometry(odom)
+        elif c == Command.SIM_RESET:
+            self.world.reset_robot(i)
+            self._odom_origin = self.world.pose(i)
+        elif c == Command.SIM_STAT:
+            if v == 1:
+                self._sim_stat_once = True
+            self._sim_stat_mode = 2 if v == 2 else 0
+        elif c == Command.SIM_MESSAGE:
+            log.info("robot %d: SIM_MESSAGE %r", i, (cmd.text or b"").decode("latin-1"))
+        elif c == Command.SIM_EXIT:
+            if self.allow_sim_exit and self.on_sim_exit is not None:
+                log.info("robot %d: SIM_EXIT %d", i, v)
+                self.on_sim_exit(v)
+            else:
+                self._ignore(c, "SIM_EXIT is not allowed (start the emulator with --allow-sim-exit)")
+        elif c == Command.SIM_CTRL and cmd.value == _SIM_CTRL_SIMINFO:
+            return [self._frame(self._sim_info())]
+        else:
+            self._ignore(c, "not implemented by this emulator")
+        return []
+
+    def _set_accel(self, v: int, accel: Callable[[int, float], None], decel: Callable[[int, float], None],
+                   key: str, per_si: float) -> None:
+        """SETA / SETRA: the sign selects acceleration (+) or deceleration (−) (pitfall 17)."""
+        if v > 0:
+            accel(self.index, v / per_si)
+            self._config_limits[f"{key}_accel"] = v
+        elif v < 0:
+            decel(self.index, -v / per_si)
+            self._config_limits[f"{key}_decel"] = -v
+
+    def _keep_odometry(self, odom: tuple[float, float, float]) -> None:
+        """After SIM_SET_POSE the odometry is unchanged (§3): move the origin so it still reads ``odom``."""
+        x, y, th = self.world.pose(self.index)
+        ox, oy, oth = odom
+        o_th = wrap_angle(th - oth)
+        c, s = math.cos(o_th), math.sin(o_th)
+        self._odom_origin = (x - (c * ox - s * oy), y - (s * ox + c * oy), o_th)
+
+    def _sim_info(self) -> SimInfo:
+        return SimInfo(EMULATOR_NAME, EMULATOR_VERSION, 0, (SimDevice("sonar", "sonar", 0, 1),))
+
+    def _ignore(self, number: int, why: str) -> None:
+        self.stats.ignored_commands += 1
+        if number not in self.stats.ignored_numbers:
+            self.stats.ignored_numbers.add(number)
+            try:
+                name = Command(number).name
+            except ValueError:
+                name = "unknown"
+            log.info("robot %d: command %d (%s) ignored: %s", self.index, number, name, why)
