@@ -311,47 +311,16 @@ def signed_distance(px: FloatArray, py: FloatArray, geom: Geometry, *, per_owner
     """Signed distance from points to the geometry's surfaces (negative inside a circle or closed shape).
 
     Returns (N,) the minimum over everything, or (N, n_owners) the minimum per owner (``inf`` where an
-    owner has no element) when ``per_owner``. Subtract a radius to get a circle's clearance.
+    owner has no element) when ``per_owner``. Inside a closed shape the value is minus the distance to the
+    nearest boundary of that shape's owner. Subtract a radius to get a circle's clearance.
     """
-    n = len(px)
+    per = OwnerDistance(geom).per_owner(px, py)
     if per_owner:
-        out = np.full((n, geom.n_owners), np.inf)
-    else:
-        out1 = np.full(n, np.inf)
-    if len(geom.segs):
-        d, _, _ = point_segment_distance(px, py, geom.segs)
-        if len(geom.poly_start):
-            inside = points_in_polygons(px, py, geom)
-            if inside.any():
-                # a closed shape's edge distance is negated for the points inside that shape
-                closed = geom.seg_poly >= 0
-                neg = np.zeros(d.shape, dtype=bool)
-                neg[:, closed] = inside[:, geom.seg_poly[closed]]
-                d = np.where(neg, -d, d)
-        if per_owner:
-            _min_into(out, d, geom.seg_owner)
-        else:
-            out1 = np.minimum(out1, d.min(axis=1))
-    if len(geom.circles):
-        dc = np.hypot(px[:, None] - geom.circles[None, :, 0], py[:, None] - geom.circles[None, :, 1])
-        dc = dc - geom.circles[None, :, 2]
-        if per_owner:
-            _min_into(out, dc, geom.circ_owner)
-        else:
-            out1 = np.minimum(out1, dc.min(axis=1))
-    return out if per_owner else out1
-
-
-def _min_into(out: FloatArray, d: FloatArray, owner: IntArray) -> None:
-    """out[:, owner[m]] = min(out[:, owner[m]], d[:, m]) for every column m (owners need not be sorted)."""
-    if len(owner) == 0:
-        return
-    order = np.argsort(owner, kind="stable")
-    so = owner[order]
-    starts = np.flatnonzero(np.r_[True, so[1:] != so[:-1]])
-    mins = np.minimum.reduceat(d[:, order], starts, axis=1)
-    cols = so[starts]
-    out[:, cols] = np.minimum(out[:, cols], mins)
+        return per
+    if per.shape[1] == 0:
+        return np.full(len(px), np.inf)
+    out: FloatArray = per.min(axis=1)
+    return out
 
 
 def point_in_shape(x: float, y: float, shape: Shape) -> bool:
@@ -372,20 +341,22 @@ class OwnerDistance:
         self.n_owners = geom.n_owners
         self._seg = _grouping(geom.seg_owner)
         self._circ = _grouping(geom.circ_owner)
+        self._poly = _grouping(geom.poly_owner)
 
     def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
         g = self.geom if geom is None else geom
         out = np.full((len(px), self.n_owners), np.inf)
         if len(g.segs):
             d, _, _ = point_segment_distance(px, py, g.segs)
+            _reduce_into(out, d, self._seg)
             if len(g.poly_start):
                 inside = points_in_polygons(px, py, g)
                 if inside.any():
-                    closed = g.seg_poly >= 0
-                    neg = np.zeros(d.shape, dtype=bool)
-                    neg[:, closed] = inside[:, g.seg_poly[closed]]
-                    d = np.where(neg, -d, d)
-            _reduce_into(out, d, self._seg)
+                    order, starts, cols, identity = self._poly
+                    ins = np.logical_or.reduceat(inside if identity else inside[:, order], starts, axis=1)
+                    neg = np.zeros(out.shape, dtype=bool)
+                    neg[:, cols] = ins
+                    out = np.where(neg, -out, out)
         if len(g.circles):
             dc = np.hypot(px[:, None] - g.circles[None, :, 0], py[:, None] - g.circles[None, :, 1])
             _reduce_into(out, dc - g.circles[None, :, 2], self._circ)
