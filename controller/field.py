@@ -135,7 +135,7 @@ def repulsive_magnitude(
     ``D_max > D_min`` must hold (true when ``D_max > 0`` and ``k_dmin < 1``).
     """
     ratio = (d_max_ - d_j) / (d_max_ - d_min_)
-    band = np.asarray(k_f)[:, None] * np.clip(ratio, 0.0, None)
+    band = np.asarray(k_f)[:, None] * np.maximum(ratio, 0.0)
     out: FloatArray = np.where(ratio > 1.0, f_max, band)
     return out
 
@@ -176,6 +176,8 @@ def escape_force(
     """
     f_tot = f_att + f_rep
     active = (f_tot * f_att).sum(axis=1) < 0.0
+    if not active.any():
+        return f_tot, np.zeros(f_rep.shape[0])
     rx, ry = f_rep[:, 0], f_rep[:, 1]
     if side == 0.0:
         cross = rx * f_att[:, 1] - ry * f_att[:, 0]
@@ -210,7 +212,7 @@ def angular_velocity(err: FloatArray, dt: float, w_max: float, rot_decel: float 
     limit: FloatArray | float = w_max
     if rot_decel is not None:
         limit = np.minimum(w_max, np.sqrt(2.0 * rot_decel * np.abs(err)))
-    out: FloatArray = np.clip(err / dt, -limit, limit)
+    out: FloatArray = np.maximum(np.minimum(err / dt, limit), np.negative(limit))
     return out
 
 

@@ -60,7 +60,7 @@ class PlannerConfig:
     e_r_max: float = 0.95  # E_r is clipped below 1 (eq. 13 finite and positive)
     pso: PsoSettings = field(default_factory=PsoSettings)
     bounds: PsoBounds = DEFAULT_BOUNDS
-    turn_first: bool = False  # eq. 4 as written (False) or advance along θ_{t+1} in the prediction
+    horizon_steps: int = 20  # eq. 4 applied this many times in the fitness (1: the paper's single step)
     fixed_params: Params = (3.0, 1.5, 10.0, 5.0, 0.3)  # k_r, k_v, k_f, Q, k_dmin: DVSF² and first warm start
     memory_s: float = 0.6  # s, obstacle memory length (ObstacleMemory)
     memory_thin: float = 0.03  # m, a new point this close to a remembered one replaces it
@@ -291,7 +291,7 @@ class _FieldPlanner:
             )
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
-            phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, turn_first=cfg.turn_first,
+            phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
             escape_side=self._side if cfg.escape else None,
         )
         params, fitness_value, evaluations = self._choose(fit)

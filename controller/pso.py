@@ -104,20 +104,27 @@ class PsoResult:
 
 
 def predict_position(
-    x: float, y: float, theta_t: float, v: FloatArray, w: FloatArray, dt: float, turn_first: bool = False
+    x: float, y: float, theta_t: float, v: FloatArray, w: FloatArray, dt: float, steps: int = 1
 ) -> tuple[FloatArray, FloatArray]:
-    """Eq. 4: ``x_{t+1} = x_t + v cos θ_t Δt``, ``y_{t+1} = y_t + v sin θ_t Δt``.
+    """Eq. 4 applied ``steps`` times with the particle's constant control (v, ω).
 
-    Eq. 4 moves along the current heading θ_t, so the predicted position does not depend on ω. With
-    ``turn_first`` the position is advanced along ``θ_{t+1} = θ_t + ω Δt`` (eq. 4's third row) instead,
-    which lets the fitness see the turn; the planner uses the paper's form by default.
+    One step is the paper's eq. 4: ``x_{t+1} = x_t + v cos θ_t Δt``, ``y_{t+1} = y_t + v sin θ_t Δt``,
+    ``θ_{t+1} = θ_t + ω Δt``. After n steps ``x_n = x_t + v Δt Σ_{i<n} cos(θ_t + i ω Δt)`` (likewise y).
+    A single step moves along the current heading, so it does not depend on ω at all; more steps let the
+    fitness see where the particle's turn leads (docs/planner.md explains the default).
     """
-    if turn_first:
-        heading = theta_t + np.asarray(w) * dt
-        step = np.asarray(v) * dt
-        return x + step * np.cos(heading), y + step * np.sin(heading)
-    step = np.asarray(v) * dt
-    return x + step * math.cos(theta_t), y + step * math.sin(theta_t)
+    v = np.asarray(v, dtype=np.float64)
+    step = v * dt
+    if steps == 1:
+        return x + step * math.cos(theta_t), y + step * math.sin(theta_t)
+    # Σ_{i<n} e^{j(θ + iα)} = e^{j(θ + (n−1)α/2)} · sin(nα/2) / sin(α/2), α = ωΔt (→ n as α → 0)
+    half = 0.5 * np.asarray(w, dtype=np.float64) * dt
+    s_half = np.sin(half)
+    small = np.abs(s_half) < 1e-9
+    gain = np.where(small, float(steps), np.sin(steps * half) / np.where(small, 1.0, s_half))
+    mid = theta_t + (steps - 1) * half
+    reach = step * gain
+    return x + reach * np.cos(mid), y + reach * np.sin(mid)
 
 
 def path_cost(xp: FloatArray, yp: FloatArray, goal: tuple[float, float]) -> FloatArray:
@@ -152,7 +159,7 @@ class CycleFitness:
     """
 
     __slots__ = (
-        "_geometry", "_goal", "_nearest", "_phi1", "_phi2", "_settings", "_state", "_turn_first", "escape_side",
+        "_geometry", "_goal", "_nearest", "_phi1", "_phi2", "_settings", "_state", "_steps", "escape_side",
     )
 
     def __init__(
@@ -168,7 +175,7 @@ class CycleFitness:
         phi1: float = 0.3,
         phi2: float = 0.7,
         m_nearest: int = 5,
-        turn_first: bool = False,
+        horizon_steps: int = 1,
         escape_side: float | None = None,
     ) -> None:
         self.escape_side = escape_side
@@ -176,7 +183,7 @@ class CycleFitness:
         self._goal = goal
         self._settings = settings
         self._phi1, self._phi2 = phi1, phi2
-        self._turn_first = turn_first
+        self._steps = horizon_steps
         self._geometry = obstacle_geometry(x, y, theta_t, points, settings.r_r)
         n = points.shape[0]
         if n > m_nearest:
@@ -201,7 +208,7 @@ class CycleFitness:
     def __call__(self, params: FloatArray) -> FloatArray:
         x, y, theta_t, _ = self._state
         v, w, _max_rep, _side = self.controls(params)
-        xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._turn_first)
+        xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._steps)
         return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
 

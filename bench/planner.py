@@ -1,0 +1,116 @@
+"""Planner benchmark: cycle compute time, a particles × iterations sweep, and pyswarms as a reference.
+
+Pinned to one core. Prints one JSON object on the last line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from controller.planner import Dcf2Planner, PlannerConfig
+from controller.pso import CycleFitness, ParticleSwarm, PsoSettings
+
+
+def _points(rng: np.random.Generator) -> np.ndarray:
+    """16 sonar-like endpoints around a robot at the origin, 0.4-3 m away."""
+    ang = np.linspace(-math.pi, math.pi, 16, endpoint=False)
+    r = rng.uniform(0.4, 3.0, 16)
+    return np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1)
+
+
+def _cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list[float]:
+    rng = np.random.default_rng(seed)
+    planner = Dcf2Planner((2.5, 2.0), config, rng)
+    pts = _points(rng)
+    times = []
+    for i in range(cycles):
+        t0 = time.perf_counter()
+        planner.step(0.0, 0.0, 0.01 * i, 0.3, pts)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def _pct(times: list[float]) -> dict[str, float]:
+    a = np.array(times) * 1e3
+    return {"p50_ms": float(np.percentile(a, 50)), "p99_ms": float(np.percentile(a, 99))}
+
+
+def _fitness(config: PlannerConfig) -> CycleFitness:
+    rng = np.random.default_rng(1)
+    return CycleFitness(
+        0.0, 0.0, 0.3, 0.3, (2.5, 2.0), _points(rng), config.field_settings(),
+        phi1=config.phi1, phi2=config.phi2, m_nearest=config.pso.m_nearest, horizon_steps=config.horizon_steps,
+    )
+
+
+def _ours(config: PlannerConfig, particles: int, iters: int, reps: int) -> float:
+    fit = _fitness(config)
+    swarm = ParticleSwarm(config.bounds, PsoSettings(particles=particles, iterations=iters), np.random.default_rng(2))
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        swarm.optimize(fit, None)
+    return (time.perf_counter() - t0) / reps
+
+
+def _pyswarms(config: PlannerConfig, particles: int, iters: int, reps: int) -> float | None:
+    try:
+        import logging
+
+        import pyswarms  # type: ignore[import-untyped]
+
+        logging.getLogger("pyswarms").setLevel(logging.ERROR)
+    except ImportError:
+        return None
+    fit = _fitness(config)
+    lo, hi = config.bounds.arrays()
+    opts = {"w": config.pso.w, "c1": config.pso.c1, "c2": config.pso.c2}
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        opt = pyswarms.single.GlobalBestPSO(n_particles=particles, dimensions=5, options=opts, bounds=(lo, hi))
+        opt.optimize(fit, iters=iters, verbose=False)
+    return (time.perf_counter() - t0) / reps
+
+
+def main() -> int:
+    pinned: Any = None
+    if hasattr(os, "sched_setaffinity"):
+        cpu = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpu})
+        pinned = cpu
+    config = PlannerConfig()
+    _cycle_times(config, 200)  # warm-up
+    default = _pct(_cycle_times(config, 3000))
+    sweep = []
+    for particles in (8, 16, 32):
+        for iters in (4, 8, 16):
+            cfg = PlannerConfig(pso=PsoSettings(particles=particles, iterations=iters))
+            sweep.append({"particles": particles, "iterations": iters, **_pct(_cycle_times(cfg, 500))})
+    p, it = config.pso.particles, config.pso.iterations
+    ours = _ours(config, p, it, 300)
+    ref = _pyswarms(config, p, it, 30)
+    result: dict[str, Any] = {
+        "benchmark": "planner",
+        "cpu": pinned,
+        "default": {"particles": p, "iterations": it, "sonar_points": 16, **default},
+        "budget_ms": 2.0,
+        "meets_budget": default["p99_ms"] <= 2.0,
+        "sweep": sweep,
+        "pso_only_ms": ours * 1e3,
+    }
+    if ref is None:
+        result["pyswarms"] = "not installed (pip install pyswarms)"
+    else:
+        result["pyswarms_ms"] = ref * 1e3
+        result["speedup_vs_pyswarms"] = ref / ours
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
