@@ -1,0 +1,866 @@
+"""The robot client: connect, keep the latest state in SI units, send commands (reference §4-§6).
+
+``connect_tcp`` / ``connect_serial`` open a transport, run the handshake with ``arcos.sync.ClientSync``
+(SYNC0-2, OPEN 1, CONFIG 1 and the wait for the CONFIG packet, §4.1-4.2), on serial the HOSTBAUD switch
+(§4.2 step 4), wait for the first SIP and return a connected ``RobotClient``; both work as ``async with``.
+
+Units: everything the client takes and returns is SI (m, m/s, rad, rad/s, s, V). Commands convert to robot
+units with Python's ``round`` (nearest, ties to even) and clamp to what the argument can carry:
+
+=====================  ==========================================  ==================================
+method                 wire                                        resolution
+=====================  ==========================================  ==================================
+set_vel(v)             VEL round(v·1000) mm/s                      1 mm/s
+set_rot_vel(w)         RVEL round(deg(w)) deg/s                    1 deg/s ≈ 0.0175 rad/s
+set_vel2(l, r)         VEL2 round(·1000/Vel2Divisor), ±127 each    Vel2Divisor mm/s (20)
+set_heading(th)        HEAD round(deg(th)) mod 360                 1 deg
+set_delta_heading(d)   DHEAD round(deg(d))                         1 deg
+move(d)                MOVE round(d·1000) mm                       1 mm
+set_trans_accel/decel  SETA +/−round(a·1000) mm/s²                 1 mm/s²
+set_rot_accel/decel    SETRA +/−round(deg(a)) deg/s²               1 deg/s²
+set_max_vel / rot      SETV mm/s, SETRV deg/s                      1 mm/s, 1 deg/s
+sim_set_pose(x,y,th)   SIM_SET_POSE round mm, mm, deg              1 mm, 1 deg
+=====================  ==========================================  ==================================
+
+Keep-alive: a PULSE goes out whenever nothing was sent for ``keepalive`` (0.5 s, §4.3). Lost connection: no
+SIP for ``lost_after`` seconds (8 s as ARIA) or the end of the stream marks the client lost: it tries to stop
+the robot (STOP, VEL 0, errors ignored), sets ``lost_event``, calls the ``on_lost`` callbacks, and every
+later (or pending) ``await`` on the client raises ``ConnectionLost``. Undecodable packets are counted and
+dropped. All timers run on the injected ``arcos.clock.Clock``.
+
+Freshness: ``state.sip_time`` is the clock time the SIP was decoded; ``client.state_age()`` (or
+``state.age(clock.now())``) says how old the state a callback is looking at is.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from collections import deque
+from collections.abc import Awaitable, Callable, Sequence
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any
+
+from arcos.clock import Clock, WallClock
+from arcos.codec import decode_robot_packet
+from arcos.commands import CommandPacket
+from arcos.constants import Command, PacketType
+from arcos.errors import ConnectError, ConnectionLost
+from arcos.framing import Framer
+from arcos.packets import ConfigPacket, RawPacket, RobotPacket, SimStat, Sip, SyncReply
+from arcos.params import P3DX, RobotParams, SonarPose, params_for
+from arcos.sync import ClientState, ClientSync, ClientSyncConfig
+from arcos.transport.base import Transport
+from arcos.transport.tcp import TcpTransport
+from arcos.units import PoseUnwrapper, Units, wrap_angle
+
+__all__ = [
+    "ClientStats",
+    "Identity",
+    "RobotClient",
+    "SimTruth",
+    "SonarEcho",
+    "StateSnapshot",
+    "connect_serial",
+    "connect_tcp",
+]
+
+log = logging.getLogger(__name__)
+
+KEEPALIVE = 0.5  # s, ARIA's stateReflectionRefreshTime (§4.3)
+LOST_AFTER = 8.0  # s, ARIA's connection timeout (§4.4)
+_RATE_WINDOW = 20  # SIPs in the measured-rate window
+_I16 = 32767
+
+
+def _clamp(v: int, lo: int, hi: int) -> int:
+    return lo if v < lo else hi if v > hi else v
+
+
+def _i16(v: float) -> int:
+    return _clamp(round(v), -_I16, _I16)
+
+
+# --- records ------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Identity:
+    """Who answered SYNC2 (§4.1 step 5)."""
+
+    name: str
+    robot_class: str
+    subtype: str
+
+
+@dataclass(frozen=True, slots=True)
+class SonarEcho:
+    """The latest reading of one transducer, SI.
+
+    ``range`` is measured from the transducer along its axis; ``robot_x/y`` is the echo's endpoint in the
+    robot frame, ``odom_x/y`` in the odometry frame at the pose of the SIP that carried it; ``received_at``
+    is that SIP's clock time; ``is_max_range`` means "nothing seen" (range at or beyond the sonar's maximum).
+    """
+
+    index: int
+    range: float
+    pose: SonarPose
+    robot_x: float
+    robot_y: float
+    odom_x: float
+    odom_y: float
+    received_at: float
+    is_max_range: bool
+
+
+@dataclass(frozen=True, slots=True)
+class SimTruth:
+    """The simulator's true pose from the last SIMSTAT (§5.6), SI."""
+
+    x: float
+    y: float
+    th: float
+    received_at: float
+    raw: SimStat
+
+
+@dataclass(frozen=True, slots=True)
+class ClientStats:
+    """Counters of the receive path."""
+
+    frames: int = 0
+    garbage_bytes: int = 0
+    bad_checksums: int = 0
+    bad_counts: int = 0
+    undecodable: int = 0
+    unknown_packets: int = 0
+    sonar_ignored: int = 0
+
+    @property
+    def dropped(self) -> int:
+        return self.bad_checksums + self.bad_counts + self.undecodable
+
+
+@dataclass(frozen=True, slots=True)
+class StateSnapshot:
+    """The robot's state after one SIP, SI units. Replaced (never mutated) on every SIP.
+
+    Pose ``x, y, th`` is odometric (x/y unwrapped, th in (-π, π]); ``v`` m/s, ``w`` rad/s (the SIP's ROTVEL
+    field when present, else from the wheel speeds, §6); ``sonar`` holds the latest reading of each
+    transducer (``None`` until one arrived), indexed by transducer number. ``sip_time`` is the clock time
+    this SIP was decoded and ``sip_rate`` the measured SIP rate (Hz).
+    """
+
+    x: float
+    y: float
+    th: float
+    v: float
+    w: float
+    left_vel: float
+    right_vel: float
+    battery: float
+    stall_bumpers: int
+    motors_enabled: bool
+    sonar_enabled: bool
+    sonar: tuple[SonarEcho | None, ...]
+    sip_count: int
+    sip_time: float
+    sip_rate: float
+    stats: ClientStats
+    sim: SimTruth | None = None
+    raw: Sip | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return (self.x, self.y, self.th)
+
+    @property
+    def left_stalled(self) -> bool:
+        return bool(self.stall_bumpers & 0x0001)
+
+    @property
+    def right_stalled(self) -> bool:
+        return bool(self.stall_bumpers & 0x0100)
+
+    @property
+    def stalled(self) -> bool:
+        return self.left_stalled or self.right_stalled
+
+    @property
+    def front_bumpers(self) -> int:
+        return (self.stall_bumpers >> 9) & 0x7F
+
+    @property
+    def rear_bumpers(self) -> int:
+        return (self.stall_bumpers >> 1) & 0x7F
+
+    def age(self, now: float) -> float:
+        """Seconds since this SIP arrived (pass ``clock.now()``)."""
+        return now - self.sip_time
+
+    def sonar_ranges(self) -> tuple[float | None, ...]:
+        return tuple(None if e is None else e.range for e in self.sonar)
+
+
+SipCallback = Callable[[StateSnapshot], object]
+LostCallback = Callable[[ConnectionLost], object]
+
+
+# --- the client ----------------------------------------------------------------------------------------------
+
+
+class RobotClient:
+    """A connected robot. Made by ``connect_tcp`` / ``connect_serial`` (or ``RobotClient(transport)`` and
+    ``await client.connect()``)."""
+
+    def __init__(self, transport: Transport, *, clock: Clock | None = None, lost_after: float = LOST_AFTER,
+                 keepalive: float = KEEPALIVE, sync_config: ClientSyncConfig | None = None,
+                 params: RobotParams | None = None, first_sip_timeout: float = 2.0,
+                 close_wait: float = 0.1, on_lost: LostCallback | None = None) -> None:
+        self.transport = transport
+        self.clock: Clock = clock or WallClock()
+        self.lost_after = lost_after
+        self.keepalive = keepalive
+        self.sync_config = sync_config or ClientSyncConfig()
+        self.first_sip_timeout = first_sip_timeout
+        self.close_wait = close_wait
+        self.params: RobotParams = params or P3DX
+        self._params_fixed = params is not None
+        self.units = Units(self.params)
+        self.identity: Identity | None = None
+        self.config: ConfigPacket | None = None
+        self.sync_reply: SyncReply | None = None
+        self._framer = Framer()
+        self._unwrapper = PoseUnwrapper(self.params)
+        self._reanchor = 0
+        self._state: StateSnapshot | None = None
+        self._sonar: list[SonarEcho | None] = [None] * len(self.params.sonar_poses)
+        self._sim: SimTruth | None = None
+        self._sip_times: deque[float] = deque(maxlen=_RATE_WINDOW)
+        self._sip_count = 0
+        self._undecodable = 0
+        self._unknown = 0
+        self._sonar_ignored = 0
+        self._last_sip_time = 0.0
+        self._last_send = 0.0
+        self._handshaking = True
+        self._hs_queue: asyncio.Queue[RobotPacket | None] = asyncio.Queue()
+        self._sip_waiters: list[asyncio.Future[StateSnapshot]] = []
+        self._simstat_waiters: list[asyncio.Future[SimTruth]] = []
+        self._sip_callbacks: list[SipCallback] = []
+        self._lost_callbacks: list[LostCallback] = [on_lost] if on_lost else []
+        self._packet_callbacks: list[Callable[[RobotPacket], object]] = []
+        self.lost_event = asyncio.Event()
+        self.lost_error: ConnectionLost | None = None
+        self._closing = False
+        self._closed = False
+        self._connected = False
+        self._reader_task: asyncio.Task[None] | None = None
+        self._watch_task: asyncio.Task[None] | None = None
+        self._aux_tasks: set[asyncio.Task[None]] = set()
+        self.pulses_sent = 0
+        self.commands_sent = 0
+        self.baud_switched_to: int | None = None
+
+    # --- connecting ----------------------------------------------------------------------------------------
+
+    async def connect(self, *, timeout: float = 10.0, switch_to_baud: int | None = None,
+                      serial_preamble: bool = False) -> None:
+        """Handshake, CONFIG, (serial) HOSTBAUD switch, first SIP. ``timeout`` is in clock seconds overall;
+        raises ConnectError and leaves the transport closed on failure."""
+        self._reader_task = asyncio.create_task(self._reader(), name="arcos-client-reader")
+        try:
+            wall = self.clock.to_wall(timeout)
+            try:
+                async with asyncio.timeout(wall):
+                    if serial_preamble:
+                        await self._serial_preamble()
+                    await self._handshake()
+                    if switch_to_baud is not None:
+                        await self._switch_baud(switch_to_baud)
+                    await self._await_first_sip()
+            except TimeoutError:
+                raise ConnectError("timeout", f"connection not made within {timeout:.1f} s") from None
+        except BaseException:
+            await self._shutdown_tasks()
+            self.transport.close()
+            await self.transport.wait_closed()
+            raise
+        self._connected = True
+        self._last_send = self.clock.now()
+        self._watch_task = asyncio.create_task(self._watch(), name="arcos-client-watch")
+
+    async def _serial_preamble(self) -> None:
+        """ARIA on serial: the raw radio-modem text ``WMS2\\r``, then drain input for two cycles (§4.1)."""
+        await self.transport.write(b"WMS2\r")
+        await self.clock.sleep(0.2)
+        while not self._hs_queue.empty():
+            self._hs_queue.get_nowait()
+
+    async def _next_handshake_packet(self, deadline: float | None) -> RobotPacket | bool | None:
+        """The next packet, ``None`` at EOF, or ``False`` when ``deadline`` (clock) passed first."""
+        if not self._hs_queue.empty():
+            return self._hs_queue.get_nowait()
+        getter = asyncio.ensure_future(self._hs_queue.get())
+        if deadline is None:
+            return await getter
+        sleeper = asyncio.ensure_future(self.clock.sleep_until(deadline))
+        try:
+            await asyncio.wait((getter, sleeper), return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            sleeper.cancel()
+            if not getter.done():
+                getter.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await sleeper
+        if getter.done() and not getter.cancelled():
+            return getter.result()
+        return False
+
+    async def _flush(self, frames: Sequence[bytes]) -> None:
+        if frames:
+            await self._write(b"".join(frames))
+
+    async def _handshake(self) -> None:
+        sync = ClientSync(self.sync_config)
+        sync.start(self.clock.now())
+        while not sync.done:
+            await self._flush(sync.data_to_send())
+            got = await self._next_handshake_packet(sync.next_deadline)
+            now = self.clock.now()
+            if got is None:
+                reason = "no sync reply" if sync.identity is None and sync.state is ClientState.SYNC0 else \
+                    "bad replies"
+                raise ConnectError(reason, "the robot closed the connection during the handshake")
+            if got is not False:
+                assert not isinstance(got, bool)
+                sync.receive(got, now)
+            sync.poll(now)
+        await self._flush(sync.data_to_send())
+        if sync.state is ClientState.FAILED:
+            raise sync.error or ConnectError("bad replies", "handshake failed")
+        reply = sync.identity
+        assert reply is not None
+        self.sync_reply = reply
+        self.identity = Identity(reply.name or "", reply.robot_class or "", (reply.subtype or "").lower())
+        self.config = sync.packet_config
+        if not self._params_fixed:
+            try:
+                self._set_params(params_for(self.identity.subtype))
+            except Exception:  # unknown subtype: keep the p3dx defaults
+                log.warning("unknown robot subtype %r; using p3dx parameters", self.identity.subtype)
+        self._handshaking = False
+        # Packets that came after OPEN (SIPs) and anything still queued: process them in order now.
+        for p in sync.early_packets:
+            self._dispatch(p)
+        while not self._hs_queue.empty():
+            q = self._hs_queue.get_nowait()
+            if q is None:
+                raise ConnectError("bad replies", "the robot closed the connection after the handshake")
+            self._dispatch(q)
+
+    def _set_params(self, params: RobotParams) -> None:
+        self.params = params
+        self.units = Units(params)
+        self._unwrapper = PoseUnwrapper(params)
+        self._sonar = [None] * len(params.sonar_poses)
+
+    async def _await_first_sip(self) -> None:
+        if self._state is not None:
+            return
+        try:
+            await self.wait_sip(self.first_sip_timeout)
+        except TimeoutError:
+            raise ConnectError("bad replies", f"no SIP within {self.first_sip_timeout:.1f} s of OPEN") from None
+
+    async def _switch_baud(self, baud: int) -> None:
+        """HOSTBAUD (§4.2 step 4, §9): only on serial, when CONFIG's reset_baud is 2 and ``baud`` is higher."""
+        from arcos.transport.serial import baud_code
+
+        tr: Any = self.transport
+        cfg = self.config
+        current = int(getattr(tr, "baud", 0))
+        if not hasattr(tr, "set_baud") or cfg is None or cfg.reset_baud != 2 or baud <= current:
+            return
+        code = baud_code(baud)
+        await self.send(CommandPacket.build(Command.HOSTBAUD, code))
+        await tr.drain()
+        await self.clock.sleep(0.01)
+        tr.set_baud(baud)
+        self._framer.reset()
+        await self.clock.sleep(0.01)
+        marker = self._framer.stats.frames
+        await self.send(CommandPacket.build(Command.PULSE))
+        deadline = self.clock.now() + 0.9
+        while self.clock.now() < deadline:
+            if self._framer.stats.frames > marker:
+                self.baud_switched_to = baud
+                log.info("serial link switched to %d baud", baud)
+                return
+            await self.clock.sleep(0.02)
+        log.warning("no packet at %d baud; falling back to %d", baud, current)
+        tr.set_baud(current)
+        self._framer.reset()
+
+    # --- receiving -----------------------------------------------------------------------------------------
+
+    async def _reader(self) -> None:
+        tr = self.transport
+        framer = self._framer
+        try:
+            while True:
+                try:
+                    data = await tr.read(timeout=max(1.0, self.clock.to_wall(self.lost_after)))
+                except TimeoutError:
+                    continue  # silence is judged by the watchdog task on the injected clock
+                if not data:
+                    break
+                for body in framer.feed(data):
+                    try:
+                        pkt = decode_robot_packet(body)
+                    except Exception:  # never let a bad packet kill the client
+                        self._undecodable += 1
+                        continue
+                    if self._handshaking:
+                        self._hs_queue.put_nowait(pkt)
+                    else:
+                        self._dispatch(pkt)
+        except (OSError, asyncio.IncompleteReadError):
+            pass
+        if self._handshaking:
+            self._hs_queue.put_nowait(None)
+        elif not self._closing:
+            await self._go_lost("the robot closed the connection")
+
+    def _dispatch(self, pkt: RobotPacket) -> None:
+        if isinstance(pkt, Sip):
+            self._on_sip(pkt)
+        elif isinstance(pkt, SimStat):
+            self._on_simstat(pkt)
+        elif isinstance(pkt, ConfigPacket):
+            self.config = pkt
+        elif isinstance(pkt, RawPacket):
+            if pkt.ptype in (PacketType.RESET_NOTICE, PacketType.RESET_NOTICE_DATA) and not self._closing:
+                t = asyncio.get_running_loop().create_task(self._go_lost("the robot's microcontroller reset"))
+                self._aux_tasks.add(t)
+                t.add_done_callback(self._aux_tasks.discard)
+            else:
+                self._unknown += 1
+        for cb in self._packet_callbacks:
+            cb(pkt)
+
+    def _stats(self) -> ClientStats:
+        s = self._framer.stats
+        return ClientStats(s.frames, s.garbage_bytes, s.bad_checksums, s.bad_counts, self._undecodable,
+                           self._unknown, self._sonar_ignored)
+
+    def _on_sip(self, sip: Sip) -> None:
+        now = self.clock.now()
+        u = self.units
+        p = self.params
+        if self._reanchor > 0:
+            self._reanchor -= 1
+            self._unwrapper.reset()
+        x, y = self._unwrapper.update(sip.x, sip.y)
+        th = u.heading_rad(sip.th)
+        left, right = u.wheel_mps(sip.left_vel), u.wheel_mps(sip.right_vel)
+        w = u.rotvel_radps(sip.rot_vel) if sip.rot_vel is not None else u.rotvel_from_wheels(sip.left_vel,
+                                                                                                sip.right_vel)
+        if sip.sonar:
+            c, s = math.cos(th), math.sin(th)
+            poses = p.sonar_poses
+            max_r = p.sonar_max_range - 1e-6
+            sonar = self._sonar
+            for r in sip.sonar:
+                i = r.number
+                if i >= len(poses):
+                    self._sonar_ignored += 1
+                    continue
+                sp = poses[i]
+                rng = u.range_m(r.range)
+                rx = sp.x + rng * math.cos(sp.th)
+                ry = sp.y + rng * math.sin(sp.th)
+                sonar[i] = SonarEcho(i, rng, sp, rx, ry, x + c * rx - s * ry, y + s * rx + c * ry, now,
+                                     rng >= max_r)
+        self._sip_count += 1
+        times = self._sip_times
+        times.append(now)
+        rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
+        battery = (sip.battery_x10 if sip.battery_x10 else sip.battery) / 10.0
+        st = StateSnapshot(x, y, th, (left + right) / 2.0, w, left, right, battery, sip.stall_bumpers,
+                           sip.motors_enabled, sip.sonar_enabled, tuple(self._sonar), self._sip_count, now,
+                           rate, self._stats(), self._sim, sip)
+        self._state = st
+        self._last_sip_time = now
+        if self._sip_waiters:
+            waiters, self._sip_waiters = self._sip_waiters, []
+            for f in waiters:
+                if not f.done():
+                    f.set_result(st)
+        for cb in self._sip_callbacks:
+            cb(st)
+
+    def _on_simstat(self, s: SimStat) -> None:
+        truth = SimTruth(s.true_x / 1000.0, s.true_y / 1000.0, wrap_angle(math.radians(s.true_th)),
+                         self.clock.now(), s)
+        self._sim = truth
+        if self._simstat_waiters:
+            waiters, self._simstat_waiters = self._simstat_waiters, []
+            for f in waiters:
+                if not f.done():
+                    f.set_result(truth)
+
+    # --- watchdog: keep-alive and lost connection ----------------------------------------------------------
+
+    async def _watch(self) -> None:
+        clock = self.clock
+        while not self._closing and self.lost_error is None:
+            now = clock.now()
+            if self.lost_after > 0 and now - self._last_sip_time >= self.lost_after:
+                await self._go_lost(f"no SIP for {now - self._last_sip_time:.2f} s")
+                return
+            if now - self._last_send >= self.keepalive:
+                try:
+                    await self._write(CommandPacket(Command.PULSE).encode())
+                    self.pulses_sent += 1
+                except ConnectionLost:
+                    return
+            nxt = self._last_send + self.keepalive
+            if self.lost_after > 0:
+                nxt = min(nxt, self._last_sip_time + self.lost_after)
+            await clock.sleep_until(max(nxt, clock.now() + 0.001))
+
+    async def _go_lost(self, why: str) -> None:
+        if self.lost_error is not None or self._closing:
+            return
+        err = ConnectionLost(why)
+        self.lost_error = err
+        log.warning("connection lost: %s", why)
+        with contextlib.suppress(Exception):  # try to stop the robot; it may not hear us
+            async with asyncio.timeout(0.5):
+                await self.transport.write(CommandPacket(Command.STOP).encode()
+                                           + CommandPacket.build(Command.VEL, 0).encode()
+                                           + CommandPacket.build(Command.RVEL, 0).encode())
+        self.lost_event.set()
+        for waiters in (self._sip_waiters, self._simstat_waiters):
+            for f in waiters:
+                if not f.done():
+                    f.set_exception(ConnectionLost(why))
+            waiters.clear()
+        for cb in self._lost_callbacks:
+            try:
+                cb(err)
+            except Exception:
+                log.exception("on_lost callback failed")
+
+    # --- public: state -------------------------------------------------------------------------------------
+
+    @property
+    def state(self) -> StateSnapshot:
+        """The latest state (after ``connect`` there always is one). Raises ConnectionLost once lost."""
+        if self.lost_error is not None:
+            raise ConnectionLost(str(self.lost_error))
+        st = self._state
+        if st is None:
+            raise ConnectionLost("no SIP received yet")
+        return st
+
+    @property
+    def last_state(self) -> StateSnapshot | None:
+        """The latest state even after the connection was lost (None before the first SIP)."""
+        return self._state
+
+    @property
+    def sim_truth(self) -> SimTruth | None:
+        return self._sim
+
+    @property
+    def stats(self) -> ClientStats:
+        return self._stats()
+
+    @property
+    def is_lost(self) -> bool:
+        return self.lost_error is not None
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected and self.lost_error is None and not self._closing
+
+    def state_age(self) -> float:
+        """Clock seconds since the last SIP."""
+        return self.clock.now() - self._last_sip_time
+
+    @property
+    def config_values(self) -> dict[str, int | str]:
+        return self.config.present() if self.config is not None else {}
+
+    def on_sip(self, callback: SipCallback) -> Callable[[], None]:
+        """Call ``callback(state)`` after every SIP (in the event loop; keep it short). Returns an
+        unsubscribe function."""
+        self._sip_callbacks.append(callback)
+        return lambda: self._sip_callbacks.remove(callback)
+
+    def on_lost(self, callback: LostCallback) -> None:
+        self._lost_callbacks.append(callback)
+
+    def on_packet(self, callback: Callable[[RobotPacket], object]) -> None:
+        """Every decoded packet after the handshake (SIPs included), e.g. for laser or IO packets."""
+        self._packet_callbacks.append(callback)
+
+    async def _wait(self, waiters: list[Any], timeout: float | None) -> Any:
+        if self.lost_error is not None:
+            raise ConnectionLost(str(self.lost_error))
+        fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        waiters.append(fut)
+        try:
+            if timeout is None:
+                return await fut
+            async with asyncio.timeout(self.clock.to_wall(timeout)):
+                return await fut
+        finally:
+            if fut in waiters:
+                waiters.remove(fut)
+
+    async def wait_sip(self, timeout: float | None = None) -> StateSnapshot:
+        """The state after the next SIP. TimeoutError after ``timeout`` clock seconds; ConnectionLost."""
+        st: StateSnapshot = await self._wait(self._sip_waiters, timeout)
+        return st
+
+    async def wait_lost(self) -> ConnectionLost:
+        await self.lost_event.wait()
+        assert self.lost_error is not None
+        return self.lost_error
+
+    # --- public: commands ----------------------------------------------------------------------------------
+
+    async def _write(self, data: bytes) -> None:
+        if self.lost_error is not None:
+            raise ConnectionLost(str(self.lost_error))
+        if self._closed:
+            raise ConnectionLost("the client is closed")
+        try:
+            await self.transport.write(data)
+        except (OSError, TimeoutError) as e:
+            await self._go_lost(f"write failed: {e!r}")
+            raise ConnectionLost(str(self.lost_error)) from e
+        self._last_send = self.clock.now()
+
+    async def send(self, *commands: CommandPacket) -> None:
+        """Send command packets (one write)."""
+        frames = b"".join(c.encode() for c in commands)
+        self.commands_sent += len(commands)
+        await self._write(frames)
+
+    async def _int(self, command: Command, value: int | None = None) -> None:
+        await self.send(CommandPacket.build(command, value))
+
+    async def enable_motors(self) -> None:
+        await self._int(Command.ENABLE, 1)
+
+    async def disable_motors(self) -> None:
+        await self._int(Command.ENABLE, 0)
+
+    async def sonar_on(self) -> None:
+        await self._int(Command.SONAR, 1)
+
+    async def sonar_off(self) -> None:
+        await self._int(Command.SONAR, 0)
+
+    async def set_vel(self, v: float) -> None:
+        """Translational velocity, m/s (VEL, mm/s)."""
+        await self._int(Command.VEL, _i16(v * 1000.0))
+
+    async def set_rot_vel(self, w: float) -> None:
+        """Rotational velocity, rad/s (RVEL, whole deg/s)."""
+        await self._int(Command.RVEL, _i16(math.degrees(w)))
+
+    async def drive(self, v: float, w: float) -> None:
+        """VEL and RVEL in one write: the controller's per-cycle command."""
+        await self.send(CommandPacket.build(Command.VEL, _i16(v * 1000.0)),
+                        CommandPacket.build(Command.RVEL, _i16(math.degrees(w))))
+
+    async def set_vel2(self, left: float, right: float) -> None:
+        """Wheel velocities, m/s (VEL2: high byte left, low byte right, units of Vel2Divisor mm/s)."""
+        div = self.params.vel2_divisor
+        lb = _clamp(round(left * 1000.0 / div), -127, 127)
+        rb = _clamp(round(right * 1000.0 / div), -127, 127)
+        await self.send(CommandPacket.two_bytes(Command.VEL2, lb, rb))
+
+    async def set_heading(self, th: float) -> None:
+        """Turn to an absolute odometric heading, rad (HEAD, 0-359 deg)."""
+        await self._int(Command.HEAD, round(math.degrees(th)) % 360)
+
+    async def set_delta_heading(self, dth: float) -> None:
+        """Turn by ``dth`` rad from the current heading (DHEAD, deg)."""
+        await self._int(Command.DHEAD, _i16(math.degrees(dth)))
+
+    async def move(self, distance: float) -> None:
+        """Drive ``distance`` m forward (negative: back) at the SETV speed (MOVE, mm)."""
+        await self._int(Command.MOVE, _i16(distance * 1000.0))
+
+    async def stop(self) -> None:
+        await self.send(CommandPacket(Command.STOP))
+
+    async def estop(self) -> None:
+        await self.send(CommandPacket(Command.ESTOP))
+
+    async def set_trans_accel(self, a: float) -> None:
+        """m/s² (SETA +mm/s²)."""
+        await self._int(Command.SETA, _clamp(round(abs(a) * 1000.0), 0, _I16))
+
+    async def set_trans_decel(self, a: float) -> None:
+        """m/s² (SETA −mm/s²)."""
+        await self._int(Command.SETA, -_clamp(round(abs(a) * 1000.0), 0, _I16))
+
+    async def set_rot_accel(self, a: float) -> None:
+        """rad/s² (SETRA +deg/s²)."""
+        await self._int(Command.SETRA, _clamp(round(math.degrees(abs(a))), 0, _I16))
+
+    async def set_rot_decel(self, a: float) -> None:
+        """rad/s² (SETRA −deg/s²)."""
+        await self._int(Command.SETRA, -_clamp(round(math.degrees(abs(a))), 0, _I16))
+
+    async def set_max_vel(self, v: float) -> None:
+        """m/s (SETV mm/s; also the MOVE speed)."""
+        await self._int(Command.SETV, _clamp(round(abs(v) * 1000.0), 0, _I16))
+
+    async def set_max_rot_vel(self, w: float) -> None:
+        """rad/s (SETRV deg/s; also the HEAD/DHEAD speed)."""
+        await self._int(Command.SETRV, _clamp(round(math.degrees(abs(w))), 0, _I16))
+
+    async def reset_odometry(self) -> None:
+        """SETO: the robot zeroes its odometry. The unwrapper re-anchors on the next two SIPs (one may have
+        been in flight), so the pose reads (0, 0, 0) from the first SIP after the robot acted on SETO."""
+        await self.send(CommandPacket(Command.SETO))
+        self._reanchor = 2
+
+    async def sim_set_pose(self, x: float, y: float, th: float) -> None:
+        """Simulator: move the true pose to (x m, y m, th rad); odometry is unchanged."""
+        await self.send(CommandPacket.sim_set_pose(round(x * 1000.0), round(y * 1000.0),
+                                                   round(math.degrees(wrap_angle(th)))))
+
+    async def sim_reset(self) -> None:
+        await self.send(CommandPacket(Command.SIM_RESET))
+
+    async def sim_stat(self, mode: int) -> None:
+        """SIM_STAT: 1 one SIMSTAT, 2 one before every SIP, 0 stop (the true pose lands in ``sim_truth``)."""
+        await self._int(Command.SIM_STAT, mode)
+
+    async def request_sim_truth(self, timeout: float = 1.0) -> SimTruth:
+        """SIM_STAT 1 and wait for the SIMSTAT reply."""
+        fut_wait = asyncio.ensure_future(self._wait(self._simstat_waiters, timeout))
+        await asyncio.sleep(0)
+        try:
+            await self.sim_stat(1)
+        except BaseException:
+            fut_wait.cancel()
+            raise
+        truth: SimTruth = await fut_wait
+        return truth
+
+    async def sim_message(self, text: str) -> None:
+        await self.send(CommandPacket.build(Command.SIM_MESSAGE, text))
+
+    # --- disconnecting -------------------------------------------------------------------------------------
+
+    async def _shutdown_tasks(self) -> None:
+        me = asyncio.current_task()
+        for t in (self._watch_task, self._reader_task, *self._aux_tasks):
+            if t is not None and t is not me and not t.done():
+                t.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await t
+
+    async def close(self) -> None:
+        """Disconnect as ARIA does (§4.4): ENABLE 0, a short wait, CLOSE 1, close the transport."""
+        if self._closed:
+            return
+        self._closing = True
+        if self._connected and self.lost_error is None:
+            with contextlib.suppress(Exception):
+                async with asyncio.timeout(max(1.0, self.clock.to_wall(2 * self.close_wait + 1.0))):
+                    await self.transport.write(CommandPacket.build(Command.ENABLE, 0).encode())
+                    await self.clock.sleep(self.close_wait)
+                    await self.transport.write(CommandPacket.build(Command.CLOSE, 1).encode())
+                    await self.transport.drain()
+        self._closed = True
+        await self._shutdown_tasks()
+        self.transport.close()
+        await self.transport.wait_closed()
+        for waiters in (self._sip_waiters, self._simstat_waiters):
+            for f in waiters:
+                if not f.done():
+                    f.set_exception(ConnectionLost("the client was closed"))
+            waiters.clear()
+
+    async def __aenter__(self) -> RobotClient:
+        return self
+
+    async def __aexit__(self, et: type[BaseException] | None, e: BaseException | None,
+                        tb: TracebackType | None) -> None:
+        await self.close()
+
+
+# --- connecting helpers ---------------------------------------------------------------------------------------
+
+
+class _Connecting:
+    """``await connect_tcp(...)`` or ``async with connect_tcp(...) as robot``."""
+
+    def __init__(self, make: Callable[[], Awaitable[RobotClient]]) -> None:
+        self._make = make
+        self._client: RobotClient | None = None
+
+    def __await__(self) -> Any:
+        return self._make().__await__()
+
+    async def __aenter__(self) -> RobotClient:
+        self._client = await self._make()
+        return self._client
+
+    async def __aexit__(self, et: type[BaseException] | None, e: BaseException | None,
+                        tb: TracebackType | None) -> None:
+        if self._client is not None:
+            await self._client.close()
+
+
+def connect_tcp(host: str = "127.0.0.1", port: int = 8101, *, clock: Clock | None = None, timeout: float = 10.0,
+                lost_after: float = LOST_AFTER, keepalive: float = KEEPALIVE,
+                sync_config: ClientSyncConfig | None = None, params: RobotParams | None = None,
+                on_lost: LostCallback | None = None, close_wait: float = 0.1) -> _Connecting:
+    """Connect to a robot (emulator, MobileSim on 8101) over TCP. Raises ConnectError("refused" / "timeout" /
+    "no sync reply" / "bad replies")."""
+
+    async def make() -> RobotClient:
+        clk = clock or WallClock()
+        tr = await TcpTransport.connect(host, port, timeout=clk.to_wall(timeout))
+        client = RobotClient(tr, clock=clk, lost_after=lost_after, keepalive=keepalive, sync_config=sync_config,
+                             params=params, on_lost=on_lost, close_wait=close_wait)
+        await client.connect(timeout=timeout)
+        return client
+
+    return _Connecting(make)
+
+
+def connect_serial(device: str, baud: int = 9600, *, switch_to_baud: int | None = 38400, clock: Clock | None = None,
+                   timeout: float = 15.0, lost_after: float = LOST_AFTER, keepalive: float = KEEPALIVE,
+                   sync_config: ClientSyncConfig | None = None, params: RobotParams | None = None,
+                   on_lost: LostCallback | None = None, close_wait: float = 0.1,
+                   preamble: bool = True) -> _Connecting:
+    """Connect to a Pioneer on a serial port (8N1, ``baud``), then switch to ``switch_to_baud`` with HOSTBAUD
+    when the robot's CONFIG allows it (None: stay). ``preamble`` sends ARIA's ``WMS2\\r`` first."""
+
+    async def make() -> RobotClient:
+        from arcos.transport.serial import SerialTransport
+
+        clk = clock or WallClock()
+        tr = SerialTransport.open(device, baud)
+        client = RobotClient(tr, clock=clk, lost_after=lost_after, keepalive=keepalive, sync_config=sync_config,
+                             params=params, on_lost=on_lost, close_wait=close_wait)
+        await client.connect(timeout=timeout, switch_to_baud=switch_to_baud, serial_preamble=preamble)
+        return client
+
+    return _Connecting(make)

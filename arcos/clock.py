@@ -1,0 +1,133 @@
+"""Clocks: the one source of time for every client timer (STYLE habit 6).
+
+A ``Clock`` gives ``now()`` in seconds and sleeps to an absolute time on that clock. Everything in the client
+that waits (handshake timeouts, the 500 ms keep-alive, the lost-connection time, the task cycle) takes one,
+so the same code runs on
+
+* ``WallClock``: ``time.monotonic``;
+* ``ScaledClock(speed)``: simulated time = ``speed`` × wall time since the clock was made, so that
+  ``--speed 10`` runs the emulator and the controllers' cycles ten times faster on one shared clock;
+* ``ManualClock``: time moves only when a test calls ``advance``; sleepers wake in deadline order.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from typing import Protocol, runtime_checkable
+
+__all__ = ["Clock", "ManualClock", "ScaledClock", "WallClock"]
+
+
+@runtime_checkable
+class Clock(Protocol):
+    """Seconds on some monotonic time line, and sleeping on it."""
+
+    def now(self) -> float: ...
+
+    async def sleep_until(self, t: float) -> None: ...
+
+    async def sleep(self, dt: float) -> None: ...
+
+    def to_wall(self, dt: float) -> float:
+        """Wall-clock seconds that ``dt`` seconds of this clock take (for OS-level timeouts)."""
+        ...
+
+
+class WallClock:
+    """Real time: ``time.monotonic()`` (the event loop's own clock on Linux)."""
+
+    __slots__ = ()
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    async def sleep_until(self, t: float) -> None:
+        await asyncio.sleep(max(0.0, t - time.monotonic()))
+
+    async def sleep(self, dt: float) -> None:
+        await asyncio.sleep(max(0.0, dt))
+
+    def to_wall(self, dt: float) -> float:
+        return dt
+
+
+class ScaledClock:
+    """Simulated time running ``speed`` times faster than the wall clock, starting at ``start`` (0)."""
+
+    __slots__ = ("_t0", "speed", "start")
+
+    def __init__(self, speed: float = 1.0, start: float = 0.0) -> None:
+        if not speed > 0.0:
+            raise ValueError("speed must be positive")
+        self.speed = float(speed)
+        self.start = float(start)
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return self.start + (time.monotonic() - self._t0) * self.speed
+
+    async def sleep_until(self, t: float) -> None:
+        await asyncio.sleep(max(0.0, (t - self.now()) / self.speed))
+
+    async def sleep(self, dt: float) -> None:
+        await asyncio.sleep(max(0.0, dt / self.speed))
+
+    def to_wall(self, dt: float) -> float:
+        return dt / self.speed
+
+
+class ManualClock:
+    """A clock for tests: ``now()`` changes only through ``advance``/``advance_to``.
+
+    ``await clock.advance(dt)`` walks through every pending deadline up to ``now + dt`` in order, waking
+    each sleeper and letting the event loop run a few rounds, so chains of sleeps (a cycle that sleeps to
+    its next slot) behave as with real time. ``to_wall`` maps any duration to a short real timeout.
+    """
+
+    def __init__(self, start: float = 0.0, *, yields: int = 8) -> None:
+        self._now = float(start)
+        self._yields = yields
+        self._seq = itertools.count()
+        self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
+
+    def now(self) -> float:
+        return self._now
+
+    async def sleep_until(self, t: float) -> None:
+        if t <= self._now:
+            await asyncio.sleep(0)
+            return
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._sleepers, (t, next(self._seq), fut))
+        await fut
+
+    async def sleep(self, dt: float) -> None:
+        await self.sleep_until(self._now + dt)
+
+    def to_wall(self, dt: float) -> float:
+        return 5.0
+
+    @property
+    def pending(self) -> int:
+        return sum(not f.done() for _, _, f in self._sleepers)
+
+    async def _settle(self) -> None:
+        for _ in range(self._yields):
+            await asyncio.sleep(0)
+
+    async def advance_to(self, t: float) -> None:
+        await self._settle()
+        while self._sleepers and self._sleepers[0][0] <= t:
+            when, _, fut = heapq.heappop(self._sleepers)
+            self._now = max(self._now, when)
+            if not fut.done():
+                fut.set_result(None)
+            await self._settle()
+        self._now = max(self._now, t)
+        await self._settle()
+
+    async def advance(self, dt: float) -> None:
+        await self.advance_to(self._now + dt)
