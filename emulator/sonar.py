@@ -54,11 +54,12 @@ class SonarRing:
         self.offsets = (np.linspace(-BEAM_WIDTH_RAD / 2, BEAM_WIDTH_RAD / 2, rays) if rays > 1
                         else np.zeros(1))
 
-    def transducers(self, x: FloatArray, y: FloatArray, th: FloatArray) -> tuple[FloatArray, FloatArray,
-                                                                                  FloatArray]:
-        """World poses (N, S) of every transducer: x, y, axis angle."""
+    def transducers(self, x: FloatArray, y: FloatArray, th: FloatArray,
+                    robots: npt.NDArray[np.intp] | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World poses (n, S) of the transducers of ``robots`` (default all) at poses (x, y, th) (n,)."""
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-        lx, ly, lth = self.local[..., 0], self.local[..., 1], self.local[..., 2]
+        local = self.local if robots is None else self.local[robots]
+        lx, ly, lth = local[..., 0], local[..., 1], local[..., 2]
         return x[:, None] + c * lx - s * ly, y[:, None] + s * lx + c * ly, th[:, None] + lth
 
     def ranges(self, x: FloatArray, y: FloatArray, th: FloatArray, geoms: Sequence[Geometry],
@@ -70,7 +71,7 @@ class SonarRing:
         """
         sel = np.arange(self.n_robots) if robots is None else np.asarray(robots, dtype=np.intp)
         n_sel = len(sel)
-        tx, ty, tth = self.transducers(x[sel], y[sel], th[sel])
+        tx, ty, tth = self.transducers(x[sel], y[sel], th[sel], sel)
         k = len(self.offsets)
         ox = np.repeat(tx.ravel(), k)
         oy = np.repeat(ty.ravel(), k)
