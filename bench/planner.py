@@ -62,7 +62,7 @@ def _pyswarms(config: PlannerConfig, particles: int, iters: int, reps: int) -> f
     try:
         import logging
 
-        import pyswarms  # type: ignore[import-untyped]
+        import pyswarms
 
         logging.getLogger("pyswarms").setLevel(logging.ERROR)
     except ImportError:

@@ -14,8 +14,8 @@ paper's dimensionless virtual forces.
 Choices where the paper is silent (see docs/planner.md):
 
 - eq. 14 uses ``max(|v_r|, v_floor)`` and eq. 13 is floored at ``d_max_floor`` so a stopped robot still has
-  a field (otherwise ``E_r = 0`` makes ``D_max = 0`` and it feels nothing), and ``E_r`` is clipped at ``e_r_max`` (0.95 by default) so eq. 13 stays
-  finite and positive;
+  a field (otherwise ``E_r = 0`` makes ``D_max = 0`` and it feels nothing), and ``E_r`` is clipped at
+  ``e_r_max`` (0.95 by default) so eq. 13 stays finite and positive;
 - ``D_j`` is the distance from ``A_j`` to the robot's edge, ``|A_j − p| − R_r``; it may be negative (a point
   inside the robot's disc), which falls into the ``F_max`` branch of eq. 11;
 - the angle of eq. 6 is wrapped to (−π, π] and ω is clamped to the rotational limit; optionally also to
@@ -78,7 +78,8 @@ def attractive_force(q: FloatArray, x: float, y: float, x_tg: float, y_tg: float
     q = np.asarray(q, dtype=np.float64)
     if dist == 0.0:
         return np.zeros((q.shape[0], 2))
-    return np.multiply.outer(q, np.array([dx / dist, dy / dist]))
+    out: FloatArray = np.multiply.outer(q, np.array([dx / dist, dy / dist]))
+    return out
 
 
 def e_r(
@@ -168,9 +169,9 @@ def escape_force(
     from the goal (the robot facing a wall between it and the goal), eq. 5 alone makes it turn back and
     forth in front of the obstacle. There the direction of ``F_total`` is replaced by ``t + away · r``, ``r``
     the unit of ``F_rep`` and ``t`` the obstacle's tangent (``r`` turned by +90° for ``side = +1``, −90° for
-    ``side = −1``): the robot moves along the obstacle, drifting slightly away from it (14° for 0.25). ``side = 0`` picks, per particle, the tangent that has a
-    positive component towards the goal (left on a tie); the planner then latches that side so the robot does
-    not dither between the two ends of the obstacle.
+    ``side = −1``): the robot moves along the obstacle, drifting slightly away from it (14° for 0.25).
+    ``side = 0`` picks, per particle, the tangent that has a positive component towards the goal (left on a
+    tie); the planner then latches that side so the robot does not dither between the two ends of the obstacle.
 
     Returns ``(F_total (P, 2), side used (P,))``, side 0 where the escape is not active.
     """

@@ -1,0 +1,320 @@
+"""Planner tests: obstacle memory, the safety cap, and closed-loop runs in a small kinematic simulation.
+
+The simulation lives here (not in the emulator): a unicycle stepped at 40 ms with the P3-DX's acceleration
+limits (0.3 m/s², 100 °/s²), 16 sonar readings from the Pioneer ring poses of ``arcos.params.P3DX`` cast
+against circles and boxes, the endpoints of real hits (below max range) handed to the planner through an
+``ObstacleMemory`` in the odometry frame (odometry is perfect here, so odometry = world).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from arcos.params import P3DX
+from controller.planner import (
+    Dcf2Planner,
+    Dvsf2Planner,
+    ObstacleMemory,
+    PlannerConfig,
+    PlannerOutput,
+    corridor_gap,
+    safe_speed,
+    stopping_speed,
+)
+
+# ---------------------------------------------------------------------------------------------- simulation
+
+SONAR_MAX = 5.0
+SONAR_MIN = 0.1
+SONAR_HALF_CONE = math.radians(7.5)  # each reading is the nearest echo over a small fan of sub-rays
+
+
+@dataclass
+class Circle:
+    cx: float
+    cy: float
+    r: float
+    vx: float = 0.0
+    vy: float = 0.0
+
+    def ray(self, ox: float, oy: float, dx: float, dy: float) -> float:
+        fx, fy = ox - self.cx, oy - self.cy
+        b = fx * dx + fy * dy
+        c = fx * fx + fy * fy - self.r * self.r
+        disc = b * b - c
+        if disc < 0.0:
+            return math.inf
+        t = -b - math.sqrt(disc)
+        return t if t > 0.0 else math.inf
+
+    def distance(self, x: float, y: float) -> float:
+        return math.hypot(x - self.cx, y - self.cy) - self.r
+
+    def move(self, dt: float) -> None:
+        self.cx += self.vx * dt
+        self.cy += self.vy * dt
+
+
+@dataclass
+class Box:
+    """A rectangle centred at (cx, cy), size (w along its own x, h), rotated by ``angle``."""
+
+    cx: float
+    cy: float
+    w: float
+    h: float
+    angle: float = 0.0
+    corners: list[tuple[float, float]] = field(init=False)
+
+    def __post_init__(self) -> None:
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        local = [(-self.w / 2, -self.h / 2), (self.w / 2, -self.h / 2), (self.w / 2, self.h / 2),
+                 (-self.w / 2, self.h / 2)]
+        self.corners = [(self.cx + c * u - s * v, self.cy + s * u + c * v) for u, v in local]
+
+    def _segments(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        return [(self.corners[i], self.corners[(i + 1) % 4]) for i in range(4)]
+
+    def ray(self, ox: float, oy: float, dx: float, dy: float) -> float:
+        best = math.inf
+        for (ax, ay), (bx, by) in self._segments():
+            ex, ey = bx - ax, by - ay
+            den = dx * ey - dy * ex
+            if abs(den) < 1e-12:
+                continue
+            t = ((ax - ox) * ey - (ay - oy) * ex) / den
+            u = ((ax - ox) * dy - (ay - oy) * dx) / den
+            if t > 0.0 and 0.0 <= u <= 1.0:
+                best = min(best, t)
+        return best
+
+    def distance(self, x: float, y: float) -> float:
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        u = c * (x - self.cx) + s * (y - self.cy)
+        v = -s * (x - self.cx) + c * (y - self.cy)
+        qx, qy = abs(u) - self.w / 2, abs(v) - self.h / 2
+        outside = math.hypot(max(qx, 0.0), max(qy, 0.0))
+        return outside + min(max(qx, qy), 0.0)
+
+    def move(self, dt: float) -> None:
+        del dt
+
+
+Shape = Circle | Box
+
+
+def sonar_hits(x: float, y: float, th: float, shapes: list[Shape]) -> np.ndarray:
+    """Endpoints (K, 2) of the 16 readings that hit something below max range, in the world frame."""
+    hits = []
+    for pose in P3DX.sonar_poses:
+        ox = x + math.cos(th) * pose.x - math.sin(th) * pose.y
+        oy = y + math.sin(th) * pose.x + math.cos(th) * pose.y
+        axis = th + pose.th
+        rng = math.inf
+        for off in (-SONAR_HALF_CONE, 0.0, SONAR_HALF_CONE):
+            dx, dy = math.cos(axis + off), math.sin(axis + off)
+            for shape in shapes:
+                rng = min(rng, shape.ray(ox, oy, dx, dy))
+        if rng < SONAR_MAX:
+            rng = max(rng, SONAR_MIN)
+            hits.append((ox + rng * math.cos(axis), oy + rng * math.sin(axis)))
+    return np.array(hits, dtype=np.float64).reshape(-1, 2)
+
+
+@dataclass
+class Run:
+    reached: bool
+    min_clearance: float
+    time: float
+    path: list[tuple[float, float]]
+    outputs: list[PlannerOutput]
+
+
+def simulate(
+    planner: Dcf2Planner | Dvsf2Planner,
+    shapes: list[Shape],
+    *,
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    t_max: float = 30.0,
+    cycle: float = 0.04,
+    accel: float = 0.3,
+    rot_accel: float = math.radians(100.0),
+) -> Run:
+    """Closed loop: sense, remember, plan, then move the unicycle one cycle under the acceleration limits."""
+    x, y, th = start
+    v = w = 0.0
+    memory = ObstacleMemory.from_config(planner.config)
+    radius = planner.config.robot_radius
+    min_clear = math.inf
+    path = [(x, y)]
+    outputs: list[PlannerOutput] = []
+    t = 0.0
+    while t < t_max:
+        memory.add(t, sonar_hits(x, y, th, shapes))
+        out = planner.step(x, y, th, v, memory.points(t))
+        outputs.append(out)
+        if out.reached:
+            return Run(True, min_clear, t, path, outputs)
+        v += float(np.clip(out.v - v, -accel * cycle, accel * cycle))
+        w += float(np.clip(out.w - w, -rot_accel * cycle, rot_accel * cycle))
+        # exact unicycle arc over the cycle
+        if abs(w) > 1e-9:
+            x += v / w * (math.sin(th + w * cycle) - math.sin(th))
+            y -= v / w * (math.cos(th + w * cycle) - math.cos(th))
+        else:
+            x += v * cycle * math.cos(th)
+            y += v * cycle * math.sin(th)
+        th = math.atan2(math.sin(th + w * cycle), math.cos(th + w * cycle))
+        t += cycle
+        for shape in shapes:
+            shape.move(cycle)
+            min_clear = min(min_clear, shape.distance(x, y) - radius)
+        path.append((x, y))
+    return Run(False, min_clear, t, path, outputs)
+
+
+# ---------------------------------------------------------------------------------------------- unit tests
+
+GOAL = (2.5, 2.0)
+
+
+def test_stopping_speed_hand_value() -> None:
+    # gap 0.5 m, a = 0.3, t_r = 0.1: v = 0.3*(-0.1 + sqrt(0.01 + 2*0.5/0.3)) = 0.3*(-0.1 + 1.8284) = 0.5185
+    assert stopping_speed(0.5, 0.3, 0.1) == pytest.approx(0.3 * (-0.1 + math.sqrt(0.01 + 1.0 / 0.3)))
+    v = stopping_speed(0.5, 0.3, 0.1)
+    assert v * 0.1 + v * v / 0.6 == pytest.approx(0.5)
+    assert stopping_speed(-0.1, 0.3, 0.1) == 0.0
+
+
+def test_corridor_gap_and_safe_speed() -> None:
+    cfg = PlannerConfig()
+    # point 1 m straight ahead; corridor half-width 0.28: gap = 1 - 0.28 = 0.72
+    assert corridor_gap(0.0, 0.0, 0.0, np.array([[1.0, 0.0]]), 0.25, 0.28) == pytest.approx(0.72)
+    # beside or behind: not in the corridor
+    assert math.isinf(corridor_gap(0.0, 0.0, 0.0, np.array([[0.5, 0.5], [-1.0, 0.0]]), 0.25, 0.28))
+    # a point 0.3 m ahead: gap 0.02 - stop margin 0.05 < 0 -> stop
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, np.array([[0.3, 0.0]]), cfg) == 0.0
+    # far point: v unchanged
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, np.array([[4.0, 0.0]]), cfg) == 0.4
+
+
+def test_obstacle_memory_expiry_and_thinning() -> None:
+    mem = ObstacleMemory(horizon=0.6, thin=0.03)
+    mem.add(0.0, np.array([[1.0, 0.0], [2.0, 0.0]]))
+    mem.add(0.2, np.array([[1.01, 0.0]]))  # within 3 cm of (1, 0): replaces it
+    pts = mem.points(0.2)
+    assert pts.shape == (2, 2)
+    assert [1.01, 0.0] in pts.tolist()
+    assert mem.points(0.7).tolist() == [[1.01, 0.0]]  # (2, 0) from t=0 expired
+    assert mem.points(1.0).shape == (0, 2)
+    mem.add(1.0, np.zeros((0, 2)))
+    mem.clear()
+    assert len(mem) == 0
+
+
+def test_obstacle_memory_capacity_ring() -> None:
+    mem = ObstacleMemory(horizon=10.0, thin=0.0, capacity=16)
+    for i in range(10):
+        mem.add(i * 0.04, np.array([[float(i), 0.0], [float(i), 1.0]]))
+    assert mem.points(0.4).shape == (16, 2)
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError):
+        PlannerConfig(phi1=0.5, phi2=0.6)
+    with pytest.raises(ValueError):
+        PlannerConfig(fixed_params=(100.0, 1.5, 10.0, 5.0, 0.3))
+    with pytest.raises(ValueError):
+        PlannerConfig(v_max=0.0)
+
+
+@pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
+def test_goal_reached_stops(cls: type[Dcf2Planner] | type[Dvsf2Planner]) -> None:
+    planner = cls(GOAL, PlannerConfig(), np.random.default_rng(0))
+    out = planner.step(2.45, 1.95, 0.0, 0.1, np.zeros((0, 2)))
+    assert out.reached and out.v == 0.0 and out.w == 0.0
+    out = planner.step(0.0, 0.0, 0.0, 0.0, np.zeros((0, 2)))
+    assert not out.reached and out.v > 0.0
+
+
+@pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
+def test_no_obstacles_heads_straight_for_goal(cls: type[Dcf2Planner] | type[Dvsf2Planner]) -> None:
+    planner = cls(GOAL, PlannerConfig(), np.random.default_rng(0))
+    heading = math.atan2(2.0, 2.5)
+    out = planner.step(0.0, 0.0, heading, 0.4, np.zeros((0, 2)))
+    assert out.v == pytest.approx(0.4) and out.w == pytest.approx(0.0, abs=1e-9)
+    out = planner.step(0.0, 0.0, 0.0, 0.4, np.zeros((0, 2)))
+    assert out.w > 0.0  # goal to the left
+
+
+def test_stopped_robot_feels_wall() -> None:
+    # v_r = 0 would make D_max = 0 (eq. 13-14); with the floors a point 0.1 m from the edge still repels
+    planner = Dvsf2Planner((5.0, 0.0), PlannerConfig())
+    out = planner.step(0.0, 0.0, 0.0, 0.0, np.array([[0.35, 0.0]]))
+    assert out.v_field < 0.4 and out.v == 0.0  # field slows, safety stops forward motion
+    assert abs(out.w) > 0.0  # and it turns away
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    dist=st.floats(0.26, 0.6),
+    bearing=st.floats(-0.6, 0.6),
+    v=st.floats(0.0, 0.4),
+)
+def test_never_drives_into_a_close_point_ahead(dist: float, bearing: float, v: float) -> None:
+    planner = Dcf2Planner((5.0, 0.0), PlannerConfig(), np.random.default_rng(0))
+    pt = np.array([[dist * math.cos(bearing), dist * math.sin(bearing)]])
+    out = planner.step(0.0, 0.0, 0.0, v, pt)
+    # whatever the PSO chose, the command lets the robot stop short of the point
+    cfg = planner.config
+    gap = corridor_gap(0.0, 0.0, 0.0, pt, cfg.robot_radius, cfg.robot_radius + cfg.corridor_margin)
+    assert out.v * cfg.reaction_time + out.v**2 / (2 * cfg.trans_decel) <= max(gap - cfg.stop_margin, 0.0) + 1e-9
+
+
+# ---------------------------------------------------------------------------------------------- closed loop
+
+
+def _box_across() -> list[Shape]:
+    # a 1.0 m x 0.4 m box centred on the straight line (0, 0) -> (2.5, 2), its long side across it
+    return [Box(1.25, 1.0, 0.4, 1.0, math.atan2(2.0, 2.5))]
+
+
+@pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
+@pytest.mark.parametrize(
+    "world",
+    [
+        pytest.param(list, id="empty"),
+        pytest.param(_box_across, id="box-across-line"),
+        pytest.param(lambda: [Box(1.25, 1.0, 0.6, 0.6)], id="square-box"),
+        pytest.param(lambda: [Circle(1.5, 0.0, 0.25, 0.0, 0.2)], id="moving-circle"),
+    ],
+)
+def test_reaches_goal_without_contact(cls: type[Dcf2Planner] | type[Dvsf2Planner], world) -> None:
+    planner = cls(GOAL, PlannerConfig(), np.random.default_rng(1))
+    run = simulate(planner, world(), t_max=35.0)
+    assert run.reached, f"not reached, ended at {run.path[-1]}"
+    assert run.min_clearance > 0.0
+    x, y = run.path[-1]
+    assert math.hypot(x - GOAL[0], y - GOAL[1]) <= planner.config.goal_tolerance
+
+
+def test_empty_world_is_straight_and_fast() -> None:
+    run = simulate(Dcf2Planner(GOAL, PlannerConfig(), np.random.default_rng(0)), [])
+    # 3.2 m at 0.4 m/s plus the turn and the acceleration ramps
+    assert run.time < 10.0
+    line = np.array(GOAL) / np.hypot(*GOAL)
+    deviation = max(abs(px * line[1] - py * line[0]) for px, py in run.path)
+    assert deviation < 0.15
+
+
+def test_moving_circle_crossing_the_path() -> None:
+    # a circle crossing the straight line from right to left at 0.15 m/s, timed to meet the robot
+    shapes: list[Shape] = [Circle(1.9, 0.4, 0.25, -0.1, 0.15)]
+    run = simulate(Dcf2Planner(GOAL, PlannerConfig(), np.random.default_rng(2)), shapes, t_max=35.0)
+    assert run.reached and run.min_clearance > 0.0

@@ -1,0 +1,122 @@
+"""PSO (eqs. 4, 16-19): hand-computed costs, bounds, warm start."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.field import FieldSettings
+from controller.pso import (
+    DEFAULT_BOUNDS,
+    CycleFitness,
+    ParticleSwarm,
+    PsoBounds,
+    PsoSettings,
+    dist_cost,
+    fitness,
+    path_cost,
+    predict_position,
+)
+
+A = np.array
+
+
+def test_predict_position_eq_4_single_step() -> None:
+    # v = 0.4, θ = 90°, Δt = 0.08: (1, 2) + 0.032*(0, 1) = (1, 2.032), independent of ω
+    x, y = predict_position(1.0, 2.0, math.pi / 2, A([0.4]), A([1.0]), 0.08)
+    np.testing.assert_allclose([x[0], y[0]], [1.0, 2.032], atol=1e-12)
+
+
+def test_predict_position_multi_step_matches_loop() -> None:
+    v, w = A([0.3, 0.2]), A([0.0, -1.7])
+    x, y = predict_position(0.1, 0.2, 0.5, v, w, 0.08, 20)
+    for i in range(2):
+        xx, yy, th = 0.1, 0.2, 0.5
+        for _ in range(20):
+            xx += v[i] * math.cos(th) * 0.08
+            yy += v[i] * math.sin(th) * 0.08
+            th += w[i] * 0.08
+        assert x[i] == pytest.approx(xx) and y[i] == pytest.approx(yy)
+
+
+def test_costs_eqs_16_17_18() -> None:
+    # predicted (0, 0), goal (3, 4): Path = 5. Points (1, 0), (0, 2): Σ 1/d = 1 + 0.5 = 1.5
+    # fitness = 0.3*5 + 0.7*1.5 = 2.55
+    xp, yp = A([0.0]), A([0.0])
+    path = path_cost(xp, yp, (3.0, 4.0))
+    dist = dist_cost(xp, yp, A([[1.0, 0.0], [0.0, 2.0]]))
+    np.testing.assert_allclose(path, [5.0])
+    np.testing.assert_allclose(dist, [1.5])
+    np.testing.assert_allclose(fitness(path, dist, 0.3, 0.7), [2.55])
+    np.testing.assert_allclose(dist_cost(xp, yp, np.zeros((0, 2))), [0.0])
+
+
+def test_m_nearest_selection() -> None:
+    pts = A([[5.0, 0.0], [1.0, 0.0], [0.0, 2.0], [9.0, 9.0]])
+    fit = CycleFitness(0.0, 0.0, 0.0, 0.0, (3.0, 4.0), pts, FieldSettings(), m_nearest=2)
+    assert fit.nearest_edge_distance == pytest.approx(0.75)
+    assert sorted(map(tuple, fit._nearest.tolist())) == [(0.0, 2.0), (1.0, 0.0)]
+
+
+def test_bounds_validation() -> None:
+    with pytest.raises(ValueError):
+        PsoBounds(lower=(1, 1, 1, 1, 0.1), upper=(2, 2, 2, 2, 1.0))
+    with pytest.raises(ValueError):
+        PsoBounds(lower=(0, 1, 1, 1, 0.1), upper=(2, 2, 2, 2, 0.5))
+    with pytest.raises(ValueError):
+        PsoSettings(particles=0)
+
+
+def test_pso_minimizes_a_quadratic() -> None:
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    target = (lo + hi) / 2
+
+    def sphere(x: np.ndarray) -> np.ndarray:
+        return (((x - target) / (hi - lo)) ** 2).sum(axis=1)
+
+    swarm = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(particles=20, iterations=40), np.random.default_rng(0))
+    res = swarm.optimize(sphere)
+    assert res.fitness < 1e-3
+    assert res.evaluations == 800
+
+
+def _fit(seed: int) -> CycleFitness:
+    rng = np.random.default_rng(seed)
+    ang = rng.uniform(-math.pi, math.pi, 16)
+    r = rng.uniform(0.3, 3.0, 16)
+    pts = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1)
+    return CycleFitness(0.0, 0.0, float(rng.uniform(-3, 3)), float(rng.uniform(0, 0.4)), (2.5, 2.0), pts,
+                        FieldSettings(), horizon_steps=20)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), particles=st.integers(1, 24), iters=st.integers(1, 10))
+def test_pso_stays_in_bounds_and_never_worse_than_warm_start(seed: int, particles: int, iters: int) -> None:
+    fit = _fit(seed)
+    rng = np.random.default_rng(seed)
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    warm = rng.uniform(lo, hi)
+    seen: list[np.ndarray] = []
+
+    def recording(x: np.ndarray) -> np.ndarray:
+        seen.append(x.copy())
+        return fit(x)
+
+    swarm = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(particles=particles, iterations=iters), rng)
+    res = swarm.optimize(recording, warm)
+    for x in seen:
+        assert np.all(x >= lo) and np.all(x <= hi)
+    assert DEFAULT_BOUNDS.contains(res.best)
+    assert res.fitness <= float(fit(warm[None, :])[0]) + 1e-12
+    assert res.fitness == pytest.approx(float(fit(res.best[None, :])[0]))
+
+
+def test_pso_reproducible_with_seed() -> None:
+    fit = _fit(3)
+    a = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(), np.random.default_rng(7)).optimize(fit)
+    b = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(), np.random.default_rng(7)).optimize(fit)
+    np.testing.assert_array_equal(a.best, b.best)
