@@ -30,8 +30,10 @@ obstacles one by one, the whole map as one object named ``map``, each mover, and
 Movers do not react to robots. When a mover overlaps a robot after moving, the robot is pushed out along
 the contact normal (from the mover's nearest surface point through the robot's centre) to just touch it;
 this counts as a contact like any other. If the pushed position would overlap a static obstacle, the map
-or another robot more than the robot already does, the robot stays where it is and the overlap with the
-mover is allowed (and counted): nothing is ever pushed through a wall. Robots are never pushed by other
+or another robot more than the robot already does, the robot is pushed only as far as it can go (until it
+touches that obstacle) and the remaining overlap with the mover is allowed (and counted): nothing is ever
+pushed through a wall. A mover that keeps going through a pinned robot pushes it out on its far side
+once the mover's nearest surface point lies beyond the robot's centre. Robots are never pushed by other
 robots.
 """
 
@@ -391,8 +393,17 @@ class World:
             rows = np.array([i], dtype=np.intp)
             before = self._others_clearance(np.array([px]), np.array([py]), rows)
             after = self._others_clearance(np.array([newx]), np.array([newy]), rows)
-            if after >= min(before, 0.0) - 1e-12:
+            floor = min(before, 0.0) - 1e-12
+            if after >= floor:
                 d.x[i], d.y[i] = newx, newy
+                continue
+            lo, hi = 0.0, 1.0  # push as far as the static world allows (bisection; rare)
+            for _ in range(12):
+                mid = (lo + hi) / 2.0
+                c = self._others_clearance(np.array([px + mid * (newx - px)]),
+                                           np.array([py + mid * (newy - py)]), rows)
+                lo, hi = (mid, hi) if c >= floor else (lo, mid)
+            d.x[i], d.y[i] = px + lo * (newx - px), py + lo * (newy - py)
 
     def _others_clearance(self, px: FloatArray, py: FloatArray, rows: npt.NDArray[np.intp]) -> float:
         """Clearance of a robot at (px, py) to everything but the movers."""
