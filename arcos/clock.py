@@ -129,5 +129,9 @@ class ManualClock:
         self._now = max(self._now, t)
         await self._settle()
 
+    def jump(self, dt: float) -> None:
+        """Move time forward without waking anyone (a stall); the next ``advance`` wakes the overdue."""
+        self._now += dt
+
     async def advance(self, dt: float) -> None:
         await self.advance_to(self._now + dt)
