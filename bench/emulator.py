@@ -1,0 +1,100 @@
+"""Real-time factor of the emulated world (stepping plus sonar at the 100 ms SIP period, no network).
+
+For 1, 8, 32 and 128 robots in a seeded random 20 m x 20 m field of 50 static obstacles (circles, boxes,
+polygons) and 5 movers, robots placed free and driving with random velocity commands renewed every SIP.
+The last output line is a JSON object of the figures (``rtf_<n>``: simulated seconds per wall second).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+# run as ``python bench/emulator.py``: this file's folder must not shadow the ``emulator`` package
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+
+import numpy as np
+
+from emulator.geometry import Box, Circle, Polygon, Shape, build_geometry, signed_distance
+from emulator.movers import Mover
+from emulator.world import RobotSpec, World
+
+FIELD = 20.0  # m
+SIP_S = 0.1
+SIM_SECONDS = 10.0
+
+
+def field(rng: np.random.Generator) -> tuple[list[tuple[str, Shape]], list[Mover]]:
+    obstacles: list[tuple[str, Shape]] = []
+    for k in range(50):
+        cx, cy = rng.uniform(-FIELD / 2 + 1, FIELD / 2 - 1, 2)
+        kind = k % 3
+        shape: Shape
+        if kind == 0:
+            shape = Circle(float(cx), float(cy), float(rng.uniform(0.1, 0.4)))
+        elif kind == 1:
+            w, h = rng.uniform(0.2, 0.8, 2)
+            shape = Box(float(cx), float(cy), float(w), float(h), float(rng.uniform(0, math.pi)))
+        else:
+            angs = np.sort(rng.uniform(0, 2 * math.pi, 5))
+            r = rng.uniform(0.2, 0.5, 5)
+            shape = Polygon(tuple((float(cx + a * math.cos(t)), float(cy + a * math.sin(t)))
+                                  for a, t in zip(r, angs, strict=True)))
+        obstacles.append((f"o{k}", shape))
+    movers = []
+    for k in range(5):
+        a, b = rng.uniform(-FIELD / 2 + 1, FIELD / 2 - 1, (2, 2))
+        movers.append(Mover(f"m{k}", Circle(0.0, 0.0, 0.25), ((float(a[0]), float(a[1])),
+                                                              (float(b[0]), float(b[1]))), 0.4))
+    return obstacles, movers
+
+
+def world(n: int, seed: int) -> World:
+    rng = np.random.default_rng(seed)
+    obstacles, movers = field(rng)
+    geom = build_geometry([s for _, s in obstacles])
+    placed: list[tuple[float, float]] = []
+    while len(placed) < n:
+        x, y = rng.uniform(-FIELD / 2 + 0.5, FIELD / 2 - 0.5, 2)
+        if signed_distance(np.array([x]), np.array([y]), geom)[0] < 0.35:
+            continue
+        if any(math.hypot(x - px, y - py) < 0.6 for px, py in placed):
+            continue
+        placed.append((float(x), float(y)))
+    robots = [RobotSpec(f"r{k + 1}", start=(x, y, float(rng.uniform(-math.pi, math.pi))))
+              for k, (x, y) in enumerate(placed)]
+    return World(robots, rng, obstacles=obstacles, movers=movers, sonar_noise=0.0005)
+
+
+def rtf(n: int, seed: int = 0) -> float:
+    w = world(n, seed)
+    rng = np.random.default_rng(seed + 1)
+    steps = int(SIM_SECONDS / SIP_S)
+    start = time.perf_counter()
+    for k in range(steps):
+        if k % 10 == 0:
+            for i in range(n):
+                w.drive.set_vel(i, float(rng.uniform(-0.2, 0.6)))
+                w.drive.set_rot_vel(i, float(rng.uniform(-0.5, 0.5)))
+        w.step(SIP_S)
+        w.all_sonar_ranges()
+    wall = time.perf_counter() - start
+    return SIM_SECONDS / wall
+
+
+def main() -> int:
+    figures: dict[str, float] = {}
+    for n in (1, 8, 32, 128):
+        figures[f"rtf_{n}"] = round(rtf(n), 2)
+        print(f"{n:4d} robots: {figures[f'rtf_{n}']:.1f}x real time", flush=True)
+    figures["sim_seconds"] = SIM_SECONDS
+    print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
