@@ -1,0 +1,97 @@
+"""Against a real MobileSim / AMRISim, when one is installed (marked ``mobilesim``).
+
+The binary is the one named by MOBILESIM, else ``MobileSim`` or ``AMRISim`` on PATH. It is started headless on
+a free port with one p3dx robot (``--nogui --nomap -r p3dx:robot1 -p PORT``); AMRISim also needs an X display,
+so it runs under ``xvfb-run`` (or an existing DISPLAY). The client connects, drives forward 0.5 m and checks
+the odometry.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import shutil
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from arcos import ConnectError, connect_tcp
+
+pytestmark = pytest.mark.mobilesim
+
+
+def find_binary() -> str | None:
+    env = os.environ.get("MOBILESIM")
+    if env:
+        return env if Path(env).exists() or shutil.which(env) else None
+    return shutil.which("MobileSim") or shutil.which("AMRISim")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def simulator():
+    binary = find_binary()
+    if binary is None:
+        pytest.skip("no MobileSim/AMRISim: set MOBILESIM or put MobileSim or AMRISim on PATH")
+    port = free_port()
+    cmd = [binary, "--nogui", "--nomap", "-r", "p3dx:robot1", "-p", str(port), "--noninteractive"]
+    if "amrisim" in Path(binary).name.lower() and not os.environ.get("DISPLAY"):
+        xvfb = shutil.which("xvfb-run")
+        if xvfb is None:
+            pytest.skip("AMRISim needs an X display: no DISPLAY and no xvfb-run")
+        cmd = [xvfb, "-a", *cmd]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                pytest.skip(f"{binary} exited with code {proc.returncode} at start-up")
+            with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=0.2):
+                break
+            time.sleep(0.2)
+        else:
+            pytest.skip(f"{binary} did not open port {port} within 15 s")
+        time.sleep(0.5)  # MobileSim reopens the robot port after our probe connection
+        yield port
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, 15)
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait(5.0)
+
+
+async def test_drive_forward_half_a_metre(simulator: int):
+    client = None
+    for _ in range(10):
+        try:
+            client = await connect_tcp("127.0.0.1", simulator, timeout=10.0)
+            break
+        except ConnectError:
+            await asyncio.sleep(0.5)
+    assert client is not None, "could not connect to the simulator"
+    async with client:
+        assert client.identity is not None and client.identity.subtype == "p3dx"
+        assert client.config is not None and client.config.serial_number == "SIM"
+        await client.enable_motors()
+        start = client.state.x
+        await client.set_vel(0.25)
+        t0 = time.monotonic()
+        while client.state.x - start < 0.5 and time.monotonic() - t0 < 10.0:
+            await client.wait_sip(1.0)
+        await client.stop()
+        await asyncio.sleep(1.0)
+        st = client.state
+        assert 0.5 <= st.x - start < 0.8
+        assert abs(st.y) < 0.05 and abs(st.th) < 0.05
