@@ -1,0 +1,136 @@
+"""The 40 ms control loop: one planner driving one robot through an ``arcos`` client (paper §IV).
+
+Every cycle (``arcos.cycle.TaskCycle``, 40 ms on the client's clock, as the authors' ARIA callback):
+
+1. take the client's latest state (SIPs come every 100 ms, so most cycles see the same SIP; when a new one
+   arrived, its sonar echoes that are real hits — not at the sonar's maximum range — are added to the
+   planner's ``ObstacleMemory`` in the odometry frame at the SIP's time);
+2. extrapolate the odometric pose over the state's age with the unicycle model (eq. 4) using the measured
+   v and ω, so a cycle 80 ms after a SIP does not plan from where the robot was 80 ms ago;
+3. ``planner.step`` gives (v, ω); the loop sends them as VEL and RVEL in one write;
+4. when the planner reports the goal reached, the loop stops the robot and ends.
+
+The planner only ever sees its own robot's odometry, its own sonar and its own goal: other robots are
+obstacles its sonar sees (the decentralization of DC-F²).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from arcos.client import RobotClient, StateSnapshot
+from arcos.cycle import TaskCycle, Tick
+from arcos.errors import ConnectionLost
+from controller.planner import Dcf2Planner, Dvsf2Planner, ObstacleMemory, PlannerConfig, PlannerOutput
+
+__all__ = ["ControlLoop", "LoopResult", "make_planner"]
+
+Planner = Dcf2Planner | Dvsf2Planner
+
+
+def make_planner(kind: str, goal: tuple[float, float], config: PlannerConfig | None = None,
+                 seed: int = 0) -> Planner:
+    """``dcf2`` (PSO every cycle) or ``dvsf2`` (the fixed-parameter baseline)."""
+    rng = np.random.default_rng(seed)
+    if kind == "dcf2":
+        return Dcf2Planner(goal, config, rng)
+    if kind == "dvsf2":
+        return Dvsf2Planner(goal, config, rng)
+    raise ValueError(f"unknown planner {kind!r} (dcf2 or dvsf2)")
+
+
+@dataclass(frozen=True, slots=True)
+class LoopResult:
+    """How a run ended and the cycle's statistics (compute times in wall ms)."""
+
+    reached: bool
+    lost: bool
+    timed_out: bool
+    reached_at: float | None  # clock time the goal was reached
+    cycles: int
+    cycle_ms_p50: float
+    cycle_ms_p99: float
+    cycle_ms_max: float
+    cycle_overruns: int
+    cycles_skipped: int
+    final_pose: tuple[float, float, float]
+
+
+class ControlLoop:
+    """Runs ``planner`` on ``client`` every ``period`` until the goal, ``timeout`` (clock s) or a lost link."""
+
+    def __init__(self, client: RobotClient, planner: Planner, *, period: float = 0.04,
+                 timeout: float = 120.0, on_cycle: Callable[[float, PlannerOutput], None] | None = None) -> None:
+        self.client = client
+        self.planner = planner
+        self.period = period
+        self.timeout = timeout
+        self.on_cycle = on_cycle
+        self.memory = ObstacleMemory.from_config(planner.config)
+        self.last_output: PlannerOutput | None = None
+        self._last_sip = -1
+        self._reached_at: float | None = None
+        self._lost = False
+        self._t_end = 0.0
+        self._cycle = TaskCycle(period, self._tick, clock=client.clock, name="dcf2-control")
+
+    def _observe(self, s: StateSnapshot) -> None:
+        if s.sip_count == self._last_sip:
+            return
+        self._last_sip = s.sip_count
+        hits = [(e.odom_x, e.odom_y) for e in s.sonar if e is not None and not e.is_max_range
+                and e.received_at >= s.sip_time]
+        if hits:
+            self.memory.add(s.sip_time, np.array(hits, dtype=np.float64))
+
+    async def _tick(self, tick: Tick) -> None:
+        client = self.client
+        if client.is_lost:
+            self._lost = True
+            self._cycle.stop()
+            return
+        s = client.last_state
+        if s is None:
+            return
+        self._observe(s)
+        age = max(0.0, tick.now - s.sip_time)
+        x, y, th = s.x, s.y, s.th
+        if age > 0.0:  # eq. 4 over the state's age
+            x += s.v * math.cos(th) * age
+            y += s.v * math.sin(th) * age
+            th += s.w * age
+        out = self.planner.step(x, y, th, abs(s.v), self.memory.points(tick.now))
+        self.last_output = out
+        if self.on_cycle is not None:
+            self.on_cycle(tick.now, out)
+        if out.reached:
+            self._reached_at = tick.now
+            await client.stop()
+            self._cycle.stop()
+            return
+        if tick.now >= self._t_end:
+            await client.stop()
+            self._cycle.stop()
+            return
+        await client.drive(out.v, out.w)
+
+    async def run(self) -> LoopResult:
+        self._t_end = self.client.clock.now() + self.timeout
+        try:
+            await self._cycle.run()
+        except ConnectionLost:
+            self._lost = True
+        st = self._cycle.stats
+        last = self.client.last_state
+        ms = 1000.0
+        return LoopResult(
+            reached=self._reached_at is not None, lost=self._lost,
+            timed_out=self._reached_at is None and not self._lost, reached_at=self._reached_at,
+            cycles=st.runs, cycle_ms_p50=st.compute_p50() * ms, cycle_ms_p99=st.compute_p99() * ms,
+            cycle_ms_max=st.compute_max() * ms, cycle_overruns=st.overruns, cycles_skipped=st.skipped,
+            final_pose=last.pose if last is not None else (math.nan, math.nan, math.nan),
+        )

@@ -1,0 +1,119 @@
+"""Ground-truth recording and the metrics of SPEC "metrics.json", from the emulated world (not from sonar)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from emulator.world import World
+
+__all__ = ["Recorder", "RobotMetrics", "RunMetrics", "TrajectoryRow", "write_outputs"]
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectoryRow:
+    t_s: float
+    robot: str  # a robot's or a mover's name
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    w_radps: float
+
+
+@dataclass(slots=True)
+class RobotMetrics:
+    name: str
+    reached: bool
+    time_to_goal_s: float | None
+    path_length_m: float
+    straight_line_m: float
+    min_clearance_m: float | None
+    min_robot_separation_m: float | None
+    collisions: int
+    cycle_ms_p50: float
+    cycle_ms_p99: float
+    cycle_overruns: int
+
+
+@dataclass(slots=True)
+class RunMetrics:
+    scenario: str
+    planner: str
+    seed: int
+    success: bool
+    sim_time_s: float
+    robots: list[RobotMetrics] = field(default_factory=list)
+
+    def to_json(self) -> str:
+        def clean(v: object) -> object:
+            if isinstance(v, float):
+                return None if not math.isfinite(v) else round(v, 4)
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [clean(x) for x in v]
+            return v
+
+        return json.dumps(clean(asdict(self)), indent=2)
+
+
+class Recorder:
+    """Called after every world step: keeps minimum clearances at every step and trajectory rows every
+    ``every_s`` of simulated time. Path length is summed from the true poses at every step."""
+
+    def __init__(self, world: World, every_s: float = 0.1) -> None:
+        self.every_s = every_s
+        n = world.n
+        self.names = [r.name for r in world.robots]
+        self.rows: list[TrajectoryRow] = []
+        self.min_clearance = [math.inf] * n
+        self.min_separation: list[float | None] = [None] * n
+        self.path_length = [0.0] * n
+        self._last = [world.pose(i)[:2] for i in range(n)]
+        self._next_row = 0.0
+        self.record(world, force=True)
+
+    def __call__(self, world: World) -> None:
+        self.record(world)
+
+    def record(self, world: World, force: bool = False) -> None:
+        clear = world.clearances()
+        for i in range(world.n):
+            x, y, th = world.pose(i)
+            lx, ly = self._last[i]
+            self.path_length[i] += math.hypot(x - lx, y - ly)
+            self._last[i] = (x, y)
+            c = float(clear[i])
+            if c < self.min_clearance[i]:
+                self.min_clearance[i] = c
+            sep = world.robot_separation(i)
+            if sep is not None:
+                cur = self.min_separation[i]
+                self.min_separation[i] = sep if cur is None else min(cur, sep)
+        if force or world.t + 1e-9 >= self._next_row:
+            self._next_row = world.t + self.every_s
+            t = round(world.t, 4)
+            for i in range(world.n):
+                x, y, th = world.pose(i)
+                v, w = world.velocity(i)
+                self.rows.append(TrajectoryRow(t, self.names[i], x, y, th, v, w))
+            for m in world.mover_poses():
+                self.rows.append(TrajectoryRow(t, m.name, m.x, m.y, 0.0, 0.0, 0.0))
+
+
+def write_outputs(out: Path, metrics: RunMetrics, rows: list[TrajectoryRow]) -> None:
+    """``metrics.json`` and ``trajectories.csv`` (SPEC); the figure is written by ``controller.plots``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(metrics.to_json() + "\n")
+    with (out / "trajectories.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t_s", "robot", "x_m", "y_m", "theta_rad", "v_mps", "w_radps"])
+        for r in rows:
+            w.writerow([f"{r.t_s:.3f}", r.robot, f"{r.x_m:.4f}", f"{r.y_m:.4f}", f"{r.theta_rad:.4f}",
+                        f"{r.v_mps:.4f}", f"{r.w_radps:.4f}"])

@@ -1,0 +1,173 @@
+"""``python -m controller run``: a scenario end to end through the real protocol (SPEC, issue 6).
+
+The runner is the one place that starts an emulator. It builds the world from the scenario, serves every
+robot on its own free loopback port (``emulator.server``), and starts one independent controller per robot:
+its own TCP connection, its own ``RobotClient`` and its own planner, sharing nothing but the emulated world.
+With ``processes=True`` each controller is a separate OS process running ``python -m controller drive``.
+
+* Each robot's goal is handed to its controller in that robot's own odometry frame: the odometry starts at
+  (0, 0, 0) at the robot's start pose when its client connects, so the goal is the scenario goal expressed
+  in the start pose's frame.
+* One clock: the emulator and every controller run on one ``ScaledClock`` (``speed``), so simulated time,
+  the 100 ms SIPs, the 2 s watchdog and the 40 ms control cycle keep their ratios at any speed. Controllers in
+  other processes get the clock's epoch (CLOCK_MONOTONIC is system-wide) and rebuild the same time line.
+* Metrics come from the emulator's ground truth (``controller.metrics.Recorder`` after every world step).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from arcos.client import connect_tcp
+from arcos.clock import ScaledClock
+from controller.drive import drive
+from controller.loop import LoopResult
+from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
+from controller.plots import plot_run
+from emulator.scenario import Scenario, load_scenario
+from emulator.server import EmulatorServer, ServerConfig
+from emulator.world import World
+
+__all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"]
+
+LOST_AFTER_S = 1.0  # simulated seconds without a SIP before a controller gives up (ARIA: 8 s)
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    planner: str = "dcf2"
+    speed: float = 1.0
+    seed: int = 0
+    processes: bool = False
+    progress: bool = True
+    cycle_ms: float = 40.0
+
+
+def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
+    """The world-frame goal in the odometry frame of a robot whose odometry reads (0, 0, 0) at ``start``."""
+    sx, sy, sth = start
+    dx, dy = goal[0] - sx, goal[1] - sy
+    c, s = math.cos(sth), math.sin(sth)
+    return (c * dx + s * dy, -s * dx + c * dy)
+
+
+async def _controller_task(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
+                           timeout: float, seed: int) -> LoopResult:
+    async with connect_tcp("127.0.0.1", port, clock=clock, lost_after=LOST_AFTER_S) as client:
+        return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed)
+
+
+async def _controller_process(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
+                              timeout: float, seed: int, tmp: Path) -> LoopResult:
+    out = tmp / f"result-{port}.json"
+    cmd = [sys.executable, "-m", "controller", "drive", "--host", "127.0.0.1", "--port", str(port),
+           "--goal", f"{goal[0]!r},{goal[1]!r}", "--planner", opts.planner, "--cycle-ms", str(opts.cycle_ms),
+           "--timeout", str(timeout), "--seed", str(seed), "--lost-after", str(LOST_AFTER_S),
+           "--speed", str(clock.speed), "--clock-epoch", repr(clock._t0), "--result-json", str(out)]
+    proc = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.DEVNULL,
+                                                stderr=asyncio.subprocess.PIPE)
+    try:
+        _, err = await proc.communicate()
+    except asyncio.CancelledError:
+        with contextlib.suppress(ProcessLookupError):
+            proc.terminate()
+        await proc.wait()
+        raise
+    if not out.exists():
+        raise RuntimeError(f"controller process for port {port} exited {proc.returncode}: {err.decode()[-400:]}")
+    d = json.loads(out.read_text())
+    d["final_pose"] = tuple(d["final_pose"])
+    return LoopResult(**d)
+
+
+async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
+    """Run one scenario; returns its metrics and the recorded ground truth."""
+    rng = np.random.default_rng(opts.seed)
+    world = World.from_scenario(scenario, rng)
+    clock = ScaledClock(opts.speed, start=0.0)
+    server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed), clock=clock)
+    recorder = Recorder(world)
+    server.on_step.append(recorder)
+    reached_t: dict[int, float] = {}
+    async with server:
+        tasks: list[asyncio.Task[LoopResult]] = []
+        with tempfile.TemporaryDirectory(prefix="dcf2-run-") as tmpdir:
+            for i, rc in enumerate(scenario.robots):
+                goal = goal_in_odometry(rc.start, rc.goal if rc.goal is not None else rc.start[:2])
+                port = server.endpoints[i].port
+                if opts.processes:
+                    coro = _controller_process(port, goal, clock, opts, scenario.time_limit_s, opts.seed + i,
+                                               Path(tmpdir))
+                else:
+                    coro = _controller_task(port, goal, clock, opts, scenario.time_limit_s, opts.seed + i)
+                tasks.append(asyncio.create_task(coro, name=f"controller-{rc.name}"))
+            progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
+            try:
+                results = await asyncio.gather(*tasks)
+            finally:
+                progress.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await progress
+                for t in tasks:
+                    t.cancel()
+        sim_end = world.t
+    for i, r in enumerate(results):
+        if r.reached and r.reached_at is not None:
+            reached_t[i] = r.reached_at
+    robots = []
+    for i, rc in enumerate(scenario.robots):
+        r = results[i]
+        goal = rc.goal if rc.goal is not None else rc.start[:2]
+        clear = recorder.min_clearance[i]
+        robots.append(RobotMetrics(
+            name=rc.name, reached=r.reached, time_to_goal_s=reached_t.get(i),
+            path_length_m=recorder.path_length[i],
+            straight_line_m=math.hypot(goal[0] - rc.start[0], goal[1] - rc.start[1]),
+            min_clearance_m=clear if math.isfinite(clear) else None,
+            min_robot_separation_m=recorder.min_separation[i], collisions=world.contact_count(i),
+            cycle_ms_p50=r.cycle_ms_p50, cycle_ms_p99=r.cycle_ms_p99, cycle_overruns=r.cycle_overruns,
+        ))
+    success = all(r.reached and r.collisions == 0 for r in robots)
+    return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
+
+
+async def _progress(world: World, tasks: list[asyncio.Task[LoopResult]], scenario: Scenario,
+                    opts: RunOptions) -> None:
+    if not opts.progress:
+        return
+    n = len(tasks)
+    while True:
+        done = sum(1 for t in tasks if t.done() and not t.cancelled() and t.exception() is None and t.result().reached)
+        sys.stderr.write(f"\r{scenario.name} [{opts.planner}] t = {world.t:6.1f} s  at goal {done}/{n}   ")
+        sys.stderr.flush()
+        await asyncio.sleep(0.5)
+
+
+def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetrics:
+    """Load, run and write ``metrics.json``, ``trajectories.csv`` and ``trajectory.png``. Raises ScenarioError."""
+    scenario = load_scenario(path)
+    t0 = time.perf_counter()
+    metrics, rec = asyncio.run(run_scenario(scenario, opts))
+    out_dir = out if out is not None else Path("results") / scenario.name
+    write_outputs(out_dir, metrics, rec.rows)
+    plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows)
+    if opts.progress:
+        sys.stderr.write(f"\r{scenario.name} [{opts.planner}]: {'success' if metrics.success else 'FAILED'} in "
+                         f"{metrics.sim_time_s:.1f} s simulated, {time.perf_counter() - t0:.1f} s wall -> "
+                         f"{out_dir}{' ' * 10}\n")
+    return metrics
+
+
+def cpu_count() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
