@@ -144,7 +144,10 @@ class World:
                              self._mover_template.poly_owner)
         self._mover_dist = OwnerDistance(self._mover_template)
         self._mover_geom = self._place_movers(0.0)
+        self._mover_t = 0.0
         self._n_movers = len(movers)
+        self._budget = np.zeros(n)  # m each robot may still travel before a collision check is needed
+        self._fresh = False  # is _D up to date with the current poses
 
         self.object_names: tuple[str, ...] = (*names, *(m.name for m in movers), *(r.name for r in self.robots))
         self._robot_col0 = self._n_static + self._n_movers
@@ -226,7 +229,7 @@ class World:
 
         Negative when overlapping. ``inf`` in a world with no obstacles.
         """
-        d = self._D[:, : self._robot_col0]
+        d = self._matrix()[:, : self._robot_col0]
         if not d.shape[1]:
             return np.full(self.n, np.inf)
         out: FloatArray = d.min(axis=1)
@@ -240,7 +243,7 @@ class World:
         """Smallest footprint-to-footprint distance from robot i to another robot (None with one robot)."""
         if self.n == 1:
             return None
-        return float(self._D[i, self._robot_col0:].min())
+        return float(self._matrix()[i, self._robot_col0:].min())
 
     def contact_count(self, i: int) -> int:
         """Contacts robot i has had (each counted once, when it began)."""
@@ -285,7 +288,22 @@ class World:
             self._substep(self.physics_dt)
 
     def _geoms(self) -> list[Geometry]:
+        self._sync_movers()
         return [self.static, self._mover_geom] if self._n_movers else [self.static]
+
+    def _sync_movers(self) -> None:
+        if self._n_movers and self._mover_t != self.t:
+            self._mover_geom = self._place_movers(self.t)
+            self._mover_t = self.t
+
+    def _matrix(self) -> FloatArray:
+        """The clearance matrix at the current poses (recomputed if substeps skipped it)."""
+        if not self._fresh:
+            d = self.drive
+            self._sync_movers()
+            self._D = self._distances(d.x, d.y, d.x, d.y)
+            self._fresh = True
+        return self._D
 
     def _place_movers(self, t: float) -> Geometry:
         if not len(self.movers):
@@ -312,18 +330,38 @@ class World:
 
     def _refresh(self) -> None:
         """Recompute the distance matrix and contact flags after a pose changed outside a step."""
-        d = self.drive
-        self._D = self._distances(d.x, d.y, d.x, d.y)
-        self._track_contacts(self._D)
+        self._fresh = False
+        self._track_contacts(self._matrix())
+        self._budget = self._D.min(axis=1) - CONTACT_RELEASE
 
     def _substep(self, dt: float) -> None:
         t_new = self.t + dt
         d = self.drive
-        if self._n_movers:
-            self._mover_geom = self._place_movers(t_new)
-            self._push_by_movers()
         x, y = d.x.copy(), d.y.copy()
         dx, dy = d.step(dt)
+        # broad phase: while every robot is farther from everything than it, the movers and the other
+        # robots can close in this substep, no contact is possible and the checks are skipped
+        step = np.hypot(dx, dy)
+        budget = self._budget - step - float(step.max()) - self.movers.max_speed * dt
+        if (budget > 0.0).all():
+            self._budget = budget
+            d.x, d.y = x + dx, y + dy
+            self.ground_v = np.where(d.v >= 0.0, step, -step) / dt
+            self.t = t_new
+            self._fresh = False
+            return
+        if not self._fresh:
+            d.x, d.y = x, y
+            self._matrix()
+        self.t = t_new
+        if self._n_movers:
+            self._sync_movers()
+            moved_x, moved_y = d.x.copy(), d.y.copy()
+            self._push_by_movers()
+            x, y = d.x.copy(), d.y.copy()
+            if not (np.array_equal(moved_x, x) and np.array_equal(moved_y, y)):
+                self._fresh = False
+                self._matrix()
         cx, cy = x + dx, y + dy
         D = self._distances(cx, cy, cx, cy)
         c1 = D.min(axis=1)
@@ -333,36 +371,43 @@ class World:
             b = np.flatnonzero(blocked)
             ox = np.where(blocked, x, cx)
             oy = np.where(blocked, y, cy)
-            c0b = self._distances(x[b], y[b], ox, oy, b).min(axis=1)
+            # clearance before the move: the last step's value (movers have moved since, but a mover that
+            # came closer has pushed the robot out already)
+            c0b = c0[b]
             floor = np.minimum(c0b, 0.0)
             s = np.zeros(len(b))
             cs = c1[b]
             hi = np.ones(len(b))
+            active = c0b > 0.0  # robots already touching stay where they are (s = 0)
             for _ in range(4):
+                if not active.any():
+                    break
                 # secant between s = 0 (clearance c0b) and the last rejected fraction hi (clearance cs)
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    trial = np.where(c0b > 0.0, hi * c0b / (c0b - cs), 0.0)
+                    trial = np.where(active, hi * c0b / (c0b - cs), 0.0)
                 trial = np.clip(np.nan_to_num(trial) * (1.0 - _CUT_MARGIN), 0.0, 1.0)
                 px, py = x[b] + trial * dx[b], y[b] + trial * dy[b]
                 ct = self._distances(px, py, ox, oy, b).min(axis=1)
-                ok = ct >= floor - 1e-12
+                ok = active & (ct >= floor - 1e-12)
                 s = np.where(ok, trial, s)
-                if ok.all():
-                    break
-                hi = np.where(ok, hi, trial)
-                cs = np.where(ok, cs, ct)
-                if not (trial[~ok] > 0.0).any():
-                    break
+                active &= ~ok & (trial > 0.0)
+                hi = np.where(active, trial, hi)
+                cs = np.where(active, ct, cs)
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
-            D = self._distances(cx, cy, cx, cy)
+            # only the cut-back rows and the robot-robot block change
+            D[b] = self._distances(cx[b], cy[b], cx, cy, b)
+            rr = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :]) - self.radius[:, None] - self.radius
+            np.fill_diagonal(rr, np.inf)
+            D[:, self._robot_col0 :] = rr
         c = np.cos(d.th - d.w * dt)
         sn = np.sin(d.th - d.w * dt)
         self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
         d.x, d.y = cx, cy
-        self.t = t_new
         self._D = D
+        self._fresh = True
         self._track_contacts(D)
+        self._budget = D.min(axis=1) - CONTACT_RELEASE
 
     def _push_by_movers(self) -> None:
         """Push robots out of movers that moved into them (module docstring); rare, so a plain loop."""
@@ -412,6 +457,7 @@ class World:
         return float(D[0, keep].min()) if len(keep) else float("inf")
 
     def _track_contacts(self, D: FloatArray) -> None:
+        """Start and end contacts from the clearance matrix (module docstring), set the stall flags."""
         touch = D <= CONTACT_EPS
         state = np.where(self._in_contact, D <= CONTACT_RELEASE, touch)
         new = state & ~self._in_contact
