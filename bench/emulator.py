@@ -1,8 +1,14 @@
 """Real-time factor of the emulated world (stepping plus sonar at the 100 ms SIP period, no network).
 
 For 1, 8, 32 and 128 robots in a seeded random 20 m x 20 m field of 50 static obstacles (circles, boxes,
-polygons) and 5 movers, robots placed free and driving with random velocity commands renewed every SIP.
-The last output line is a JSON object of the figures (``rtf_<n>``: simulated seconds per wall second).
+polygons) and 5 movers, robots placed free. Two driving patterns, commands renewed every SIP:
+
+* ``rtf_<n>``: a reactive driver (what a planner does): drive at 0.5 m/s, turn on the spot while the
+  front sonars see something closer than 0.6 m;
+* ``rtf_<n>_crash``: random velocity commands every second, so robots run into things and stay pressed
+  against them (stalled) - the expensive case, every substep then runs the contact resolution.
+
+The last output line is a JSON object of the figures (simulated seconds per wall-clock second).
 """
 
 from __future__ import annotations
@@ -70,18 +76,25 @@ def world(n: int, seed: int) -> World:
     return World(robots, rng, obstacles=obstacles, movers=movers, sonar_noise=0.0005)
 
 
-def rtf(n: int, seed: int = 0) -> float:
+def rtf(n: int, *, crash: bool, seed: int = 0) -> float:
     w = world(n, seed)
     rng = np.random.default_rng(seed + 1)
     steps = int(SIM_SECONDS / SIP_S)
+    ranges = w.all_sonar_ranges()
     start = time.perf_counter()
     for k in range(steps):
-        if k % 10 == 0:
+        if crash:
+            if k % 10 == 0:
+                for i in range(n):
+                    w.drive.set_vel(i, float(rng.uniform(-0.2, 0.6)))
+                    w.drive.set_rot_vel(i, float(rng.uniform(-0.5, 0.5)))
+        else:
+            blocked = ranges[:, 2:6].min(axis=1) < 0.6
             for i in range(n):
-                w.drive.set_vel(i, float(rng.uniform(-0.2, 0.6)))
-                w.drive.set_rot_vel(i, float(rng.uniform(-0.5, 0.5)))
+                w.drive.set_vel(i, 0.0 if blocked[i] else 0.5)
+                w.drive.set_rot_vel(i, 0.8 if blocked[i] else 0.0)
         w.step(SIP_S)
-        w.all_sonar_ranges()
+        ranges = w.all_sonar_ranges()
     wall = time.perf_counter() - start
     return SIM_SECONDS / wall
 
@@ -89,8 +102,10 @@ def rtf(n: int, seed: int = 0) -> float:
 def main() -> int:
     figures: dict[str, float] = {}
     for n in (1, 8, 32, 128):
-        figures[f"rtf_{n}"] = round(rtf(n), 2)
-        print(f"{n:4d} robots: {figures[f'rtf_{n}']:.1f}x real time", flush=True)
+        figures[f"rtf_{n}"] = round(rtf(n, crash=False), 2)
+        figures[f"rtf_{n}_crash"] = round(rtf(n, crash=True), 2)
+        print(f"{n:4d} robots: {figures[f'rtf_{n}']:.1f}x real time "
+              f"({figures[f'rtf_{n}_crash']:.1f}x with random crashing)", flush=True)
     figures["sim_seconds"] = SIM_SECONDS
     print(json.dumps(figures))
     return 0
