@@ -39,7 +39,7 @@ import contextlib
 import logging
 import math
 from collections import deque
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
@@ -814,7 +814,7 @@ class _Connecting:
         self._make = make
         self._client: RobotClient | None = None
 
-    def __await__(self) -> Any:
+    def __await__(self) -> Generator[Any, None, RobotClient]:
         return self._make().__await__()
 
     async def __aenter__(self) -> RobotClient:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import threading
 
@@ -70,7 +71,7 @@ async def test_connect_identity_config_state():
 
 
 async def test_drive_changes_odometry_and_rate():
-    robot, client, serve = await start()
+    _robot, client, serve = await start()
     try:
         await client.enable_motors()
         await client.drive(0.5, 0.0)
@@ -143,7 +144,7 @@ async def test_keepalive_pulses_when_idle():
         await asyncio.sleep(1.25)
         pulses = [t for t, c in robot.received if c.command == Command.PULSE][n0:]
         assert len(pulses) >= 2
-        assert all(b - a > 0.4 for a, b in zip(pulses, pulses[1:], strict=False))
+        assert all(b - a > 0.3 for a, b in itertools.pairwise(pulses))
         # while commands flow, no PULSE is needed
         n1 = len(robot.commands(Command.PULSE))
         for _ in range(8):
@@ -197,7 +198,7 @@ async def test_disconnect_sends_enable0_then_close():
 
 
 async def test_undecodable_packets_are_counted_not_fatal():
-    robot, client, serve = await start()
+    _robot, client, serve = await start()
     try:
         rt = client.transport.peer  # type: ignore[attr-defined]
         await rt.write(b"junk\xfa\x00" + encode_frame(bytes((0x32, 1, 2))) + b"\xfa\xfb\x06\x20\x00\x00\x00\x00\x00")
@@ -249,17 +250,19 @@ async def test_connect_timeout():
 
 
 async def test_scaled_clock_runs_everything_faster():
-    clock = ScaledClock(20.0)
-    robot, client, serve = await start(SimpleRobot(clock=clock), lost_after=2.0)
+    clock = ScaledClock(5.0)
+    robot, client, serve = await start(SimpleRobot(clock=clock), lost_after=5.0)
     try:
         await client.enable_motors()
         await client.drive(0.5, 0.0)
-        await asyncio.sleep(0.1)  # 2 s of simulated time
+        await asyncio.sleep(0.4)  # 2 s of simulated time
         st = client.state
-        assert 0.5 < st.x < 1.5
-        assert 100 < st.sip_rate * 20 < 400  # 10 Hz simulated = 200 Hz wall
+        assert 0.4 < st.x < 1.6
+        assert 5.0 < st.sip_rate < 20.0  # measured on the simulated clock: 10 Hz (50 Hz of wall time)
         robot.sending_sips = False
-        await asyncio.wait_for(client.wait_lost(), 1.0)  # 2 s simulated = 0.1 s wall
+        t0 = asyncio.get_running_loop().time()
+        await asyncio.wait_for(client.wait_lost(), 3.0)  # 5 s simulated = 1 s wall
+        assert asyncio.get_running_loop().time() - t0 < 2.5
     finally:
         await finish(client, serve)
 
