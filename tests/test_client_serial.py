@@ -78,7 +78,7 @@ async def test_serial_hostbaud_fallback_when_robot_does_not_switch():
                 await super()._command(cmd, tr)
 
     robot = Stubborn(reset_baud=2)
-    async with pty_robot(robot) as (device, end), connect_serial(device, 9600, timeout=10.0) as client:
+    async with pty_robot(robot) as (device, _end), connect_serial(device, 9600, timeout=10.0) as client:
         assert client.baud_switched_to is None
         assert client.transport.baud == 9600  # type: ignore[attr-defined]
         st = await client.wait_sip(1.0)
