@@ -136,17 +136,20 @@ class _Port:
             self.writer = None
             self.session.connection_lost()
 
-    def received(self, data: bytes) -> None:
+    def received(self, data: bytes, writer: _Writer) -> None:
         w = self.writer
-        if w is None:
-            return
+        if w is None or w is not writer:
+            return  # bytes from a connection that no longer owns the robot (after its CLOSE)
         self.last_rx_sim = self.server.world.t
         frames = self.session.data_received(data)
         if frames:
             w.write(b"".join(frames))
         if self.session.closed:
             if w.transport is not None:
-                w.close()  # MobileSim closes the socket on CLOSE; connection_lost detaches
+                # MobileSim closes the socket on CLOSE. Detach now, not in connection_lost (a loop turn later),
+                # so that a client connecting right after CLOSE is not refused as a second client.
+                self.detach(w)
+                w.close()
             else:
                 self.session.connection_lost()
                 self.session.connection_made()  # serial: the line stays, the next SYNC0 starts again
@@ -194,8 +197,8 @@ class _TcpConnection(asyncio.Protocol):
         self.port.server.connections.add(transport)
 
     def data_received(self, data: bytes) -> None:
-        if self.attached:
-            self.port.received(data)
+        if self.attached and self.writer is not None:
+            self.port.received(data, self.writer)
 
     def connection_lost(self, exc: Exception | None) -> None:
         if self.writer is not None and self.writer.transport is not None:
@@ -263,7 +266,7 @@ class EmulatorServer:
             except OSError:
                 data = b""
             if data:
-                port.received(data)
+                port.received(data, writer)
 
         loop.add_reader(master, readable)
         return Endpoint(i + 1, port.name, "", 0, device=os.ttyname(slave))

@@ -17,6 +17,9 @@ Behaviour, as MobileSim unless said otherwise:
   robot stopped and the next command releases it; ``watchdog="warn"`` only logs, like MobileSim.
 * Command 62 is BATTERYINFO and is ignored (pitfall 16); SIM_EXIT is honoured only when allowed; every other
   command this emulator does not implement is ignored with one log line per command number.
+* Frames the framer drops (garbage, bad checksums) and commands whose argument cannot be decoded or has the
+  wrong type for the command (a string for VEL, an int for SIM_MESSAGE) are dropped and counted
+  (``SessionStats.bad_commands``) without touching the robot; a missing int argument reads as 0, as MobileSim.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from typing import TYPE_CHECKING, Literal
 
 from arcos.codec import encode_robot_packet
 from arcos.commands import CommandPacket, decode_command
-from arcos.constants import Command
+from arcos.constants import ArgKind, Command, arg_kind
 from arcos.errors import ArcosError
 from arcos.framing import Framer, encode_frame
 from arcos.packets import ConfigPacket, RobotPacket, SimDevice, SimInfo, SimStat, Sip, SonarReading, SyncReply
@@ -67,13 +70,26 @@ def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max:
     )
 
 
+def _argument_fits(cmd: CommandPacket) -> bool:
+    """Is the decoded argument of a kind the command takes (§3 "Arg")? Unknown numbers always fit."""
+    try:
+        kind = arg_kind(Command(cmd.command))
+    except ValueError:
+        return True
+    if kind in (ArgKind.INT, ArgKind.OPTIONAL_INT, ArgKind.TWO_BYTES, ArgKind.INT_AND_INDEX):
+        return cmd.text is None and cmd.pose is None
+    if kind is ArgKind.STR:
+        return cmd.value is None and cmd.pose is None
+    return True  # NONE (an argument is ignored), POSE (decoded by its number), RAW
+
+
 @dataclass(slots=True)
 class SessionStats:
     """What one robot port has seen, for tests, logs and the reliability figures."""
 
     sessions: int = 0
     commands: int = 0
-    bad_commands: int = 0  # frames whose argument could not be decoded
+    bad_commands: int = 0  # frames whose argument could not be decoded or has the wrong type
     ignored_commands: int = 0
     sips_sent: int = 0
     watchdog_stops: int = 0
@@ -121,6 +137,7 @@ class RobotSession:
         self.sync = RobotSync(self.identity)
         self.closed = False
         self._last_packet_t = self.world.t
+        self._watchdog_tripped = False
 
     def connection_lost(self) -> None:
         """The client went away (CLOSE or a dropped connection): stop the robot, as a real one would."""
@@ -146,6 +163,10 @@ class RobotSession:
             except ArcosError as e:
                 self.stats.bad_commands += 1
                 log.debug("robot %d: dropped command frame %s: %s", self.index, body.hex(" "), e)
+                continue
+            if not _argument_fits(cmd):
+                self.stats.bad_commands += 1
+                log.debug("robot %d: dropped command %d with a wrongly typed argument", self.index, cmd.command)
                 continue
             self._last_packet_t = now
             if self._watchdog_tripped:
