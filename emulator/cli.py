@@ -77,7 +77,18 @@ async def serve(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run the emulator until SIGINT/SIGTERM (exit 0) or an allowed SIM_EXIT (its code); 2 for bad arguments,
+    a bad scenario or map file (the message names the file and the key or line) or a port that cannot be had."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.robots is not None and args.robots < 1:
+        parser.error("--robots must be at least 1")
+    if not args.speed > 0:
+        parser.error("--speed must be > 0")
+    if not 1 <= args.sip_ms <= 255:
+        parser.error("--sip-ms must be 1..255 (CONFIG carries it in one byte)")
+    if not 0 <= args.port <= 65535:
+        parser.error("--port must be 0..65535")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
