@@ -12,6 +12,7 @@ import json
 import logging
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from arcos.client import RobotClient, connect_serial, connect_tcp
@@ -61,11 +62,16 @@ def make_clock(speed: float, epoch: float | None) -> Clock:
 
 
 async def drive(client: RobotClient, goal: tuple[float, float], *, planner: str = "dcf2", cycle_ms: float = 40.0,
-                timeout: float = 120.0, seed: int = 0) -> LoopResult:
-    """Enable motors and sonar, run the planner until the goal or the timeout, and stop the robot."""
+                timeout: float = 120.0, seed: int = 0,
+                on_loop: Callable[[ControlLoop], None] | None = None) -> LoopResult:
+    """Enable motors and sonar, run the planner until the goal or the timeout, and stop the robot.
+
+    ``on_loop`` receives the control loop before it starts (the runner and SIGTERM use ``request_stop``)."""
     await client.enable_motors()
     await client.sonar_on()
     loop = ControlLoop(client, make_planner(planner, goal, seed=seed), period=cycle_ms / 1000.0, timeout=timeout)
+    if on_loop is not None:
+        on_loop(loop)
     try:
         return await loop.run()
     finally:
@@ -88,13 +94,26 @@ async def run_drive(args: argparse.Namespace) -> int:
         return EXIT_NO_LINK
     task = asyncio.current_task()
     loop = asyncio.get_running_loop()
+    controls: list[ControlLoop] = []
+    signalled = False
+
+    def on_signal() -> None:
+        # Stop the loop gracefully once it runs (the robot is stopped, the statistics are kept); cancel only
+        # when it has not started yet or a second signal comes.
+        nonlocal signalled
+        if controls and not signalled:
+            controls[0].request_stop()
+        elif task is not None:
+            task.cancel()
+        signalled = True
+
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, lambda: task.cancel() if task else None)
+            loop.add_signal_handler(sig, on_signal)
     result: LoopResult | None = None
     try:
         result = await drive(client, goal, planner=args.planner, cycle_ms=args.cycle_ms, timeout=args.timeout,
-                             seed=args.seed)
+                             seed=args.seed, on_loop=controls.append)
     except asyncio.CancelledError:
         print("interrupted: robot stopped", file=sys.stderr)
         return 0
@@ -107,6 +126,9 @@ async def run_drive(args: argparse.Namespace) -> int:
         print("error: connection lost; robot told to stop", file=sys.stderr)
         return EXIT_NO_LINK
     x, y, _ = result.final_pose
+    if signalled and not result.reached:
+        print("interrupted: robot stopped", file=sys.stderr)
+        return 0
     if result.reached:
         print(f"goal reached at ({x:.2f}, {y:.2f}) in {result.cycles} cycles, "
               f"cycle p99 {result.cycle_ms_p99:.2f} ms")

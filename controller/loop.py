@@ -76,7 +76,13 @@ class ControlLoop:
         self._reached_at: float | None = None
         self._lost = False
         self._t_end = 0.0
+        self._stop_requested = False
         self._cycle = TaskCycle(period, self._tick, clock=client.clock, name="dcf2-control")
+
+    def request_stop(self) -> None:
+        """End at the next cycle as on a timeout (robot stopped, statistics kept): the runner's time limit,
+        which it measures on the world's clock, or SIGTERM."""
+        self._stop_requested = True
 
     def _observe(self, s: StateSnapshot) -> None:
         if s.sip_count == self._last_sip:
@@ -112,7 +118,7 @@ class ControlLoop:
             await client.stop()
             self._cycle.stop()
             return
-        if tick.now >= self._t_end:
+        if tick.now >= self._t_end or self._stop_requested:
             await client.stop()
             self._cycle.stop()
             return

@@ -65,11 +65,19 @@ class RunMetrics:
 
 class Recorder:
     """Called after every world step: keeps minimum clearances at every step and trajectory rows every
-    ``every_s`` of simulated time. Path length is summed from the true poses at every step."""
+    ``every_s`` of simulated time. Path length is summed from the true poses at every step.
 
-    def __init__(self, world: World, every_s: float = 0.1) -> None:
+    With ``goals`` (world frame) and ``tolerance``, ``goal_time[i]`` is the first simulated time robot i's true
+    centre came within ``tolerance`` of its goal: the time to goal on the world's clock (the controllers'
+    own clock runs ahead of ``world.t`` when a loaded machine makes the emulator drop steps)."""
+
+    def __init__(self, world: World, every_s: float = 0.1, goals: list[tuple[float, float]] | None = None,
+                 tolerance: float = 0.10) -> None:
         self.every_s = every_s
         n = world.n
+        self.goals = goals
+        self.tolerance = tolerance
+        self.goal_time: list[float | None] = [None] * n
         self.names = [r.name for r in world.robots]
         self.rows: list[TrajectoryRow] = []
         self.min_clearance = [math.inf] * n
@@ -89,6 +97,10 @@ class Recorder:
             lx, ly = self._last[i]
             self.path_length[i] += math.hypot(x - lx, y - ly)
             self._last[i] = (x, y)
+            if self.goals is not None and self.goal_time[i] is None:
+                gx, gy = self.goals[i]
+                if math.hypot(x - gx, y - gy) <= self.tolerance:
+                    self.goal_time[i] = world.t
             c = float(clear[i])
             if c < self.min_clearance[i]:
                 self.min_clearance[i] = c

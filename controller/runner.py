@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import json
 import math
 import os
@@ -32,7 +33,7 @@ import numpy as np
 from arcos.client import connect_tcp
 from arcos.clock import ScaledClock
 from controller.drive import drive
-from controller.loop import LoopResult
+from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
 from controller.plots import plot_run
 from emulator.scenario import Scenario, load_scenario
@@ -41,7 +42,9 @@ from emulator.world import World
 
 __all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"]
 
-LOST_AFTER_S = 1.0  # simulated seconds without a SIP before a controller gives up (ARIA: 8 s)
+# Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
+# time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
+LOST_AFTER_S = 3.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,13 +66,32 @@ def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float
 
 
 async def _controller_task(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
-                           timeout: float, seed: int) -> LoopResult:
+                           timeout: float, seed: int, stopper: _Stopper) -> LoopResult:
     async with connect_tcp("127.0.0.1", port, clock=clock, lost_after=LOST_AFTER_S) as client:
-        return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed)
+        return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed,
+                           on_loop=stopper.loops.append)
+
+
+class _Stopper:
+    """Ends every controller at the scenario's time limit, measured on the world's clock (``world.t``): when a
+    loaded machine makes the emulator drop steps, the world lags the shared clock and a clock timeout would
+    end the run early in simulated time. In-process loops get ``request_stop``, processes SIGTERM."""
+
+    def __init__(self) -> None:
+        self.loops: list[ControlLoop] = []
+        self.procs: list[asyncio.subprocess.Process] = []
+
+    def stop(self) -> None:
+        for lp in self.loops:
+            lp.request_stop()
+        for p in self.procs:
+            if p.returncode is None:
+                with contextlib.suppress(ProcessLookupError):
+                    p.terminate()
 
 
 async def _controller_process(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
-                              timeout: float, seed: int, tmp: Path) -> LoopResult:
+                              timeout: float, seed: int, tmp: Path, stopper: _Stopper) -> LoopResult:
     out = tmp / f"result-{port}.json"
     cmd = [sys.executable, "-m", "controller", "drive", "--host", "127.0.0.1", "--port", str(port),
            "--goal", f"{goal[0]!r},{goal[1]!r}", "--planner", opts.planner, "--cycle-ms", str(opts.cycle_ms),
@@ -77,6 +99,7 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
            "--speed", str(clock.speed), "--clock-epoch", repr(clock._t0), "--result-json", str(out)]
     proc = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.DEVNULL,
                                                 stderr=asyncio.subprocess.PIPE)
+    stopper.procs.append(proc)
     try:
         _, err = await proc.communicate()
     except asyncio.CancelledError:
@@ -97,9 +120,14 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     world = World.from_scenario(scenario, rng)
     clock = ScaledClock(opts.speed, start=0.0)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed), clock=clock)
-    recorder = Recorder(world)
+    goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
+    # Odometry and truth may differ by a few mm when the controller declares the goal: 2 cm of slack.
+    recorder = Recorder(world, goals=goals, tolerance=scenario.goal_tolerance_m + 0.02)
     server.on_step.append(recorder)
     reached_t: dict[int, float] = {}
+    stopper = _Stopper()
+    clock_timeout = 3.0 * scenario.time_limit_s + 10.0  # a backstop only: the limit is enforced on world.t
+    done_t: dict[int, float] = {}  # world time each controller finished (fallback time to goal)
     async with server:
         tasks: list[asyncio.Task[LoopResult]] = []
         with tempfile.TemporaryDirectory(prefix="dcf2-run-") as tmpdir:
@@ -107,24 +135,33 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
                 goal = goal_in_odometry(rc.start, rc.goal if rc.goal is not None else rc.start[:2])
                 port = server.endpoints[i].port
                 if opts.processes:
-                    coro = _controller_process(port, goal, clock, opts, scenario.time_limit_s, opts.seed + i,
-                                               Path(tmpdir))
+                    coro = _controller_process(port, goal, clock, opts, clock_timeout, opts.seed + i,
+                                               Path(tmpdir), stopper)
                 else:
-                    coro = _controller_task(port, goal, clock, opts, scenario.time_limit_s, opts.seed + i)
-                tasks.append(asyncio.create_task(coro, name=f"controller-{rc.name}"))
+                    coro = _controller_task(port, goal, clock, opts, clock_timeout, opts.seed + i, stopper)
+                task = asyncio.create_task(coro, name=f"controller-{rc.name}")
+                task.add_done_callback(functools.partial(_note_done, done_t, i, world))
+                tasks.append(task)
             progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
+            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper))
             try:
                 results = await asyncio.gather(*tasks)
             finally:
-                progress.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await progress
+                for aux in (progress, watch):
+                    aux.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await aux
                 for t in tasks:
                     t.cancel()
         sim_end = world.t
     for i, r in enumerate(results):
-        if r.reached and r.reached_at is not None:
-            reached_t[i] = r.reached_at
+        if not r.reached and opts.progress:
+            why = "lost its connection" if r.lost else "timed out"
+            sys.stderr.write(f"\n{scenario.name} [{opts.planner}]: {scenario.robots[i].name} {why} at world "
+                             f"t = {done_t.get(i, sim_end):.1f} s\n")
+        if r.reached:
+            gt = recorder.goal_time[i]
+            reached_t[i] = gt if gt is not None else done_t.get(i, sim_end)
     robots = []
     for i, rc in enumerate(scenario.robots):
         r = results[i]
@@ -140,6 +177,19 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
         ))
     success = all(r.reached and r.collisions == 0 for r in robots)
     return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
+
+
+def _note_done(done_t: dict[int, float], i: int, world: World, _task: object) -> None:
+    done_t.setdefault(i, world.t)
+
+
+async def _time_limit(world: World, limit: float, tasks: list[asyncio.Task[LoopResult]],
+                      stopper: _Stopper) -> None:
+    while not all(t.done() for t in tasks):
+        if world.t >= limit:
+            stopper.stop()
+            return
+        await asyncio.sleep(0.01)
 
 
 async def _progress(world: World, tasks: list[asyncio.Task[LoopResult]], scenario: Scenario,
