@@ -8,11 +8,10 @@ commands and wrongly typed arguments are each dropped and counted while the conn
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import itertools
 import math
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -28,6 +27,7 @@ from arcos.packets import SyncReply
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.session import RobotSession
 from emulator.world import World
+from tests.wire_helpers import Wire, open_wire
 
 MAX_FRAME = 3 + 255  # the largest frame the one-byte count allows
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -235,57 +235,11 @@ def test_open_session_survives_any_valid_frames(parts: list[bytes], cuts: list[i
 # --- on the wire ---------------------------------------------------------------------------------------------
 
 
-class Wire:
-    """A raw TCP client against one robot port that records the robot's packets."""
-
-    def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        self.reader, self.writer = reader, writer
-        self.framer = Framer()
-        self.types: list[int] = []
-        self.task = asyncio.create_task(self._read(), name="fuzz-wire-reader")
-
-    async def _read(self) -> None:
-        with contextlib.suppress(ConnectionError, OSError):
-            while data := await self.reader.read(4096):
-                self.types += [b[0] for b in self.framer.feed(data)]
-
-    async def send(self, data: bytes, *, sleep: float = 0.0) -> None:
-        self.writer.write(data)
-        await self.writer.drain()
-        if sleep:
-            await asyncio.sleep(sleep)
-
-    async def until(self, cond: Callable[[], bool], what: str, timeout: float = 5.0) -> None:
-        async with asyncio.timeout(timeout):
-            while not cond():
-                await asyncio.sleep(0.002)
-
-    def sips(self) -> int:
-        return sum(1 for t in self.types if t in (PacketType.SIP_STOPPED, PacketType.SIP_MOVING))
-
-    async def handshake(self) -> None:
-        for k in range(3):
-            n = self.types.count(k)
-            await self.send(CommandPacket(k).encode())
-            await self.until(lambda k=k, n=n: self.types.count(k) > n, f"SYNC{k} reply")  # type: ignore[misc]
-        await self.send(CommandPacket.build(Command.OPEN, 1).encode() + CommandPacket.build(Command.ENABLE, 1).encode())
-        await self.until(lambda: self.sips() > 0, "first SIP")
-
-    async def close(self) -> None:
-        self.writer.close()
-        with contextlib.suppress(Exception):
-            await asyncio.wait_for(self.writer.wait_closed(), 2.0)
-        self.task.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await self.task
-
-
 @contextlib.asynccontextmanager
 async def wire() -> AsyncIterator[tuple[EmulatorServer, Wire]]:
     world = World.empty(1)
     async with EmulatorServer(world, ServerConfig(port=0)) as srv:
-        r, w = await asyncio.wait_for(asyncio.open_connection("127.0.0.1", srv.endpoints[0].port), 5.0)
-        c = Wire(r, w)
+        c = await open_wire(srv.endpoints[0].port)
         try:
             yield srv, c
         finally:
