@@ -118,6 +118,9 @@ async def run_drive(args: argparse.Namespace) -> int:
         print("interrupted: robot stopped", file=sys.stderr)
         return 0
     finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):  # leave the loop as we found it (tests run drive in theirs)
+            with contextlib.suppress(NotImplementedError):
+                loop.remove_signal_handler(sig)
         with contextlib.suppress(ArcosError, OSError):
             await client.close()
         if args.result_json is not None and result is not None:

@@ -1,0 +1,274 @@
+"""The scenario runner end to end (issue 6): paper scenarios, metrics vs trajectories, --processes, the scaled
+clock, bad scenario files, and ``controller drive``'s exit codes.
+
+The scenario runs are subprocesses (``python -m controller run``), two at a time on this 2-core machine, all
+started once per module by the ``runs`` fixture; every thread of the pool has finished before a test looks at
+the outputs, so nothing is left behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import socket
+import subprocess
+import sys
+from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from controller.cli import build_parser, main
+from controller.drive import run_drive
+from emulator.geometry import build_geometry, signed_distance, translate_shape
+from emulator.scenario import load_scenario
+from emulator.server import EmulatorServer, ServerConfig
+from emulator.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+PAPER = sorted(p.stem for p in SCENARIOS.glob("paper-*.toml"))
+FAST = 10.0
+
+# A short free-space drive for the clock check (about 6 s simulated).
+SHORT = """
+name = "short-drive"
+time_limit_s = 30
+[[robots]]
+name = "r1"
+start = [0.0, 0.0, 0.0]
+goal = [1.5, 0.6]
+"""
+
+
+@dataclass
+class Run:
+    rc: int
+    out: Path
+    stderr: str
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        d: dict[str, Any] = json.loads((self.out / "metrics.json").read_text())
+        return d
+
+
+def _run(scenario: Path, out: Path, *extra: str) -> Run:
+    cmd = [sys.executable, "-m", "controller", "run", str(scenario), "--out", str(out), *extra]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    return Run(p.returncode, out, p.stderr)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
+    """Every run the module needs, two at a time: the paper suite at speed 10, one scenario with
+    --processes, the short drive at speed 1 and 10."""
+    tmp = tmp_path_factory.mktemp("runs")
+    short = tmp / "short.toml"
+    short.write_text(SHORT)
+    jobs: dict[str, tuple[Path, Path, tuple[str, ...]]] = {
+        "short@1": (short, tmp / "short-1", ("--speed", "1")),  # the longest in wall time: start it first
+        "short@10": (short, tmp / "short-10", ("--speed", str(FAST))),
+        "processes": (SCENARIOS / "paper-fig2a.toml", tmp / "processes", ("--speed", str(FAST), "--processes")),
+    }
+    for name in PAPER:
+        jobs[name] = (SCENARIOS / f"{name}.toml", tmp / name, ("--speed", str(FAST)))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {k: pool.submit(_run, s, o, *x) for k, (s, o, x) in jobs.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+def test_there_are_eight_paper_scenarios() -> None:
+    assert PAPER == ["paper-fig2a", "paper-fig2b", "paper-fig3a", "paper-fig3b", "paper-fig4a", "paper-fig4b",
+                     "paper-fig5", "paper-fig6"]
+
+
+# A mover that comes at the robot from the side is met too late by the planner (it sees sonar points, not
+# their motion; docs/planner.md: "nothing can stop a mover from driving into the robot"): these two succeed
+# only in about half of the runs (see scenarios/README.md). Not strict: they pass often.
+FLAKY = {"paper-fig2b", "paper-fig3b"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
+    reason="a side-approaching mover collides in about half of the runs (planner limitation)", strict=False))
+    if n in FLAKY else n for n in PAPER])
+def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
+    r = runs[name]
+    assert r.rc == 0, r.stderr[-2000:]
+    m = r.metrics
+    assert m["success"] is True and m["scenario"] == name and m["planner"] == "dcf2"
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    assert [x["name"] for x in m["robots"]] == [rc.name for rc in sc.robots]
+    for rob in m["robots"]:
+        assert rob["reached"] and rob["collisions"] == 0
+        assert 0.0 < rob["time_to_goal_s"] <= sc.time_limit_s
+        assert rob["time_to_goal_s"] <= m["sim_time_s"] + 1e-6
+        assert rob["path_length_m"] >= rob["straight_line_m"] - sc.goal_tolerance_m
+        assert rob["min_clearance_m"] is None or rob["min_clearance_m"] > 0.0
+    assert (r.out / "trajectory.png").stat().st_size > 10_000
+
+
+def _csv(out: Path) -> list[dict[str, str]]:
+    with (out / "trajectories.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return rows
+
+
+@pytest.mark.parametrize("name", ["paper-fig3a", "paper-fig6"])
+def test_metrics_agree_with_trajectories(runs: dict[str, Run], name: str) -> None:
+    """Path length from the csv within 3 %, min clearance recomputed from the csv's poses and the movers' rows
+    no smaller than the metric (taken every world step) and at most one 0.1 s sample of motion above it, one
+    row per robot and mover per sample."""
+    r = runs[name]
+    m = r.metrics
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    rows = _csv(r.out)
+    assert list(rows[0]) == ["t_s", "robot", "x_m", "y_m", "theta_rad", "v_mps", "w_radps"]
+    by_t: dict[str, list[str]] = defaultdict(list)
+    for row in rows:
+        by_t[row["t_s"]].append(row["robot"])
+    everyone = sorted([rc.name for rc in sc.robots] + [mv.name for mv in sc.movers])
+    assert len(by_t) > 50
+    for t, names in by_t.items():
+        assert sorted(names) == everyone, t
+    tracks: dict[str, list[dict[str, str]]] = defaultdict(list)
+    for row in rows:
+        tracks[row["robot"]].append(row)
+    statics = [o.shape for o in sc.obstacles]
+    for k, rc in enumerate(sc.robots):
+        tr = tracks[rc.name]
+        xy = np.array([[float(q["x_m"]), float(q["y_m"])] for q in tr])
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        metric = m["robots"][k]
+        assert length == pytest.approx(metric["path_length_m"], rel=0.03)
+        movers_at = {mv.name: tracks[mv.name] for mv in sc.movers}
+        clear = math.inf
+        for j, q in enumerate(tr):
+            shapes = list(statics)
+            for mv in sc.movers:
+                p = movers_at[mv.name][j]
+                assert p["t_s"] == q["t_s"]
+                shapes.append(translate_shape(mv.shape, float(p["x_m"]), float(p["y_m"])))
+            d = signed_distance(np.array([float(q["x_m"])]), np.array([float(q["y_m"])]), build_geometry(shapes))
+            clear = min(clear, float(np.min(d)) - rc.params.radius)
+        assert metric["min_clearance_m"] <= clear + 0.005
+        assert clear <= metric["min_clearance_m"] + 0.06  # 0.1 s at 0.4 m/s, plus a mover's 0.03 m
+        if len(sc.robots) > 1:
+            other = tracks[sc.robots[1 - k].name]
+            sep = min(math.hypot(float(a["x_m"]) - float(b["x_m"]), float(a["y_m"]) - float(b["y_m"]))
+                      for a, b in zip(tr, other, strict=True)) - 2 * rc.params.radius
+            assert metric["min_robot_separation_m"] <= sep + 0.005
+            assert sep <= metric["min_robot_separation_m"] + 0.1
+
+
+def test_processes_give_the_same_outcome_as_tasks(runs: dict[str, Run]) -> None:
+    a, b = runs["paper-fig2a"].metrics, runs["processes"].metrics
+    assert b["success"] is a["success"] is True
+    assert [r["reached"] for r in b["robots"]] == [r["reached"] for r in a["robots"]]
+    assert [r["collisions"] for r in b["robots"]] == [0]
+    assert b["robots"][0]["cycle_ms_p99"] > 0.0  # the statistics came back from the other process
+
+
+def test_speed_10_behaves_like_speed_1(runs: dict[str, Run]) -> None:
+    """The scaled clock: the emulator (physics, SIPs, watchdog) and the controllers' 40 ms cycle run on one
+    ``ScaledClock``, so at --speed 10 a simulated second holds the same 25 control cycles and 10 SIPs as at
+    --speed 1. If the controllers kept wall-clock time, at speed 10 a cycle would span 0.4 simulated s and the
+    robot would overshoot, oscillate or stop late: the time to goal would change by seconds. What is left is
+    jitter: the phase of the 40 ms cycle against the 100 ms SIPs (up to 0.1 s of reaction per decision), the
+    PSO's random draws, and at speed 10 the planner's own ~1 ms compute time being 10 simulated ms. Over a
+    ~6 s free-space drive that is a few tenths of a second: we allow 10 % + 0.3 s."""
+    slow, fast = runs["short@1"].metrics, runs["short@10"].metrics
+    assert slow["success"] and fast["success"]
+    t1, t10 = slow["robots"][0]["time_to_goal_s"], fast["robots"][0]["time_to_goal_s"]
+    assert t10 == pytest.approx(t1, rel=0.10, abs=0.3)
+    l1, l10 = slow["robots"][0]["path_length_m"], fast["robots"][0]["path_length_m"]
+    assert l10 == pytest.approx(l1, rel=0.05)
+
+
+# --- bad scenario files --------------------------------------------------------------------------------
+
+GOOD = """name = "ok"
+time_limit_s = 10
+[[robots]]
+name = "r1"
+start = [0.0, 0.0, 0.0]
+goal = [1.0, 0.0]
+[[obstacles]]
+shape = "circle"
+center = [2.0, 2.0]
+radius = 0.2
+[[movers]]
+shape = "circle"
+radius = 0.2
+path = [[3.0, 0.0], [3.0, 1.0]]
+speed = 0.2
+"""
+
+BAD: dict[str, tuple[str | None, str]] = {
+    "unknown-key": (GOOD.replace('time_limit_s = 10', 'time_limit_s = 10\ncolour = "red"'), "colour"),
+    "missing-key": (GOOD.replace('goal = [1.0, 0.0]\n', ''), "robots[0].goal"),
+    "wrong-type": (GOOD.replace('time_limit_s = 10', 'time_limit_s = "ten"'), "time_limit_s"),
+    "start-inside": (GOOD.replace('center = [2.0, 2.0]', 'center = [0.1, 0.0]'), "robots[0].start"),
+    "goal-inside": (GOOD.replace('center = [2.0, 2.0]', 'center = [1.0, 0.0]'), "robots[0].goal"),
+    "bad-mode": (GOOD.replace('speed = 0.2', 'speed = 0.2\nmode = "bounce"'), "movers[0].mode"),
+    "not-toml": ("name = \"ok\nthis is [not toml", "not valid TOML"),
+    "missing-file": (None, "file not found"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_file_exits_2_with_file_and_key(case: str, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    text, key = BAD[case]
+    path = tmp_path / f"{case}.toml"
+    if text is not None:
+        path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--speed", "10"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and key in err, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_good_scenario_file_is_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "ok.toml"
+    path.write_text(GOOD)
+    assert load_scenario(path).name == "ok"
+
+
+def test_bad_scenario_in_a_suite_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "bad.toml").write_text(BAD["wrong-type"][0] or "")
+    assert main(["suite", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "time_limit_s" in err
+
+
+# --- controller drive against an emulator in the test's loop ------------------------------------------
+
+async def _drive(port: int, goal: str, timeout: float) -> int:
+    args = build_parser().parse_args(["drive", "--port", str(port), "--goal", goal, "--timeout", str(timeout)])
+    return await run_drive(args)
+
+
+async def test_drive_exits_0_at_the_goal() -> None:
+    async with EmulatorServer(World.empty(1), ServerConfig(port=0)) as server:
+        assert await _drive(server.endpoints[0].port, "0.6,0.2", 20.0) == 0
+        x, y, _ = server.world.pose(0)
+        assert math.hypot(x - 0.6, y - 0.2) < 0.15
+
+
+async def test_drive_exits_1_on_timeout() -> None:
+    async with EmulatorServer(World.empty(1), ServerConfig(port=0)) as server:
+        assert await _drive(server.endpoints[0].port, "20.0,0.0", 1.0) == 1
+
+
+async def test_drive_exits_2_when_nothing_listens() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert await _drive(port, "1.0,0.0", 5.0) == 2
