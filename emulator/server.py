@@ -33,6 +33,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+import numpy.typing as npt
+
 from arcos.clock import Clock, ScaledClock
 from emulator.session import RobotSession
 from emulator.world import World
@@ -40,6 +43,7 @@ from emulator.world import World
 __all__ = ["EmulatorServer", "Endpoint", "ServerConfig"]
 
 log = logging.getLogger("emulator.server")
+FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True, slots=True)
@@ -319,6 +323,16 @@ class EmulatorServer:
     # --- the world loop --------------------------------------------------------------------------------
 
     async def _world_loop(self) -> None:
+        """Fixed-rate loop on the clock (STYLE habit 6): compute ahead, publish on the deadline.
+
+        Each turn steps the world to the next slot time ``next_t`` *before* that time comes (and, when a SIP
+        is due then, casts the sonar), sleeps to ``next_t`` and only then writes the SIPs. So SIPs leave on
+        their deadline however long the step took (as long as it fits in a step), instead of a step's
+        compute time late. Commands that arrive during the sleep act from the next step on (one step of
+        latency at most, as before); the SIP itself is built at the deadline, so it reflects SETO,
+        SIM_SET_POSE and ENABLE received until then. A loop that falls more than ``max_catch_up_steps``
+        behind drops the backlog (``steps_late``) rather than spinning.
+        """
         cfg = self.config
         step = cfg.step_s
         sip_s = cfg.sip_ms / 1000.0
@@ -327,24 +341,31 @@ class EmulatorServer:
         next_sip = world.t + sip_s
         while not self._stopped.is_set():
             next_t += step
-            if self.clock.now() < next_t:
-                await self.clock.sleep_until(next_t)
-            elif self.clock.now() - next_t > step * cfg.max_catch_up_steps:
-                self.steps_late += 1
-                next_t = self.clock.now()  # too far behind: drop the backlog rather than spin
             world.step(step)
             for cb in self.on_step:
                 cb(world)
-            if world.t + 1e-9 >= next_sip:
-                next_sip += sip_s
-                self._send_sips()
-            if self.clock.now() >= next_t:
+            due = world.t + 1e-9 >= next_sip
+            sonar = self._sonar_for_sips() if due else None
+            now = self.clock.now()
+            if now < next_t:
+                await self.clock.sleep_until(next_t)
+            else:
+                if now - next_t > step * cfg.max_catch_up_steps:
+                    self.steps_late += 1
+                    next_t = now  # too far behind: drop the backlog rather than spin
                 await asyncio.sleep(0)  # let connections run even when catching up
+            if due:
+                next_sip += sip_s
+                if sonar is not None:
+                    self._send_sips(sonar)
 
-    def _send_sips(self) -> None:
-        active = [p for p in self.ports if p.writer is not None]
-        if not active:
-            return
-        sonar = self.world.all_sonar_ranges()
-        for p in active:
-            p.tick([float(r) for r in sonar[p.session.index]])
+    def _sonar_for_sips(self) -> FloatArray | None:
+        """Every robot's sonar ranges for the SIPs about to go out (None when no client is attached)."""
+        if not any(p.writer is not None for p in self.ports):
+            return None
+        return self.world.all_sonar_ranges()
+
+    def _send_sips(self, sonar: FloatArray) -> None:
+        for p in self.ports:
+            if p.writer is not None:
+                p.tick([float(r) for r in sonar[p.session.index]])
