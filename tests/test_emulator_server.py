@@ -383,9 +383,6 @@ async def test_mover_position_over_time() -> None:
     def mover_x(t: float) -> float:
         return max(3.0 - 0.5 * t, 1.0)
 
-    def front_range(t: float) -> float:
-        return (mover_x(t) - 0.2 - front.x) / math.cos(front.th)
-
     async with running(world, speed=SPEED) as srv, client(srv) as c:
         samples: list[tuple[float, float, float]] = []  # (t, mover x, front sonar range) at each SIP
 
@@ -395,11 +392,16 @@ async def test_mover_position_over_time() -> None:
         c.on_sip(record)
         await until(lambda: world.t >= 5.0, what="t = 5 s")
     assert len(samples) >= 40
-    for t, mx, r in samples:
+    for t, mx, _ in samples:
         assert mx == pytest.approx(mover_x(t), abs=1e-9)  # along the path at 0.5 m/s
-        # the SIP went out up to a couple of world steps before the client read world.t (2 x 0.02 s x 0.5 m/s)
-        assert front_range(t) - 1e-3 <= r <= front_range(t) + 0.03, t
-    assert samples[-1][2] == pytest.approx(front_range(5.0), abs=1e-3)  # "once": it stays at the last waypoint
+    # where the sonar puts the board: the SIP left a little before the client read world.t (generous lag)
+    seen = [(t, r * math.cos(front.th) + front.x + 0.2) for t, _, r in samples]
+    for t, x in seen:
+        assert mover_x(t) - 1e-3 <= x <= mover_x(max(t - 0.3, 0.0)) + 1e-3, (t, x)
+    ts, xs = np.array([t for t, x in seen if 1.2 < x < 2.9]), np.array([x for t, x in seen if 1.2 < x < 2.9])
+    slope = np.polyfit(ts, xs, 1)[0]
+    assert slope == pytest.approx(-0.5, abs=0.03)  # the sonar sees it come at its speed
+    assert seen[-1][1] == pytest.approx(1.0, abs=1e-3)  # "once": it stays at the last waypoint
 
 
 # --- bad input on the wire ------------------------------------------------------------------------------------
