@@ -8,7 +8,9 @@ polygons) and 5 movers, robots placed free. Two driving patterns, commands renew
 * ``rtf_<n>_crash``: random velocity commands every second, so robots run into things and stay pressed
   against them (stalled) - the expensive case, every substep then runs the contact resolution.
 
-The last output line is a JSON object of the figures (simulated seconds per wall-clock second).
+The last output line is a JSON object of the figures (simulated seconds per wall-clock second), followed by
+the SIP period jitter with 16 connected clients at speed 1 (``bench/emulator_sip.py``: ``sip_jitter_ms_p50``,
+``sip_jitter_ms_p99``, ``sip_jitter_ms_max`` and the machine's scheduling baseline).
 """
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ from pathlib import Path
 # run as ``python bench/emulator.py``: this file's folder must not shadow the ``emulator`` package
 if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the project root, for ``bench.*``
 
 import numpy as np
 
+from bench.emulator_sip import sip_jitter
 from emulator.geometry import Box, Circle, Polygon, Shape, build_geometry, signed_distance
 from emulator.movers import Mover
 from emulator.world import RobotSpec, World
@@ -107,6 +111,10 @@ def main() -> int:
         print(f"{n:4d} robots: {figures[f'rtf_{n}']:.1f}x real time "
               f"({figures[f'rtf_{n}_crash']:.1f}x with random crashing)", flush=True)
     figures["sim_seconds"] = SIM_SECONDS
+    jitter = sip_jitter(16, 20.0, 1.0)
+    print(f"  16 clients: |SIP period - 100 ms| p50 {jitter['sip_jitter_ms_p50']:.2f} ms, "
+          f"p99 {jitter['sip_jitter_ms_p99']:.2f} ms, max {jitter['sip_jitter_ms_max']:.2f} ms", flush=True)
+    figures.update(jitter)
     print(json.dumps(figures))
     return 0
 
