@@ -226,6 +226,7 @@ class EmulatorServer:
         self._ptys: list[tuple[int, int]] = []
         self._loop_task: asyncio.Task[None] | None = None
         self._stopped = asyncio.Event()
+        self._exit_at: tuple[float, int] | None = None  # (simulated time, code) of an allowed SIM_EXIT
         self.ports = [
             _Port(self, RobotSession(world, i, sip_ms=self.config.sip_ms, watchdog=self.config.watchdog,
                                      allow_sim_exit=self.config.allow_sim_exit, on_sim_exit=self._sim_exit),
@@ -286,7 +287,10 @@ class EmulatorServer:
         self._stopped.set()
 
     def _sim_exit(self, code: int) -> None:
-        asyncio.get_running_loop().call_later(self.clock.to_wall(1.5), self.stop, code)  # MobileSim: after 1.5 s
+        """An allowed SIM_EXIT: stop 1.5 s of simulated time later, as MobileSim (timed by the world loop, so
+        the world really has run those 1.5 s even when the machine is slow)."""
+        if self._exit_at is None:
+            self._exit_at = (self.world.t + 1.5, code)
 
     async def close(self) -> None:
         """Stop the loop and close every listener, connection and pty (Server.close() alone leaves clients)."""
@@ -344,6 +348,8 @@ class EmulatorServer:
             world.step(step)
             for cb in self.on_step:
                 cb(world)
+            if self._exit_at is not None and world.t + 1e-9 >= self._exit_at[0]:
+                self.stop(self._exit_at[1])
             due = world.t + 1e-9 >= next_sip
             sonar = self._sonar_for_sips() if due else None
             now = self.clock.now()
