@@ -71,11 +71,11 @@ async def test_tcp_listening_lines_client_and_clean_exit(sig: signal.Signals) ->
         assert len(set(ports)) == 2
         async with connect_tcp("127.0.0.1", ports[1]) as c:
             assert c.identity is not None and c.identity.name == EMULATOR_NAME
-            st = await c.wait_sip(2.0)
+            st = await c.wait_sip(10.0)
             assert st.y == 0.0 and len(st.sonar) == 16
         # still serving after that client left: a new client on robot 1
         async with connect_tcp("127.0.0.1", ports[0]) as c:
-            await c.wait_sip(2.0)
+            await c.wait_sip(10.0)
             assert await stop(proc, sig) == 0  # exits 0 with a client still connected
             await asyncio.wait_for(c.wait_lost(), 10.0)
         assert proc.stderr is not None
@@ -98,7 +98,7 @@ async def test_serial_mode_over_a_pty() -> None:
             await c.enable_motors()
             await c.set_vel(0.2)
             for _ in range(15):
-                st = await c.wait_sip(2.0)
+                st = await c.wait_sip(10.0)
             assert st.x > 0.0 and st.motors_enabled
         assert await stop(proc, signal.SIGTERM) == 0
 

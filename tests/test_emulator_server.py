@@ -28,9 +28,10 @@ from emulator.movers import Mover
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.session import EMULATOR_NAME
 from emulator.world import RobotSpec, World
-from tests.emulator_helpers import TIMEOUT, RawClient, assert_no_tasks_left, running, sim_wait, until
+from tests.emulator_helpers import TIMEOUT, LenientClock, RawClient, assert_no_tasks_left, running, sim_wait, until
 
 SPEED = 10.0
+SIM_TIMEOUT = TIMEOUT  # client waits: simulated seconds, but never less wall time (LenientClock)
 
 
 @pytest.fixture(autouse=True)
@@ -46,7 +47,9 @@ def world_with(*obstacles: tuple[str, Box | Circle | Segment], start: tuple[floa
 
 def client(srv: EmulatorServer, k: int = 0, **kw: object):  # type: ignore[no-untyped-def]
     """connect_tcp to robot k on the server's clock (keep-alive and timeouts in simulated time)."""
-    return connect_tcp("127.0.0.1", srv.endpoints[k].port, clock=srv.clock, **kw)  # type: ignore[arg-type]
+    kw.setdefault("lost_after", 8.0 * SPEED)  # ARIA's 8 s, in wall seconds even when the machine is loaded
+    return connect_tcp("127.0.0.1", srv.endpoints[k].port, clock=LenientClock(srv.clock),
+                       **kw)  # type: ignore[arg-type]
 
 
 async def drive_for(world: World, c: RobotClient, v: float, dt: float) -> None:
@@ -71,7 +74,7 @@ async def test_handshake_identity_and_config() -> None:
         assert cfg.trans_vel_top > 0 and cfg.rot_vel_top > 0 and cfg.trans_accel_top > 0
         assert (cfg.trans_vel_max, cfg.rot_vel_max) == (3000, 150)
         assert (cfg.trans_accel, cfg.trans_decel, cfg.rot_accel, cfg.rot_decel) == (300, 300, 100, 100)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert not st.motors_enabled and st.sonar_enabled
         assert st.raw is not None and st.raw.ptype == PacketType.SIP_STOPPED and len(st.raw.sonar) == 16
 
@@ -97,10 +100,10 @@ async def config_after(c: RobotClient) -> ConfigPacket:
 async def test_sip_rate_over_simulated_time() -> None:
     world = World.empty(1)
     async with running(world, speed=SPEED) as srv, client(srv) as c:
-        await c.wait_sip(1.0)
+        await c.wait_sip(SIM_TIMEOUT)
         n0, t0 = c.state.sip_count, world.t
         await sim_wait(world, 5.0)
-        await c.wait_sip(1.0)
+        await c.wait_sip(SIM_TIMEOUT)
         n, dt = c.state.sip_count - n0, world.t - t0
         assert abs(n - dt / 0.1) <= 2, (n, dt)
         assert srv.ports[0].session.stats.sips_sent >= n
@@ -109,7 +112,7 @@ async def test_sip_rate_over_simulated_time() -> None:
 async def test_sip_period_option() -> None:
     world = World.empty(1)
     async with running(world, speed=SPEED, sip_ms=50) as srv, client(srv) as c:
-        await c.wait_sip(1.0)
+        await c.wait_sip(SIM_TIMEOUT)
         n0, t0 = c.state.sip_count, world.t
         await sim_wait(world, 3.0)
         assert abs((c.state.sip_count - n0) - (world.t - t0) / 0.05) <= 3
@@ -126,7 +129,7 @@ async def test_odometry_follows_commanded_velocity() -> None:
         await c.set_vel(0.3)
         t0 = world.t
         await until(lambda: world.t >= t0 + 2.0)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         elapsed = world.t - t0
         # 0.3 m/s for `elapsed` s minus the 1 s ramp at 0.3 m/s^2 (which costs 0.15 m): about 0.45 m at 2 s
         expect = 0.3 * elapsed - 0.15
@@ -144,8 +147,8 @@ async def test_rotation_and_heading_report() -> None:
         await c.set_heading(math.radians(90))
         await until(lambda: abs(world.pose(0)[2] - math.pi / 2) < 0.01 and world.velocity(0)[1] == 0.0,
                     what="heading 90 deg")
-        st = await c.wait_sip(1.0)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.th == pytest.approx(math.pi / 2, abs=0.01)
         assert st.x == pytest.approx(0.0, abs=1e-3)
 
@@ -178,7 +181,7 @@ def expected_wall_ranges(wall_x: float, half_len: float) -> list[float]:
 async def test_sonar_sees_wall_at_known_distance() -> None:
     world = world_with(("wall", Segment(1.5, -2.0, 1.5, 2.0)))
     async with running(world, speed=SPEED) as srv, client(srv) as c:
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         got = st.sonar_ranges()
         want = expected_wall_ranges(1.5, 2.0)
         assert all(g is not None for g in got)
@@ -193,13 +196,13 @@ async def test_sonar_sees_wall_at_known_distance() -> None:
 async def test_sonar_sees_box_and_follows_robot() -> None:
     world = world_with(("box", Box(2.0, 0.0, 0.4, 2.0)))
     async with running(world, speed=SPEED) as srv, client(srv) as c:
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         front = P3DX.sonar_poses[3]
         r0 = st.sonar_ranges()[3]
         assert r0 == pytest.approx((1.8 - front.x) / math.cos(front.th), abs=0.002)
         await c.sim_set_pose(0.5, 0.0, 0.0)
         await sim_wait(world, 0.3)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.sonar_ranges()[3] == pytest.approx((1.3 - front.x) / math.cos(front.th), abs=0.002)
 
 
@@ -207,7 +210,7 @@ async def test_sonar_off_sends_no_readings() -> None:
     async with running(World.empty(1), speed=SPEED) as srv, client(srv) as c:
         await c.sonar_off()
         await until(lambda: not c.state.sonar_enabled, what="sonar flags off")
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.raw is not None and st.raw.sonar == () and st.raw.flags & 0x1E == 0
         await c.sonar_on()
         await until(lambda: c.state.raw is not None and len(c.state.raw.sonar) == 16, what="sonar back")
@@ -218,7 +221,7 @@ async def test_map_lines_seen_by_sonar(tmp_path: Path) -> None:
     f.write_text("2D-Map\nNumLines: 1\nLINES\n1200 -1000 1200 1000\nDATA\n")
     world = World([RobotSpec("r1")], np.random.default_rng(0), map=load_map(f))
     async with running(world, speed=SPEED) as srv, client(srv) as c:
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         want = expected_wall_ranges(1.2, 1.0)
         for k in range(16):
             # the map is rasterized at 20 mm (MobileSim's grid): within one cell of the exact line
@@ -241,7 +244,7 @@ async def test_watchdog_stops_silent_client_and_resumes() -> None:
         await until(lambda: world.velocity(0)[0] < 0.3, what="watchdog stop")
         assert world.t - t_last < 2.0 + 0.3  # the stop begins at the 2 s watchdog (+ a SIP period)
         await until(lambda: world.velocity(0)[0] == 0.0, what="stopped")
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.v == 0.0
         session = srv.ports[0].session
         assert session.stats.watchdog_stops == 1
@@ -302,15 +305,15 @@ async def test_stall_on_box_contact_counted_once() -> None:
 async def test_sim_set_pose_and_simstat_true_pose() -> None:
     world = World.empty(1)
     async with running(world, speed=SPEED) as srv, client(srv) as c:
-        truth = await c.request_sim_truth(timeout=2.0)
+        truth = await c.request_sim_truth(timeout=SIM_TIMEOUT)
         assert (truth.x, truth.y, truth.th) == (0.0, 0.0, 0.0)
         assert truth.raw.sim_interval == 100
         await c.sim_set_pose(-1.0, 0.5, math.radians(45))
         await sim_wait(world, 0.2)
-        truth = await c.request_sim_truth(timeout=2.0)
+        truth = await c.request_sim_truth(timeout=SIM_TIMEOUT)
         assert (truth.raw.true_x, truth.raw.true_y, truth.raw.true_th) == (-1000, 500, 45)
         assert world.pose(0) == pytest.approx((-1.0, 0.5, math.radians(45)))
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.pose == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)  # odometry unchanged by SIM_SET_POSE
         # SIM_STAT 2: one SIMSTAT right before every SIP, SIM_STAT 0 stops them
         seen: list[str] = []
@@ -335,12 +338,12 @@ async def test_sim_reset_and_seto() -> None:
         await drive_for(world, c, 0.3, 1.5)
         await c.stop()
         await until(lambda: world.velocity(0) == (0.0, 0.0), what="stopped")
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.x > 0.1
         true_before = world.pose(0)
         await c.reset_odometry()  # SETO: odometry 0, true pose stays
         await sim_wait(world, 0.3)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.pose == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)
         assert world.pose(0) == pytest.approx(true_before)
         await c.set_vel(0.3)
@@ -349,9 +352,9 @@ async def test_sim_reset_and_seto() -> None:
         await until(lambda: world.pose(0) == pytest.approx((1.0, 2.0, math.radians(30))), what="reset pose")
         await c.reset_odometry()  # re-anchor the client's unwrapper (the counters jumped)
         await sim_wait(world, 0.3)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.pose == pytest.approx((0.0, 0.0, 0.0), abs=1e-3) and st.v == 0.0
-        truth = await c.request_sim_truth(timeout=2.0)
+        truth = await c.request_sim_truth(timeout=SIM_TIMEOUT)
         assert (truth.raw.true_x, truth.raw.true_y, truth.raw.true_th) == (1000, 2000, 30)
 
 
@@ -478,12 +481,12 @@ async def test_close_then_new_client_gets_fresh_odometry() -> None:
         async with client(srv) as c2:
             st = c2.state
             assert st.pose == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)
-            truth = await c2.request_sim_truth(timeout=2.0)
+            truth = await c2.request_sim_truth(timeout=SIM_TIMEOUT)
             assert truth.x == pytest.approx(true_pose[0], abs=1e-3)
             assert truth.y == pytest.approx(true_pose[1], abs=1e-3)
             # the new odometry frame starts at the true pose: driving straight on is +x in it
             await drive_for(world, c2, 0.3, 1.2)
-            st = await c2.wait_sip(1.0)
+            st = await c2.wait_sip(SIM_TIMEOUT)
             assert st.x > 0.05 and abs(st.y) < 1e-3
         stats = srv.ports[0].stats
         assert stats.accepted == 2 and stats.rejected_busy == 0
@@ -518,7 +521,7 @@ async def test_second_client_on_busy_port_is_closed_and_first_keeps_working() ->
             await writer.wait_closed()
         assert srv.ports[0].stats.rejected_busy == 1
         await drive_for(world, c, 0.3, 1.2)
-        st = await c.wait_sip(1.0)
+        st = await c.wait_sip(SIM_TIMEOUT)
         assert st.x > 0.05 and c.is_connected
 
 
@@ -530,7 +533,7 @@ async def test_two_robots_on_two_ports_are_independent() -> None:
         await c1.enable_motors()
         await c1.set_vel(0.3)
         await sim_wait(world, 1.5)
-        s1, s2 = await c1.wait_sip(1.0), await c2.wait_sip(1.0)
+        s1, s2 = await c1.wait_sip(SIM_TIMEOUT), await c2.wait_sip(SIM_TIMEOUT)
         assert s1.x > 0.1 and s2.x == 0.0
         assert world.pose(1) == (0.0, 1.0, 0.0)
 
@@ -567,7 +570,7 @@ async def test_command_62_never_exits() -> None:
             await c.send(CommandPacket.build(Command.BATTERYINFO, v))
         await sim_wait(world, 2.5)
         assert srv.exit_code is None and c.is_connected
-        await c.wait_sip(1.0)
+        await c.wait_sip(SIM_TIMEOUT)
 
 
 async def test_sim_exit_ignored_unless_allowed() -> None:
@@ -577,7 +580,7 @@ async def test_sim_exit_ignored_unless_allowed() -> None:
         await sim_wait(world, 2.5)
         assert srv.exit_code is None and c.is_connected
         assert Command.SIM_EXIT in srv.ports[0].session.stats.ignored_numbers
-        await c.wait_sip(1.0)
+        await c.wait_sip(SIM_TIMEOUT)
     world = World.empty(1)
     async with running(world, speed=SPEED, allow_sim_exit=True) as srv, client(srv) as c:
         await c.send(CommandPacket.build(Command.SIM_EXIT, 3))
