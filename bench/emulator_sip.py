@@ -102,6 +102,7 @@ async def _measure(n_clients: int, seconds: float, speed: float) -> dict[str, fl
         "sip_jitter_ms_p50": round(float(np.percentile(dev_ms, 50)), 3),
         "sip_jitter_ms_p99": round(float(np.percentile(dev_ms, 99)), 3),
         "sip_jitter_ms_max": round(float(dev_ms.max()), 3),
+        "sip_within_5ms_ratio": round(float(np.mean(dev_ms <= 5.0)), 4),
         "sip_mean_period_ms": round(float(periods.mean() * speed * 1000.0), 3),
         "sip_received_ratio": round(min(len(a) for a in window) / expected, 3),
         "sched_late_ms_p99": round(float(np.percentile(np.array(probe.late), 99)) * 1000.0, 3),
