@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from emulator.world import World
 
-__all__ = ["Recorder", "RobotMetrics", "RunMetrics", "TrajectoryRow", "write_outputs"]
+__all__ = ["ContactMark", "Recorder", "RobotMetrics", "RunMetrics", "TrajectoryRow", "write_outputs"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -24,6 +24,17 @@ class TrajectoryRow:
     theta_rad: float
     v_mps: float
     w_radps: float
+
+
+@dataclass(frozen=True, slots=True)
+class ContactMark:
+    """A contact as the emulator counted it, with the robot's true position when it began."""
+
+    t_s: float
+    robot: str
+    other: str
+    x_m: float
+    y_m: float
 
 
 @dataclass(slots=True)
@@ -85,12 +96,16 @@ class Recorder:
         self.path_length = [0.0] * n
         self._last = [world.pose(i)[:2] for i in range(n)]
         self._next_row = 0.0
+        self.contacts: list[ContactMark] = []  # where each contact began (for the figure)
         self.record(world, force=True)
 
     def __call__(self, world: World) -> None:
         self.record(world)
 
     def record(self, world: World, force: bool = False) -> None:
+        for ev in world.contact_events[len(self.contacts):]:
+            x, y, _ = world.pose(world.index_of(ev.robot_name))
+            self.contacts.append(ContactMark(ev.t, ev.robot_name, ev.other_name, x, y))
         clear = world.clearances()
         for i in range(world.n):
             x, y, th = world.pose(i)

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 from matplotlib import patches
 from matplotlib.axes import Axes
 
-from controller.metrics import RunMetrics, TrajectoryRow
+from controller.metrics import ContactMark, RunMetrics, TrajectoryRow
 
 if TYPE_CHECKING:
     from emulator.geometry import Shape
@@ -42,8 +42,9 @@ def _draw_shape(ax: Axes, shape: Shape, **style: object) -> None:
         ax.plot([shape.x1, shape.x2], [shape.y1, shape.y2], color="0.2", linewidth=2.5)
 
 
-def plot_run(path: Path, scenario: Scenario, metrics: RunMetrics, rows: list[TrajectoryRow]) -> None:
-    """Write the figure of one run."""
+def plot_run(path: Path, scenario: Scenario, metrics: RunMetrics, rows: list[TrajectoryRow],
+             contacts: list[ContactMark] | None = None) -> None:
+    """Write the figure of one run; ``contacts`` are marked with a red cross where they began."""
     fig, ax = plt.subplots(figsize=(7.5, 6.5), dpi=110)
     obstacle_style = dict(facecolor="0.55", edgecolor="0.2", linewidth=1.0)
     if scenario.map is not None:
@@ -69,12 +70,24 @@ def plot_run(path: Path, scenario: Scenario, metrics: RunMetrics, rows: list[Tra
                 label="mover track" if k == 0 else None)
         from emulator.geometry import translate_shape
 
+        labelled: list[tuple[float, float]] = []
+        texts: list[list[str]] = []
         for j, t in enumerate(instants):
             r = at(tr, t)
             alpha = 0.15 + 0.6 * j / max(1, len(instants) - 1)
             _draw_shape(ax, translate_shape(m.shape, r.x_m, r.y_m), facecolor="tab:red", alpha=alpha,
                         edgecolor="darkred")
-            ax.annotate(f"{r.t_s:.0f}s", (r.x_m, r.y_m), fontsize=6, color="darkred", ha="center", va="center")
+            # A shuttling mover passes the same spot several times: one label per spot, the times joined.
+            near = next((k for k, (lx, ly) in enumerate(labelled) if math.hypot(lx - r.x_m, ly - r.y_m) < 0.15),
+                        None)
+            if near is None:
+                labelled.append((r.x_m, r.y_m))
+                texts.append([f"{r.t_s:.0f}"])
+            else:
+                texts[near].append(f"{r.t_s:.0f}")
+        for (lx, ly), ts in zip(labelled, texts, strict=True):
+            ax.annotate(f"t = {', '.join(ts)} s", (lx, ly), xytext=(8, 8), textcoords="offset points", fontsize=6,
+                        color="darkred")
 
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, rc in enumerate(scenario.robots):
@@ -95,6 +108,11 @@ def plot_run(path: Path, scenario: Scenario, metrics: RunMetrics, rows: list[Tra
                     label="goal" if k == 0 else None)
             ax.add_patch(patches.Circle(rc.goal, scenario.goal_tolerance_m, fill=False, linestyle="--",
                                         edgecolor=col, linewidth=0.8))
+    for k, c in enumerate(contacts or []):
+        ax.plot(c.x_m, c.y_m, marker="X", color="red", markersize=11, markeredgecolor="k", linestyle="none",
+                label="contact" if k == 0 else None)
+        ax.annotate(f"{c.robot}–{c.other} {c.t_s:.1f} s", (c.x_m, c.y_m), xytext=(6, -10),
+                    textcoords="offset points", fontsize=6, color="red")
     outcome = "success" if metrics.success else "FAILED"
     reached = sum(r.reached for r in metrics.robots)
     collisions = sum(r.collisions for r in metrics.robots)

@@ -211,7 +211,7 @@ def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetr
     metrics, rec = asyncio.run(run_scenario(scenario, opts))
     out_dir = out if out is not None else Path("results") / scenario.name
     write_outputs(out_dir, metrics, rec.rows)
-    plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows)
+    plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows, rec.contacts)
     if opts.progress:
         sys.stderr.write(f"\r{scenario.name} [{opts.planner}]: {'success' if metrics.success else 'FAILED'} in "
                          f"{metrics.sim_time_s:.1f} s simulated, {time.perf_counter() - t0:.1f} s wall -> "
