@@ -28,6 +28,12 @@ the robot (STOP, VEL 0, errors ignored), sets ``lost_event``, calls the ``on_los
 later (or pending) ``await`` on the client raises ``ConnectionLost``. Undecodable packets are counted and
 dropped. All timers run on the injected ``arcos.clock.Clock``.
 
+Network waits on a scaled clock: the TCP connect, the handshake's reply waits (SYNC echoes, CONFIG), the wait for
+the first SIP and the overall connect timeout are never shorter in wall time than ``min(nominal, wall_floor)``
+(``arcos.clock.wall_timeout``, 10 s by default), so ``--speed 10`` does not turn the 2 s first-SIP wait into
+0.2 s of wall time on a loaded machine. The lost-connection time stays on the clock (it is what the robot's
+watchdog and the controller's timing are measured on), and so do ``wait_sip``/``request_sim_truth`` timeouts.
+
 Freshness: ``state.sip_time`` is the clock time the SIP was decoded; ``client.state_age()`` (or
 ``state.age(clock.now())``) says how old the state a callback is looking at is.
 """
@@ -38,13 +44,14 @@ import asyncio
 import contextlib
 import logging
 import math
+import time
 from collections import deque
 from collections.abc import Awaitable, Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
 
-from arcos.clock import Clock, WallClock
+from arcos.clock import WALL_FLOOR, Clock, WallClock, wall_floor_extra, wall_timeout
 from arcos.codec import decode_robot_packet
 from arcos.commands import CommandPacket
 from arcos.constants import Command, PacketType
@@ -72,8 +79,10 @@ log = logging.getLogger(__name__)
 
 KEEPALIVE = 0.5  # s, ARIA's stateReflectionRefreshTime (§4.3)
 LOST_AFTER = 8.0  # s, ARIA's connection timeout (§4.4)
+FIRST_SIP_TIMEOUT = 2.0  # s after the handshake
 _RATE_WINDOW = 20  # SIPs in the measured-rate window
 _I16 = 32767
+_REPLY_WAITS = frozenset({ClientState.SYNC0, ClientState.SYNC1, ClientState.SYNC2, ClientState.CONFIG_WAIT})
 
 
 def _clamp(v: int, lo: int, hi: int) -> int:
@@ -218,8 +227,9 @@ class RobotClient:
 
     def __init__(self, transport: Transport, *, clock: Clock | None = None, lost_after: float = LOST_AFTER,
                  keepalive: float = KEEPALIVE, sync_config: ClientSyncConfig | None = None,
-                 params: RobotParams | None = None, first_sip_timeout: float = 2.0,
-                 close_wait: float = 0.1, on_lost: LostCallback | None = None) -> None:
+                 params: RobotParams | None = None, first_sip_timeout: float = FIRST_SIP_TIMEOUT,
+                 close_wait: float = 0.1, on_lost: LostCallback | None = None,
+                 wall_floor: float = WALL_FLOOR) -> None:
         self.transport = transport
         self.clock: Clock = clock or WallClock()
         self.lost_after = lost_after
@@ -227,6 +237,9 @@ class RobotClient:
         self.sync_config = sync_config or ClientSyncConfig()
         self.first_sip_timeout = first_sip_timeout
         self.close_wait = close_wait
+        self.wall_floor = wall_floor
+        self._hs_deadline: float | None = None
+        self._hs_wall_end = 0.0
         self.params: RobotParams = params or P3DX
         self._params_fixed = params is not None
         self.units = Units(self.params)
@@ -269,11 +282,12 @@ class RobotClient:
 
     async def connect(self, *, timeout: float = 10.0, switch_to_baud: int | None = None,
                       serial_preamble: bool = False) -> None:
-        """Handshake, CONFIG, (serial) HOSTBAUD switch, first SIP. ``timeout`` is in clock seconds overall;
-        raises ConnectError and leaves the transport closed on failure."""
+        """Handshake, CONFIG, (serial) HOSTBAUD switch, first SIP. ``timeout`` is in clock seconds overall (never
+        less than ``min(timeout, wall_floor)`` wall seconds); raises ConnectError and leaves the transport closed
+        on failure."""
         self._reader_task = asyncio.create_task(self._reader(), name="arcos-client-reader")
         try:
-            wall = self.clock.to_wall(timeout)
+            wall = wall_timeout(self.clock, timeout, self.wall_floor)
             try:
                 async with asyncio.timeout(wall):
                     if serial_preamble:
@@ -300,14 +314,28 @@ class RobotClient:
         while not self._hs_queue.empty():
             self._hs_queue.get_nowait()
 
-    async def _next_handshake_packet(self, deadline: float | None) -> RobotPacket | bool | None:
-        """The next packet, ``None`` at EOF, or ``False`` when ``deadline`` (clock) passed first."""
+    async def _sleep_to_deadline(self, deadline: float, floored: bool) -> None:
+        """Sleep to ``deadline`` on the clock; a floored (reply) wait also lasts at least ``min(dt, wall_floor)``
+        wall seconds from when this deadline was first waited for."""
+        if deadline != self._hs_deadline:
+            self._hs_deadline = deadline
+            dt = max(0.0, deadline - self.clock.now())
+            extra = wall_floor_extra(self.clock, dt, self.wall_floor) if floored else 0.0
+            self._hs_wall_end = time.monotonic() + self.clock.to_wall(dt) + extra if extra > 0.0 else 0.0
+        await self.clock.sleep_until(deadline)
+        rest = self._hs_wall_end - time.monotonic()
+        if rest > 0.0:
+            await asyncio.sleep(rest)
+
+    async def _next_handshake_packet(self, deadline: float | None, floored: bool = False) -> RobotPacket | bool | None:
+        """The next packet, ``None`` at EOF, or ``False`` when ``deadline`` (clock) passed first (for a
+        ``floored`` reply wait: and its wall-time floor)."""
         if not self._hs_queue.empty():
             return self._hs_queue.get_nowait()
         getter = asyncio.ensure_future(self._hs_queue.get())
         if deadline is None:
             return await getter
-        sleeper = asyncio.ensure_future(self.clock.sleep_until(deadline))
+        sleeper = asyncio.ensure_future(self._sleep_to_deadline(deadline, floored))
         try:
             await asyncio.wait((getter, sleeper), return_when=asyncio.FIRST_COMPLETED)
         finally:
@@ -329,7 +357,7 @@ class RobotClient:
         sync.start(self.clock.now())
         while not sync.done:
             await self._flush(sync.data_to_send())
-            got = await self._next_handshake_packet(sync.next_deadline)
+            got = await self._next_handshake_packet(sync.next_deadline, sync.state in _REPLY_WAITS)
             now = self.clock.now()
             if got is None:
                 reason = "no sync reply" if sync.identity is None and sync.state is ClientState.SYNC0 else \
@@ -372,7 +400,7 @@ class RobotClient:
         if self._state is not None:
             return
         try:
-            await self.wait_sip(self.first_sip_timeout)
+            await self._wait(self._sip_waiters, self.first_sip_timeout, network=True)
         except TimeoutError:
             raise ConnectError("bad replies", f"no SIP within {self.first_sip_timeout:.1f} s of OPEN") from None
 
@@ -610,7 +638,7 @@ class RobotClient:
         """Every decoded packet after the handshake (SIPs included), e.g. for laser or IO packets."""
         self._packet_callbacks.append(callback)
 
-    async def _wait(self, waiters: list[Any], timeout: float | None) -> Any:
+    async def _wait(self, waiters: list[Any], timeout: float | None, *, network: bool = False) -> Any:
         if self.lost_error is not None:
             raise ConnectionLost(str(self.lost_error))
         fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
@@ -618,7 +646,8 @@ class RobotClient:
         try:
             if timeout is None:
                 return await fut
-            async with asyncio.timeout(self.clock.to_wall(timeout)):
+            wall = wall_timeout(self.clock, timeout, self.wall_floor) if network else self.clock.to_wall(timeout)
+            async with asyncio.timeout(wall):
                 return await fut
         finally:
             if fut in waiters:
@@ -830,15 +859,18 @@ class _Connecting:
 def connect_tcp(host: str = "127.0.0.1", port: int = 8101, *, clock: Clock | None = None, timeout: float = 10.0,
                 lost_after: float = LOST_AFTER, keepalive: float = KEEPALIVE,
                 sync_config: ClientSyncConfig | None = None, params: RobotParams | None = None,
-                on_lost: LostCallback | None = None, close_wait: float = 0.1) -> _Connecting:
+                on_lost: LostCallback | None = None, close_wait: float = 0.1,
+                first_sip_timeout: float = FIRST_SIP_TIMEOUT, wall_floor: float = WALL_FLOOR) -> _Connecting:
     """Connect to a robot (emulator, MobileSim on 8101) over TCP. Raises ConnectError("refused" / "timeout" /
-    "no sync reply" / "bad replies")."""
+    "no sync reply" / "bad replies"). ``timeout`` and ``first_sip_timeout`` are clock seconds, never less than
+    ``min(·, wall_floor)`` wall seconds."""
 
     async def make() -> RobotClient:
         clk = clock or WallClock()
-        tr = await TcpTransport.connect(host, port, timeout=clk.to_wall(timeout))
+        tr = await TcpTransport.connect(host, port, timeout=wall_timeout(clk, timeout, wall_floor))
         client = RobotClient(tr, clock=clk, lost_after=lost_after, keepalive=keepalive, sync_config=sync_config,
-                             params=params, on_lost=on_lost, close_wait=close_wait)
+                             params=params, on_lost=on_lost, close_wait=close_wait,
+                             first_sip_timeout=first_sip_timeout, wall_floor=wall_floor)
         await client.connect(timeout=timeout)
         return client
 
@@ -849,7 +881,8 @@ def connect_serial(device: str, baud: int = 9600, *, switch_to_baud: int | None 
                    timeout: float = 15.0, lost_after: float = LOST_AFTER, keepalive: float = KEEPALIVE,
                    sync_config: ClientSyncConfig | None = None, params: RobotParams | None = None,
                    on_lost: LostCallback | None = None, close_wait: float = 0.1,
-                   preamble: bool = True) -> _Connecting:
+                   preamble: bool = True, first_sip_timeout: float = FIRST_SIP_TIMEOUT,
+                   wall_floor: float = WALL_FLOOR) -> _Connecting:
     """Connect to a Pioneer on a serial port (8N1, ``baud``), then switch to ``switch_to_baud`` with HOSTBAUD
     when the robot's CONFIG allows it (None: stay). ``preamble`` sends ARIA's ``WMS2\\r`` first."""
 
@@ -859,7 +892,8 @@ def connect_serial(device: str, baud: int = 9600, *, switch_to_baud: int | None 
         clk = clock or WallClock()
         tr = SerialTransport.open(device, baud)
         client = RobotClient(tr, clock=clk, lost_after=lost_after, keepalive=keepalive, sync_config=sync_config,
-                             params=params, on_lost=on_lost, close_wait=close_wait)
+                             params=params, on_lost=on_lost, close_wait=close_wait,
+                             first_sip_timeout=first_sip_timeout, wall_floor=wall_floor)
         await client.connect(timeout=timeout, switch_to_baud=switch_to_baud, serial_preamble=preamble)
         return client
 

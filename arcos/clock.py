@@ -8,6 +8,10 @@ so the same code runs on
 * ``ScaledClock(speed)``: simulated time = ``speed`` × wall time since the clock was made, so that
   ``--speed 10`` runs the emulator and the controllers' cycles ten times faster on one shared clock;
 * ``ManualClock``: time moves only when a test calls ``advance``; sleepers wake in deadline order.
+
+``wall_timeout(clock, dt)`` is the OS-level timeout for a *network* wait of ``dt`` clock seconds: never shorter
+in wall time than ``min(dt, floor)`` (``WALL_FLOOR``, 10 s), so that a scaled clock cannot turn the 2 s wait for
+the first SIP into 0.2 s of wall time at ``--speed 10``.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ import itertools
 import time
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Clock", "ManualClock", "ScaledClock", "WallClock"]
+__all__ = ["WALL_FLOOR", "Clock", "ManualClock", "ScaledClock", "WallClock", "wall_floor_extra", "wall_timeout"]
+
+WALL_FLOOR = 10.0  # s: network waits are never shorter in wall time than min(nominal, WALL_FLOOR)
 
 
 @runtime_checkable
@@ -135,3 +141,16 @@ class ManualClock:
 
     async def advance(self, dt: float) -> None:
         await self.advance_to(self._now + dt)
+
+
+def wall_timeout(clock: Clock, dt: float, floor: float = WALL_FLOOR) -> float:
+    """Wall seconds for an OS-level timeout of a network wait of ``dt`` clock seconds: ``clock.to_wall(dt)``,
+    but never less than ``min(dt, floor)``. On a wall clock (or any clock at speed <= 1) this is ``dt``; at
+    ``--speed 10`` a 2 s wait still gets 2 s of wall time."""
+    return max(clock.to_wall(dt), min(dt, floor))
+
+
+def wall_floor_extra(clock: Clock, dt: float, floor: float = WALL_FLOOR) -> float:
+    """How many wall seconds longer than ``clock.to_wall(dt)`` a network wait of ``dt`` clock seconds must last
+    to reach ``wall_timeout`` (0 on a wall clock and on a ``ManualClock``, whose ``to_wall`` is generous)."""
+    return max(0.0, wall_timeout(clock, dt, floor) - clock.to_wall(dt))

@@ -28,10 +28,10 @@ from emulator.movers import Mover
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.session import EMULATOR_NAME
 from emulator.world import RobotSpec, World
-from tests.emulator_helpers import TIMEOUT, LenientClock, RawClient, assert_no_tasks_left, running, sim_wait, until
+from tests.emulator_helpers import TIMEOUT, RawClient, assert_no_tasks_left, running, sim_wait, until
 
 SPEED = 10.0
-SIM_TIMEOUT = TIMEOUT  # client waits: simulated seconds, but never less wall time (LenientClock)
+SIM_TIMEOUT = TIMEOUT * SPEED  # wait_sip/request_sim_truth timeouts are simulated seconds: TIMEOUT of wall time
 
 
 @pytest.fixture(autouse=True)
@@ -46,9 +46,10 @@ def world_with(*obstacles: tuple[str, Box | Circle | Segment], start: tuple[floa
 
 
 def client(srv: EmulatorServer, k: int = 0, **kw: object):  # type: ignore[no-untyped-def]
-    """connect_tcp to robot k on the server's clock (keep-alive and timeouts in simulated time)."""
+    """connect_tcp to robot k on the server's clock (keep-alive and timeouts in simulated time; the connect's
+    network waits are never shorter in wall time than their nominal length, see arcos.clock.wall_timeout)."""
     kw.setdefault("lost_after", 8.0 * SPEED)  # ARIA's 8 s, in wall seconds even when the machine is loaded
-    return connect_tcp("127.0.0.1", srv.endpoints[k].port, clock=LenientClock(srv.clock),
+    return connect_tcp("127.0.0.1", srv.endpoints[k].port, clock=srv.clock,
                        **kw)  # type: ignore[arg-type]
 
 
