@@ -103,14 +103,23 @@ def rtf(n: int, *, crash: bool, seed: int = 0) -> float:
     return SIM_SECONDS / wall
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--no-sip", action="store_true", help="skip the SIP-jitter part (world figures only)")
+    ap.add_argument("--robots", type=int, nargs="*", default=[1, 8, 32, 128], help="robot counts to run")
+    args = ap.parse_args(argv)
     figures: dict[str, float] = {}
-    for n in (1, 8, 32, 128):
+    for n in args.robots:
         figures[f"rtf_{n}"] = round(rtf(n, crash=False), 2)
         figures[f"rtf_{n}_crash"] = round(rtf(n, crash=True), 2)
         print(f"{n:4d} robots: {figures[f'rtf_{n}']:.1f}x real time "
               f"({figures[f'rtf_{n}_crash']:.1f}x with random crashing)", flush=True)
     figures["sim_seconds"] = SIM_SECONDS
+    if args.no_sip:
+        print(json.dumps(figures))
+        return 0
     jitter = sip_jitter(16, 20.0, 1.0)
     print(f"  16 clients: |SIP period - 100 ms| p50 {jitter['sip_jitter_ms_p50']:.2f} ms, "
           f"p99 {jitter['sip_jitter_ms_p99']:.2f} ms, max {jitter['sip_jitter_ms_max']:.2f} ms", flush=True)

@@ -58,6 +58,12 @@ _RVEL, _HEAD = 0, 1  # rotational modes
 _DONE_M = 1e-6  # a MOVE closer than this to its end is done
 
 
+def _clip(a: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``np.clip(a, lo, hi)`` for ``lo <= hi`` (the same values) without np.clip's Python-level overhead."""
+    out: FloatArray = np.minimum(np.maximum(a, lo), hi)
+    return out
+
+
 def wrap_angle(a: FloatArray) -> FloatArray:
     """Angles wrapped to [-pi, pi)."""
     out: FloatArray = (a + np.pi) % (2.0 * np.pi) - np.pi
@@ -257,51 +263,82 @@ class Drive:
         """Advance the velocities by ``dt`` and turn the robots; return the translations (dx, dy) of eq. 4.
 
         Eq. 4: x += v cos(th) dt, y += v sin(th) dt, th += w dt, with th the heading at the step's start.
+
+        The parts of the update that cannot change anything this step (no MOVE, no HEAD, no ESTOP, all
+        motors on, velocities already at their targets) are skipped; the values are the same as with the
+        full update (each skipped expression would have returned its input), it only costs fewer numpy
+        calls, which dominate at a few robots.
         """
-        active = self.enabled & ~self.estopped
+        any_est = bool(self.estopped.any())
+        inactive = any_est or not bool(self.enabled.all())
+        active = self.enabled & ~self.estopped if inactive else None
         v_lim = np.minimum(self.v_max, self.v_cap)
         w_lim = np.minimum(self.w_max, self.w_cap)
-        move = self.trans_mode == _MOVE
-        head = self.rot_mode == _HEAD
+        any_move = bool(self.trans_mode.any())  # _VEL is 0, _MOVE is 1
+        any_head = bool(self.rot_mode.any())  # _RVEL is 0, _HEAD is 1
+        v0, w0 = self.v, self.w
 
         # translational target: velocity mode, or MOVE's deceleration profile sqrt(2 a d)
-        vt = np.clip(self.v_cmd, -v_lim, v_lim)
+        vt = _clip(self.v_cmd, -v_lim, v_lim)
         left = self.move_left
-        vt = np.where(move, np.sign(left) * np.minimum(v_lim, np.sqrt(2.0 * self.trans_decel * np.abs(left))), vt)
-        vt = np.where(active, vt, 0.0)
+        move = self.trans_mode == _MOVE if any_move else None
+        if move is not None:
+            vt = np.where(move, np.sign(left) * np.minimum(v_lim, np.sqrt(2.0 * self.trans_decel * np.abs(left))),
+                          vt)
+        if active is not None:
+            vt = np.where(active, vt, 0.0)
         # rotational target: velocity mode, or HEAD's profile on the heading error
-        err = wrap_angle(self.heading_target - self.th)
-        wt = np.clip(self.w_cmd, -w_lim, w_lim)
-        wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
-        wt = np.where(active, wt, 0.0)
+        wt = _clip(self.w_cmd, -w_lim, w_lim)
+        head = self.rot_mode == _HEAD if any_head else None
+        err = wrap_angle(self.heading_target - self.th) if head is not None else None
+        if head is not None and err is not None:
+            wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
+        if active is not None:
+            wt = np.where(active, wt, 0.0)
 
-        speeding_v = (np.abs(vt) > np.abs(self.v)) & (self.v * vt >= 0.0)
-        a_v = np.where(speeding_v, self.trans_accel, self.trans_decel)
-        a_v = np.where(self.estopped, ESTOP_TRANS_DECEL, a_v)
-        speeding_w = (np.abs(wt) > np.abs(self.w)) & (self.w * wt >= 0.0)
-        a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
-        a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
-        v = self.v + np.clip(vt - self.v, -a_v * dt, a_v * dt)
-        w = self.w + np.clip(wt - self.w, -a_w * dt, a_w * dt)
-        # MOVE / HEAD: never overshoot the end in the last step
-        mv = move & active & (v * left > 0.0)
-        v = np.where(mv, np.sign(v) * np.minimum(np.abs(v), np.abs(left) / dt), v)
-        hd = head & active & (w * err > 0.0)
-        w = np.where(hd, np.sign(w) * np.minimum(np.abs(w), np.abs(err) / dt), w)
-        # hard caps
-        v = np.clip(v, -self.v_cap, self.v_cap)
-        w = np.clip(w, -self.w_cap, self.w_cap)
+        if (move is None and head is None and not any_est and bool((vt == v0).all())
+                and bool((wt == w0).all())):
+            # steady: every velocity is at its target (so within its caps) and stays there
+            v, w = v0.copy(), w0.copy()
+            v_step = v0
+        else:
+            speeding_v = (np.abs(vt) > np.abs(v0)) & (v0 * vt >= 0.0)
+            a_v = np.where(speeding_v, self.trans_accel, self.trans_decel)
+            speeding_w = (np.abs(wt) > np.abs(w0)) & (w0 * wt >= 0.0)
+            a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
+            if any_est:
+                a_v = np.where(self.estopped, ESTOP_TRANS_DECEL, a_v)
+                a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
+            adv, adw = a_v * dt, a_w * dt
+            v = v0 + _clip(vt - v0, -adv, adv)
+            w = w0 + _clip(wt - w0, -adw, adw)
+            # MOVE / HEAD: never overshoot the end in the last step
+            if move is not None:
+                mv = move & (v * left > 0.0)
+                if active is not None:
+                    mv &= active
+                v = np.where(mv, np.sign(v) * np.minimum(np.abs(v), np.abs(left) / dt), v)
+            if head is not None and err is not None:
+                hd = head & (w * err > 0.0)
+                if active is not None:
+                    hd &= active
+                w = np.where(hd, np.sign(w) * np.minimum(np.abs(w), np.abs(err) / dt), w)
+            # hard caps
+            v = _clip(v, -self.v_cap, self.v_cap)
+            w = _clip(w, -self.w_cap, self.w_cap)
+            v_step = v.copy()
 
-        v_step = v.copy()
         self.move_left = left - v * dt
-        done = move & (np.abs(self.move_left) < _DONE_M)
-        if done.any():
-            self.move_left[done] = 0.0
-            self.trans_mode[done] = _VEL
-            self.v_cmd[done] = 0.0
-            v[done] = 0.0
+        if move is not None:
+            done = move & (np.abs(self.move_left) < _DONE_M)
+            if done.any():
+                self.move_left[done] = 0.0
+                self.trans_mode[done] = _VEL
+                self.v_cmd[done] = 0.0
+                v[done] = 0.0
         self.v, self.w = v, w
-        self.estopped &= (v != 0.0) | (w != 0.0)
+        if any_est:
+            self.estopped &= (v != 0.0) | (w != 0.0)
 
         c, s = np.cos(self.th), np.sin(self.th)
         self.th = wrap_angle(self.th + w * dt)
