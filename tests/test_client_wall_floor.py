@@ -12,8 +12,8 @@ from collections.abc import AsyncIterator
 import pytest
 
 from arcos import ConnectError, ManualClock, RobotClient, ScaledClock, WallClock
-from arcos.clock import WALL_FLOOR, wall_floor_extra, wall_timeout
 from arcos.client import connect_tcp
+from arcos.clock import WALL_FLOOR, wall_floor_extra, wall_timeout
 from arcos.simple_robot import SimpleRobot, SimpleRobotServer
 from arcos.transport import memory_pair
 from arcos.transport.base import Transport
@@ -93,7 +93,7 @@ async def test_without_the_floor_the_same_robot_cannot_be_reached() -> None:
 
 
 async def test_connect_tcp_passes_first_sip_timeout_and_wall_floor() -> None:
-    async with SimpleRobotServer(SimpleRobot()) as srv:
-        async with connect_tcp("127.0.0.1", srv.port, first_sip_timeout=3.5, wall_floor=4.0) as c:
-            assert c.first_sip_timeout == 3.5 and c.wall_floor == 4.0
-            assert c.last_state is not None
+    async with SimpleRobotServer(SimpleRobot()) as srv, \
+            connect_tcp("127.0.0.1", srv.port, first_sip_timeout=3.5, wall_floor=4.0) as c:
+        assert c.first_sip_timeout == 3.5 and c.wall_floor == 4.0
+        assert c.last_state is not None
