@@ -36,6 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--serial", action="store_true", help="serve each robot on a pseudo-terminal instead of TCP")
     p.add_argument("--watchdog-warn", action="store_true", help="watchdog only warns (MobileSim) instead of stopping")
     p.add_argument("--allow-sim-exit", action="store_true", help="honour SIM_EXIT (command 239)")
+    p.add_argument("--allow-map-load", action="store_true",
+                   help="consider SIM_CTRL map loads (ops 1/2); the world cannot swap maps, so they are refused "
+                        "with a log line and a map-changed reply (status -1); without the flag they are ignored")
+    p.add_argument("--max-connections", type=int, default=256,
+                   help="TCP connections held open at once over all ports; more are closed at once (default 256)")
     p.add_argument("-v", "--verbose", action="store_true", help="log every session event")
     return p
 
@@ -62,7 +67,7 @@ async def serve(args: argparse.Namespace) -> int:
     world = make_world(args)
     cfg = ServerConfig(host=args.host, port=args.port, sip_ms=args.sip_ms, speed=args.speed,
                        watchdog="warn" if args.watchdog_warn else "stop", allow_sim_exit=args.allow_sim_exit,
-                       serial=args.serial)
+                       serial=args.serial, allow_map_load=args.allow_map_load, max_connections=args.max_connections)
     server = EmulatorServer(world, cfg)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -89,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--sip-ms must be 1..255 (CONFIG carries it in one byte)")
     if not 0 <= args.port <= 65535:
         parser.error("--port must be 0..65535")
+    if args.max_connections < 1:
+        parser.error("--max-connections must be at least 1")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:

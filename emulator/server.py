@@ -20,6 +20,19 @@ Connections, as documented for users:
   ``write_buffer_limit`` bytes wait in its socket buffer, SIPs for it are dropped and counted; the other robots'
   timing is unaffected because nothing ever waits on a socket.
 * With ``serial=True`` each robot is served on a pseudo-terminal instead (``robot <i> <name> serial on <dev>``).
+
+Security and caps:
+
+* The listeners bind to ``host``, 127.0.0.1 unless told otherwise (``--host 0.0.0.0`` serves other machines).
+* At most ``max_connections`` TCP connections are held open at once over all ports (attached clients and
+  second clients being turned away); one more is closed at once without a byte and counted in
+  ``EmulatorServer.rejected_over_cap``. Each listening socket's kernel backlog (connections not yet accepted)
+  is ``listen_backlog``.
+* Incoming frames are capped at MobileSim's count byte of 204 (``emulator.session.RECEIVE_MAX_COUNT``); larger
+  counts are dropped and counted by the framer. A partial frame is given up after ``interbyte_timeout_s`` of
+  wall time without a byte (ARIA's 100 ms).
+* SIM_EXIT is honoured only with ``allow_sim_exit``; SIM_CTRL map loading (ops 1 and 2) is never carried out
+  (``allow_map_load`` only changes the log line and the map-changed reply; see ``emulator.session``).
 """
 
 from __future__ import annotations
@@ -29,6 +42,7 @@ import contextlib
 import logging
 import os
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
@@ -62,6 +76,10 @@ class ServerConfig:
     idle_timeout_s: float = 60.0  # simulated seconds without any byte from the client
     write_buffer_limit: int = 64 * 1024
     max_catch_up_steps: int = 50  # after a stall, at most this many steps are run back to back
+    max_connections: int = 256  # TCP connections held open at once, over all ports
+    listen_backlog: int = 16  # per listening socket: connections the kernel queues before we accept them
+    interbyte_timeout_s: float = 0.1  # wall seconds: a partial frame is dropped after this long without a byte
+    allow_map_load: bool = False  # SIM_CTRL ops 1/2: see emulator.session (the world cannot swap maps)
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,14 +96,18 @@ class Endpoint:
         return f"robot {self.index} {self.name} listening on {self.host}:{self.port}"
 
 
+SIP_TIMES_KEPT = 100_000  # the newest wall times of SIP writes kept for jitter figures (about 2.8 h at 10 Hz)
+
+
 @dataclass(slots=True)
 class PortStats:
     accepted: int = 0
     rejected_busy: int = 0
-    dropped_sips: int = 0
+    dropped_sips: int = 0  # SIP ticks not written because the client's socket buffer was over the limit
+    dropped_frames: int = 0  # frames in those ticks (the SIP, and SIMSTATs)
     handshake_timeouts: int = 0
     idle_timeouts: int = 0
-    sip_times: list[float] = field(default_factory=list)  # wall times of SIP writes (for jitter figures)
+    sip_times: deque[float] = field(default_factory=lambda: deque(maxlen=SIP_TIMES_KEPT))  # wall times of SIP writes
 
 
 class _Writer:
@@ -179,6 +201,7 @@ class _Port:
             return
         if w.buffered() > cfg.write_buffer_limit:
             self.stats.dropped_sips += 1
+            self.stats.dropped_frames += len(frames)
             return
         w.write(b"".join(frames))
         if self.keep_sip_times:
@@ -193,12 +216,19 @@ class _TcpConnection(asyncio.Protocol):
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         assert isinstance(transport, asyncio.Transport)
+        server = self.port.server
         self.writer = _Writer(transport)
+        if len(server.connections) >= server.config.max_connections:
+            server.rejected_over_cap += 1
+            if server.rejected_over_cap == 1 or server.rejected_over_cap % 100 == 0:
+                log.warning("%d connections open (max_connections): closing a new one on %s (%d so far)",
+                            len(server.connections), self.port.name, server.rejected_over_cap)
+            transport.abort()
+            return
+        server.connections.add(transport)  # until connection_lost, rejected ones included
         self.attached = self.port.attach(self.writer)
         if not self.attached:
             transport.close()
-            return
-        self.port.server.connections.add(transport)
 
     def data_received(self, data: bytes) -> None:
         if self.attached and self.writer is not None:
@@ -222,6 +252,8 @@ class EmulatorServer:
         self.connections: set[asyncio.Transport] = set()
         self.endpoints: list[Endpoint] = []
         self.steps_late = 0
+        self.rejected_over_cap = 0
+        self._late_logged = 0.0
         self._servers: list[asyncio.Server] = []
         self._ptys: list[tuple[int, int]] = []
         self._loop_task: asyncio.Task[None] | None = None
@@ -229,7 +261,9 @@ class EmulatorServer:
         self._exit_at: tuple[float, int] | None = None  # (simulated time, code) of an allowed SIM_EXIT
         self.ports = [
             _Port(self, RobotSession(world, i, sip_ms=self.config.sip_ms, watchdog=self.config.watchdog,
-                                     allow_sim_exit=self.config.allow_sim_exit, on_sim_exit=self._sim_exit),
+                                     allow_sim_exit=self.config.allow_sim_exit, on_sim_exit=self._sim_exit,
+                                     allow_map_load=self.config.allow_map_load,
+                                     interbyte_timeout_s=self.config.interbyte_timeout_s),
                   world.robots[i].name)
             for i in range(world.n)
         ]
@@ -246,7 +280,8 @@ class EmulatorServer:
                 self.endpoints.append(self._open_pty(i, port, loop))
                 continue
             want = 0 if cfg.port == 0 else cfg.port + i
-            srv = await loop.create_server(lambda p=port: _TcpConnection(p), cfg.host, want)  # type: ignore[misc]
+            srv = await loop.create_server(lambda p=port: _TcpConnection(p), cfg.host, want,  # type: ignore[misc]
+                                           backlog=cfg.listen_backlog)
             self._servers.append(srv)
             got = srv.sockets[0].getsockname()[1]
             self.endpoints.append(Endpoint(i + 1, port.name, cfg.host, got))
@@ -358,12 +393,21 @@ class EmulatorServer:
             else:
                 if now - next_t > step * cfg.max_catch_up_steps:
                     self.steps_late += 1
+                    self._log_late(now - next_t)
                     next_t = now  # too far behind: drop the backlog rather than spin
                 await asyncio.sleep(0)  # let connections run even when catching up
             if due:
                 next_sip += sip_s
                 if sonar is not None:
                     self._send_sips(sonar)
+
+    def _log_late(self, behind: float) -> None:
+        """A warning when ``steps_late`` grows (at most one a wall second): the machine cannot keep up."""
+        wall = time.monotonic()
+        if wall - self._late_logged >= 1.0:
+            self._late_logged = wall
+            log.warning("world loop %.2f s behind the clock: backlog dropped (steps_late %d); the machine is "
+                        "too slow or too loaded for this speed", behind, self.steps_late)
 
     def _sonar_for_sips(self) -> FloatArray | None:
         """Every robot's sonar ranges for the SIPs about to go out (None when no client is attached)."""

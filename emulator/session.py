@@ -20,12 +20,25 @@ Behaviour, as MobileSim unless said otherwise:
 * Frames the framer drops (garbage, bad checksums) and commands whose argument cannot be decoded or has the
   wrong type for the command (a string for VEL, an int for SIM_MESSAGE) are dropped and counted
   (``SessionStats.bad_commands``) without touching the robot; a missing int argument reads as 0, as MobileSim.
+* Packet size: the count byte may be at most 204 (MobileSim's receive limit); larger frames are dropped and
+  counted by the framer (``framer.stats.bad_counts``).
+* Inter-byte timeout (ARIA's 100 ms, §4.4): a partial frame that gets no further byte for
+  ``interbyte_timeout_s`` seconds of *wall* time (``wall()``; network time, not simulated time) is given up
+  (``Framer.reset``, counted in ``SessionStats.partial_frames_dropped``), so a half-sent false header cannot
+  swallow the next command's bytes. It is checked on every SIP tick, so the frame goes between the timeout and
+  the timeout plus one SIP period after its last byte.
+* SIM_CTRL map loading (ops 1 and 2): the world cannot swap its map at run time (``emulator.world.World``
+  builds its geometry once), so a load is never carried out. Without ``allow_map_load`` the request is ignored
+  with one log line, as any unhonoured command; with it, the named file is checked with
+  ``emulator.mapfile.load_map``, a refusal is logged with the reason, and a map-changed packet (0x66) with
+  status -1 tells the client that no map was loaded (status -1 is this emulator's choice).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
@@ -35,7 +48,17 @@ from arcos.commands import CommandPacket, decode_command
 from arcos.constants import ArgKind, Command, arg_kind
 from arcos.errors import ArcosError
 from arcos.framing import Framer, encode_frame
-from arcos.packets import ConfigPacket, RobotPacket, SimDevice, SimInfo, SimStat, Sip, SonarReading, SyncReply
+from arcos.packets import (
+    ConfigPacket,
+    MapChanged,
+    RobotPacket,
+    SimDevice,
+    SimInfo,
+    SimStat,
+    Sip,
+    SonarReading,
+    SyncReply,
+)
 from arcos.params import RobotParams
 from arcos.sync import Closed, CommandReceived, HandshakeFailed, Opened, RobotSync, SessionStarted
 from arcos.units import Units, wrap_angle
@@ -51,6 +74,8 @@ EMULATOR_NAME = "dcf2-emulator"  # the SYNC2 reply names the emulator honestly (
 EMULATOR_VERSION = "0.1"
 RECEIVE_MAX_COUNT = 204  # MobileSim: 202 data bytes + 2 checksum (ClientPacketReceiver.h)
 _SIM_CTRL_SIMINFO = 6
+_SIM_CTRL_LOAD_MAPS = (1, 2)  # load map, master load map
+INTERBYTE_TIMEOUT = 0.1  # s, ARIA's inter-byte timeout inside a packet (§4.4)
 
 
 def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max: int, rot_vel_max: int,
@@ -68,6 +93,16 @@ def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max:
         shutdown_voltage=0, firmware_version="S.0", gyro_cw=0, gyro_ccw=0, kinematics_delay=0, lat_vel_top=9999,
         lat_accel_top=9999, lat_vel_max=0, lat_accel=0, lat_decel=0, powerbot_charge_threshold=0,
     )
+
+
+def _map_name(extra: bytes) -> str:
+    """SIM_CTRL 1/2's map file name: a u16 little-endian length, then the name (a trailing NUL tolerated)."""
+    if len(extra) >= 2:
+        n = extra[0] | extra[1] << 8
+        raw = extra[2 : 2 + n]
+    else:
+        raw = extra
+    return raw.split(b"\0", 1)[0].decode("latin-1")
 
 
 def _argument_fits(cmd: CommandPacket) -> bool:
@@ -94,6 +129,8 @@ class SessionStats:
     sips_sent: int = 0
     watchdog_stops: int = 0
     handshake_failures: int = 0
+    partial_frames_dropped: int = 0  # partial frames given up after the inter-byte timeout
+    map_loads_refused: int = 0
     ignored_numbers: set[int] = field(default_factory=set)
 
 
@@ -101,7 +138,9 @@ class RobotSession:
     """The protocol side of robot ``index`` of ``world``. One client at a time (see ``emulator.server``)."""
 
     def __init__(self, world: World, index: int, *, sip_ms: int = 100, watchdog: Literal["stop", "warn"] = "stop",
-                 allow_sim_exit: bool = False, on_sim_exit: Callable[[int], None] | None = None) -> None:
+                 allow_sim_exit: bool = False, on_sim_exit: Callable[[int], None] | None = None,
+                 allow_map_load: bool = False, interbyte_timeout_s: float = INTERBYTE_TIMEOUT,
+                 wall: Callable[[], float] = time.monotonic) -> None:
         self.world = world
         self.index = index
         self.params: RobotParams = world.params(index)
@@ -110,6 +149,10 @@ class RobotSession:
         self.watchdog_mode = watchdog
         self.allow_sim_exit = allow_sim_exit
         self.on_sim_exit = on_sim_exit
+        self.allow_map_load = allow_map_load
+        self.interbyte_timeout_s = interbyte_timeout_s
+        self.wall = wall
+        self._last_byte_wall = wall()
         self.stats = SessionStats()
         self.identity = SyncReply(2, EMULATOR_NAME, self.params.robot_class, self.params.subtype)
         self.framer = Framer(max_count=RECEIVE_MAX_COUNT)
@@ -157,6 +200,8 @@ class RobotSession:
         """Bytes from the client; returns frames to send (handshake replies, CONFIG, SIMINFO ...)."""
         out: list[bytes] = []
         now = self.world.t
+        if data:
+            self._last_byte_wall = self.wall()
         for body in self.framer.feed(data):
             try:
                 cmd = decode_command(body)
@@ -199,9 +244,21 @@ class RobotSession:
 
     # --- output ----------------------------------------------------------------------------------------
 
+    def check_partial_frame(self) -> bool:
+        """Give up a partial frame that has had no byte for ``interbyte_timeout_s`` wall seconds (ARIA's 100 ms);
+        True if one was dropped. Called on every tick, not when bytes arrive: after a stall of the emulator's own
+        event loop, bytes that were sent in time are fed (asyncio runs I/O callbacks before timers) before the
+        check, so the emulator's lateness is not blamed on the client."""
+        if self.framer.pending and self.wall() - self._last_byte_wall > self.interbyte_timeout_s:
+            self.framer.reset()
+            self.stats.partial_frames_dropped += 1
+            return True
+        return False
+
     def tick(self, sonar_m: list[float] | None) -> list[bytes]:
         """Called once per SIP period by the server with this robot's 16 sonar ranges (m); returns frames."""
         now = self.world.t
+        self.check_partial_frame()
         for ev in self.sync.poll(now):
             if isinstance(ev, HandshakeFailed):
                 self.stats.handshake_failures += 1
@@ -338,6 +395,8 @@ class RobotSession:
                 self._ignore(c, "SIM_EXIT is not allowed (start the emulator with --allow-sim-exit)")
         elif c == Command.SIM_CTRL and cmd.value == _SIM_CTRL_SIMINFO:
             return [self._frame(self._sim_info())]
+        elif c == Command.SIM_CTRL and cmd.value in _SIM_CTRL_LOAD_MAPS:
+            return self._map_load(cmd)
         else:
             self._ignore(c, "not implemented by this emulator")
         return []
@@ -359,6 +418,23 @@ class RobotSession:
         o_th = wrap_angle(th - oth)
         c, s = math.cos(o_th), math.sin(o_th)
         self._odom_origin = (x - (c * ox - s * oy), y - (s * ox + c * oy), o_th)
+
+    def _map_load(self, cmd: CommandPacket) -> list[bytes]:
+        """SIM_CTRL 1/2 (u16 length + file name): never carried out (the world cannot swap maps at run time)."""
+        name = _map_name(cmd.extra)
+        if not self.allow_map_load:
+            self._ignore(Command.SIM_CTRL, f"map loading ({name!r}) is not allowed (start with --allow-map-load)")
+            return []
+        self.stats.map_loads_refused += 1
+        from emulator.mapfile import MapError, load_map
+
+        try:
+            load_map(name)
+            why = "this emulator cannot swap the world's map at run time"
+        except (MapError, OSError, ValueError) as e:
+            why = f"cannot load it: {e}"
+        log.warning("robot %d: SIM_CTRL %d map load %r refused: %s", self.index, cmd.value, name, why)
+        return [self._frame(MapChanged(0, -1, name))]
 
     def _sim_info(self) -> SimInfo:
         return SimInfo(EMULATOR_NAME, EMULATOR_VERSION, 0, (SimDevice("sonar", "sonar", 0, 1),))
