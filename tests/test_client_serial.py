@@ -59,6 +59,11 @@ async def test_serial_hostbaud_switch():
             thread = client.transport._thread  # type: ignore[attr-defined]
         assert not thread.is_alive()
         assert robot.commands(Command.HOSTBAUD)[0].value == 2
+        # The client has written and drained CLOSE; the robot end reads the pty on its own schedule.
+        for _ in range(200):
+            if robot.commands(Command.CLOSE):
+                break
+            await asyncio.sleep(0.01)
         names = [c.name for _, c in robot.received]
         assert names[-2:] == ["ENABLE", "CLOSE"]
 
