@@ -166,13 +166,18 @@ class Geometry:
 
         Used for the movers: their shapes are built once around the origin and shifted each step.
         """
-        so = offsets[seg_item]
-        segs = self.segs + np.concatenate([so, so], axis=1)
-        circles = self.circles.copy()
-        circles[:, :2] += offsets[circ_item]
-        pe_item = np.repeat(poly_item, np.diff(np.append(self.poly_start, len(self.poly_edges))))
-        po = offsets[pe_item]
-        poly_edges = self.poly_edges + np.concatenate([po, po], axis=1)
+        segs, poly_edges = self.segs, self.poly_edges
+        if len(segs):
+            so = offsets[seg_item]
+            segs = segs + np.concatenate([so, so], axis=1)
+        if len(poly_edges):
+            pe_item = np.repeat(poly_item, np.diff(np.append(self.poly_start, len(self.poly_edges))))
+            po = offsets[pe_item]
+            poly_edges = poly_edges + np.concatenate([po, po], axis=1)
+        circles = self.circles
+        if len(circles):
+            circles = circles.copy()
+            circles[:, :2] += offsets[circ_item]
         return Geometry(segs, self.seg_owner, circles, self.circ_owner, poly_edges, self.poly_start,
                         self.poly_owner, self.seg_poly, self.n_owners)
 
@@ -334,6 +339,12 @@ class OwnerDistance:
 
     ``per_owner(px, py)`` equals ``signed_distance(px, py, geom, per_owner=True)``; a translated copy of the
     same geometry (same owners, e.g. the movers at a later time) may be passed as ``geom``.
+
+    For the geometry given at construction the per-element constants (segment directions, polygon edge
+    slopes) are computed once, with the same expressions as :func:`point_segment_distance` and
+    :func:`points_in_polygons`, so the values are the same. The crossing-number test is skipped when no
+    point can be inside a polygon: a point inside a polygon is within half the polygon's smaller bounding
+    box side of one of its edges.
     """
 
     def __init__(self, geom: Geometry) -> None:
@@ -342,15 +353,27 @@ class OwnerDistance:
         self._seg = _grouping(geom.seg_owner)
         self._circ = _grouping(geom.circ_owner)
         self._poly = _grouping(geom.poly_owner)
+        self._pre = _SegmentConstants(geom)
+        # the half bounding-box side of each segment's polygon (-1 for a free segment): the inside pre-test
+        if len(geom.poly_start):
+            e = geom.poly_edges
+            stops = np.append(geom.poly_start[1:], len(e))
+            half = np.array([min(np.ptp(e[a:b, [0, 2]]), np.ptp(e[a:b, [1, 3]])) / 2.0
+                             for a, b in zip(geom.poly_start, stops, strict=True)])
+            self._seg_reach = np.where(geom.seg_poly >= 0, half[np.maximum(geom.seg_poly, 0)] * (1.0 + 1e-9)
+                                       + 1e-9, -1.0)[None, :]
+        else:
+            self._seg_reach = np.full((1, len(geom.segs)), -1.0)
 
     def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
         g = self.geom if geom is None else geom
+        pre = self._pre if geom is None or geom is self.geom else _SegmentConstants(g)
         out = np.full((len(px), self.n_owners), np.inf)
         if len(g.segs):
-            d, _, _ = point_segment_distance(px, py, g.segs)
+            d = pre.distance(px, py)
             _reduce_into(out, d, self._seg)
-            if len(g.poly_start):
-                inside = points_in_polygons(px, py, g)
+            if len(g.poly_start) and bool((d <= self._seg_reach).any()):
+                inside = pre.inside(px, py, g)
                 if inside.any():
                     order, starts, cols, identity = self._poly
                     ins = np.logical_or.reduceat(inside if identity else inside[:, order], starts, axis=1)
@@ -361,6 +384,44 @@ class OwnerDistance:
             dc = np.hypot(px[:, None] - g.circles[None, :, 0], py[:, None] - g.circles[None, :, 1])
             _reduce_into(out, dc - g.circles[None, :, 2], self._circ)
         return out
+
+
+class _SegmentConstants:
+    """The per-segment and per-edge terms of :func:`point_segment_distance` and :func:`points_in_polygons`."""
+
+    def __init__(self, g: Geometry) -> None:
+        segs = g.segs
+        self.ax, self.ay = segs[None, :, 0], segs[None, :, 1]
+        self.ex, self.ey = segs[None, :, 2] - self.ax, segs[None, :, 3] - self.ay
+        self.ll = self.ex * self.ex + self.ey * self.ey
+        self.degenerate = bool((self.ll == 0.0).any())
+        e = g.poly_edges
+        self.x1, self.y1, self.y2 = e[None, :, 0], e[None, :, 1], e[None, :, 3]
+        self.dxe, self.dye = e[None, :, 2] - self.x1, self.y2 - self.y1
+
+    def distance(self, px: FloatArray, py: FloatArray) -> FloatArray:
+        """:func:`point_segment_distance`'s distances (N, M)."""
+        ax, ay, ex, ey = self.ax, self.ay, self.ex, self.ey
+        if self.degenerate:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = ((px[:, None] - ax) * ex + (py[:, None] - ay) * ey) / self.ll
+            u = np.nan_to_num(u, nan=0.0)
+        else:
+            u = ((px[:, None] - ax) * ex + (py[:, None] - ay) * ey) / self.ll
+        u = np.minimum(np.maximum(u, 0.0), 1.0)
+        d: FloatArray = np.hypot(px[:, None] - (ax + u * ex), py[:, None] - (ay + u * ey))
+        return d
+
+    def inside(self, px: FloatArray, py: FloatArray, g: Geometry) -> npt.NDArray[np.bool_]:
+        """:func:`points_in_polygons` (N, P)."""
+        pyc = py[:, None]
+        straddle = (self.y1 > pyc) != (self.y2 > pyc)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = self.x1 + (pyc - self.y1) * self.dxe / self.dye
+        cross = straddle & (px[:, None] < xi)
+        counts = np.add.reduceat(cross.astype(np.intp), g.poly_start, axis=1)
+        inside: npt.NDArray[np.bool_] = (counts % 2) == 1
+        return inside
 
 
 def _grouping(owner: IntArray) -> tuple[IntArray, IntArray, IntArray, bool]:

@@ -39,6 +39,7 @@ robots.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -146,8 +147,12 @@ class World:
         self._mover_geom = self._place_movers(0.0)
         self._mover_t = 0.0
         self._n_movers = len(movers)
-        self._budget = np.zeros(n)  # m each robot may still travel before a collision check is needed
+        # m each robot may still travel before a collision check is needed, kept apart for the static
+        # objects, the movers and the other robots (rows; they close in at different speeds)
+        self._budget = np.zeros((3, n))
         self._fresh = False  # is _D up to date with the current poses
+        self._tick = 0  # substeps taken
+        self._row_tick = np.full(n, -1, dtype=np.int64)  # _rows[i] is robot i's _D row at this tick
 
         self.object_names: tuple[str, ...] = (*names, *(m.name for m in movers), *(r.name for r in self.robots))
         self._robot_col0 = self._n_static + self._n_movers
@@ -216,13 +221,14 @@ class World:
 
     def sonar_ranges(self, i: int) -> FloatArray:
         """Robot i's sonar ranges (m), one per transducer (16 for a P3-DX)."""
-        out: FloatArray = self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._geoms(),
-                                            self.radius, np.array([i], dtype=np.intp))[0]
+        out: FloatArray = self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._mover_geoms(),
+                                            self.radius, np.array([i], dtype=np.intp), static=self.static)[0]
         return out
 
     def all_sonar_ranges(self) -> FloatArray:
         """(N, 16) sonar ranges (m) of every robot, in one vectorized cast."""
-        return self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._geoms(), self.radius)
+        return self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._mover_geoms(), self.radius,
+                                 static=self.static)
 
     def clearances(self) -> FloatArray:
         """(N,) footprint to the nearest obstacle surface, static, map or mover (not robots), m.
@@ -287,9 +293,9 @@ class World:
         for _ in range(n):
             self._substep(self.physics_dt)
 
-    def _geoms(self) -> list[Geometry]:
+    def _mover_geoms(self) -> list[Geometry]:
         self._sync_movers()
-        return [self.static, self._mover_geom] if self._n_movers else [self.static]
+        return [self._mover_geom] if self._n_movers else []
 
     def _sync_movers(self) -> None:
         if self._n_movers and self._mover_t != self.t:
@@ -303,6 +309,8 @@ class World:
             self._sync_movers()
             self._D = self._distances(d.x, d.y, d.x, d.y)
             self._fresh = True
+            self._rows = self._D.copy()
+            self._row_tick[:] = self._tick
         return self._D
 
     def _place_movers(self, t: float) -> Geometry:
@@ -313,36 +321,52 @@ class World:
                                                poly_item=poly_i)
 
     def _distances(self, px: FloatArray, py: FloatArray, rx: FloatArray, ry: FloatArray,
-                   rows: npt.NDArray[np.intp] | None = None) -> FloatArray:
+                   rows: npt.NDArray[np.intp] | None = None, mover_geom: Geometry | None = None) -> FloatArray:
         """Footprint clearances (len(px), objects) of the robots ``rows`` (default all) placed at (px, py)
-        to every static object, mover and robot, the robots being at (rx, ry)."""
+        to every static object, mover and robot, the robots being at (rx, ry); the movers as placed now
+        (or as ``mover_geom``). Each row depends only on its own robot's position (and rx, ry)."""
         r_rows = self.radius if rows is None else self.radius[rows]
-        parts = []
-        if self._n_static:
-            parts.append(self._static_dist.per_owner(px, py) - r_rows[:, None])
-        if self._n_movers:
-            parts.append(self._mover_dist.per_owner(px, py, self._mover_geom) - r_rows[:, None])
-        dr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :]) - r_rows[:, None] - self.radius
+        out = np.empty((len(px), len(self.object_names)))
+        c0, c1 = self._n_static, self._robot_col0
+        if c0:
+            out[:, :c0] = self._static_dist.per_owner(px, py)
+        if c1 > c0:
+            mg = self._mover_geom if mover_geom is None else mover_geom
+            out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg)
+        out[:, c1:] = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
+        out -= r_rows[:, None]
+        out[:, c1:] -= self.radius
         own = np.arange(self.n) if rows is None else rows
-        dr[np.arange(len(px)), own] = np.inf
-        parts.append(dr)
-        return np.concatenate(parts, axis=1) if len(parts) > 1 else dr
+        out[np.arange(len(px)), c1 + own] = np.inf
+        return out
 
     def _refresh(self) -> None:
         """Recompute the distance matrix and contact flags after a pose changed outside a step."""
         self._fresh = False
         self._track_contacts(self._matrix())
-        self._budget = self._D.min(axis=1) - CONTACT_RELEASE
+        self._budget = self._budgets(self._D)
 
     def _substep(self, dt: float) -> None:
-        t_new = self.t + dt
+        """One physics substep (module docstring), with a per-robot broad phase.
+
+        ``_budget[:, i]`` are lower bounds of robot i's clearance to the static objects, the movers and the
+        other robots, less ``CONTACT_RELEASE``. Each substep lowers them by what can close the gap: the
+        robot's own step; for the movers also the fastest mover's travel; for the robots the largest step
+        of any robot and any push by a mover. A robot whose budgets stay positive can neither
+        touch nor be cut back nor be pushed, and is not in contact with anything, so only the robots whose
+        budget ran out ("at risk") get their rows of the clearance matrix computed; every value computed is
+        the one the full matrix would have (rows are independent of each other).
+        """
+        t_old, t_new = self.t, self.t + dt
         d = self.drive
         x, y = d.x.copy(), d.y.copy()
         dx, dy = d.step(dt)
-        # broad phase: while every robot is farther from everything than it, the movers and the other
-        # robots can close in this substep, no contact is possible and the checks are skipped
         step = np.hypot(dx, dy)
-        budget = self._budget - step - float(step.max()) - self.movers.max_speed * dt
+        budget = self._budget - step
+        if self.n > 1 or self._n_movers:
+            budget -= np.array([[0.0], [self.movers.max_speed * dt], [float(step.max())]])
+        tick = self._tick
+        self._tick = tick + 1
         if (budget > 0.0).all():
             self._budget = budget
             d.x, d.y = x + dx, y + dy
@@ -350,33 +374,49 @@ class World:
             self.t = t_new
             self._fresh = False
             return
-        if not self._fresh:
-            d.x, d.y = x, y
-            self._matrix()
+        self._fresh = False
+        risk = ~(budget > 0.0).all(axis=0)
         self.t = t_new
+        pushed = False
+        geom_old: Geometry | None = None
         if self._n_movers:
+            geom_old = self._mover_geom if self._mover_t == t_old else None
             self._sync_movers()
-            moved_x, moved_y = d.x.copy(), d.y.copy()
-            self._push_by_movers()
-            x, y = d.x.copy(), d.y.copy()
-            if not (np.array_equal(moved_x, x) and np.array_equal(moved_y, y)):
-                self._fresh = False
-                self._matrix()
+            near = np.flatnonzero(~(budget[1] > 0.0))  # only these can overlap a mover now
+            pushed = bool(len(near)) and self._push_by_movers(near, budget)
+            if pushed:
+                x, y = d.x.copy(), d.y.copy()
+                risk = ~(budget > 0.0).all(axis=0)
+        at = np.flatnonzero(risk)
+        # clearances before the move: at the substep's start with the movers where they were then (the last
+        # substep's matrix), or, after a push, at the pushed positions with the movers where they are now
+        if pushed:
+            rows0 = self._distances(x[at], y[at], x, y, at)
+        else:
+            rows0 = self._rows[at]
+            need = self._row_tick[at] != tick
+            if need.any():
+                nr = at[need]
+                if self._n_movers and geom_old is None:
+                    geom_old = self._place_movers(t_old)
+                rows0[need] = self._distances(x[nr], y[nr], x, y, nr, mover_geom=geom_old)
         cx, cy = x + dx, y + dy
-        D = self._distances(cx, cy, cx, cy)
+        D = self._distances(cx[at], cy[at], cx, cy, at)
         c1 = D.min(axis=1)
-        c0 = self._D.min(axis=1)
-        blocked = ((dx != 0.0) | (dy != 0.0)) & (c1 < 0.0) & (c1 < c0)
-        if blocked.any():
-            b = np.flatnonzero(blocked)
+        c0 = rows0.min(axis=1)
+        blocked_at = ((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0) & (c1 < c0)
+        if blocked_at.any():
+            b = at[blocked_at]
+            blocked = np.zeros(self.n, dtype=bool)
+            blocked[b] = True
             ox = np.where(blocked, x, cx)
             oy = np.where(blocked, y, cy)
             # clearance before the move: the last step's value (movers have moved since, but a mover that
             # came closer has pushed the robot out already)
-            c0b = c0[b]
+            c0b = c0[blocked_at]
             floor = np.minimum(c0b, 0.0)
             s = np.zeros(len(b))
-            cs = c1[b]
+            cs = c1[blocked_at]
             hi = np.ones(len(b))
             active = c0b > 0.0  # robots already touching stay where they are (s = 0)
             for _ in range(4):
@@ -396,28 +436,51 @@ class World:
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
             # only the cut-back rows and the robot-robot block change
-            D[b] = self._distances(cx[b], cy[b], cx, cy, b)
-            rr = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :]) - self.radius[:, None] - self.radius
-            np.fill_diagonal(rr, np.inf)
+            D[blocked_at] = self._distances(cx[b], cy[b], cx, cy, b)
+            rr = (np.hypot(cx[at, None] - cx[None, :], cy[at, None] - cy[None, :]) - self.radius[at, None]
+                  - self.radius)
+            rr[np.arange(len(at)), at] = np.inf
             D[:, self._robot_col0 :] = rr
         c = np.cos(d.th - d.w * dt)
         sn = np.sin(d.th - d.w * dt)
         self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
         d.x, d.y = cx, cy
-        self._D = D
-        self._fresh = True
-        self._track_contacts(D)
-        self._budget = D.min(axis=1) - CONTACT_RELEASE
+        self._rows[at] = D
+        self._row_tick[at] = tick + 1
+        self._track_rows(at, D)
+        budget[:, at] = self._budgets(D)
+        self._budget = budget
 
-    def _push_by_movers(self) -> None:
-        """Push robots out of movers that moved into them (module docstring); rare, so a plain loop."""
+    def _budgets(self, D: FloatArray) -> FloatArray:
+        """(3, rows) budgets (static, movers, robots) of the clearance rows ``D``."""
+        out = np.full((3, len(D)), np.inf)
+        c0, c1 = self._n_static, self._robot_col0
+        if c0:
+            out[0] = D[:, :c0].min(axis=1)
+        if c1 > c0:
+            out[1] = D[:, c0:c1].min(axis=1)
+        if D.shape[1] > c1:
+            out[2] = D[:, c1:].min(axis=1)
+        out -= CONTACT_RELEASE
+        return out
+
+    def _push_by_movers(self, rows: npt.NDArray[np.intp], budget: FloatArray) -> bool:
+        """Push robots out of movers that moved into them (module docstring); rare, so a plain loop.
+
+        Only the robots ``rows`` can overlap a mover (the others' mover budgets say so). Every robot's budget for
+        the robots is lowered by the longest push, as a pushed robot may have come closer to it. Returns whether a
+        robot moved.
+        """
         d = self.drive
-        dm = self._mover_dist.per_owner(d.x, d.y, self._mover_geom) - self.radius[:, None]
-        for i in np.flatnonzero(dm.min(axis=1) < 0.0):
-            k = int(np.argmin(dm[i]))
-            g = self._mover_geom
+        g = self._mover_geom
+        dm = self._mover_dist.per_owner(d.x[rows], d.y[rows], g) - self.radius[rows, None]
+        pushed = 0.0
+        moved = False
+        for r in np.flatnonzero(dm.min(axis=1) < 0.0):
+            i = int(rows[r])
+            k = int(np.argmin(dm[r]))
             px, py = float(d.x[i]), float(d.y[i])
-            r = float(self.radius[i])
+            r_i = float(self.radius[i])
             cands: list[tuple[float, float, float]] = []  # (distance, qx, qy) nearest surface points
             for cx_, cy_, cr in g.circles[g.circ_owner == k]:
                 vx, vy = px - cx_, py - cy_
@@ -429,32 +492,54 @@ class World:
                 j = int(np.argmin(dist[0]))
                 cands.append((float(dist[0, j]), float(qx[0, j]), float(qy[0, j])))
             _, qx_, qy_ = min(cands)
-            inside = dm[i, k] + r < 0.0
+            inside = dm[r, k] + r_i < 0.0
             nx, ny = (qx_ - px, qy_ - py) if inside else (px - qx_, py - qy_)
             L = float(np.hypot(nx, ny))
             if L < 1e-12:
                 nx, ny, L = np.cos(d.th[i]), np.sin(d.th[i]), 1.0
-            newx, newy = qx_ + nx / L * (r + _PUSH_GAP), qy_ + ny / L * (r + _PUSH_GAP)
-            rows = np.array([i], dtype=np.intp)
-            before = self._others_clearance(np.array([px]), np.array([py]), rows)
-            after = self._others_clearance(np.array([newx]), np.array([newy]), rows)
+            newx, newy = qx_ + nx / L * (r_i + _PUSH_GAP), qy_ + ny / L * (r_i + _PUSH_GAP)
+            rows_i = np.array([i], dtype=np.intp)
+            before = self._others_clearance(np.array([px]), np.array([py]), rows_i)
+            after = self._others_clearance(np.array([newx]), np.array([newy]), rows_i)
             floor = min(before, 0.0) - 1e-12
-            if after >= floor:
-                d.x[i], d.y[i] = newx, newy
-                continue
-            lo, hi = 0.0, 1.0  # push as far as the static world allows (bisection; rare)
-            for _ in range(12):
-                mid = (lo + hi) / 2.0
-                c = self._others_clearance(np.array([px + mid * (newx - px)]),
-                                           np.array([py + mid * (newy - py)]), rows)
-                lo, hi = (mid, hi) if c >= floor else (lo, mid)
-            d.x[i], d.y[i] = px + lo * (newx - px), py + lo * (newy - py)
+            if after < floor:
+                lo, hi = 0.0, 1.0  # push as far as the static world allows (bisection; rare)
+                for _ in range(12):
+                    mid = (lo + hi) / 2.0
+                    c = self._others_clearance(np.array([px + mid * (newx - px)]),
+                                               np.array([py + mid * (newy - py)]), rows_i)
+                    lo, hi = (mid, hi) if c >= floor else (lo, mid)
+                newx, newy = px + lo * (newx - px), py + lo * (newy - py)
+            d.x[i], d.y[i] = newx, newy
+            if newx != px or newy != py:
+                moved = True
+                pushed = max(pushed, math.hypot(newx - px, newy - py))
+        if pushed > 0.0:
+            budget[2] -= pushed * (1.0 + 1e-9) + 1e-12
+        return moved
 
     def _others_clearance(self, px: FloatArray, py: FloatArray, rows: npt.NDArray[np.intp]) -> float:
         """Clearance of a robot at (px, py) to everything but the movers."""
         D = self._distances(px, py, self.drive.x, self.drive.y, rows)
         keep = np.r_[0 : self._n_static, self._robot_col0 : D.shape[1]]
         return float(D[0, keep].min()) if len(keep) else float("inf")
+
+    def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> None:
+        """:meth:`_track_contacts` for the robots ``rows`` (sorted) with their clearance rows ``D``; every
+        other robot is farther than ``CONTACT_RELEASE`` from everything (so in contact with nothing)."""
+        prev = self._in_contact[rows]
+        touch = D <= CONTACT_EPS
+        state = np.where(prev, D <= CONTACT_RELEASE, touch)
+        new = state & ~prev
+        if new.any():
+            for r, j in zip(*np.nonzero(new), strict=True):
+                i = int(rows[r])
+                self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
+                self._contact_counts[i] += 1
+        self._in_contact[rows] = state
+        stalled = np.zeros(self.n, dtype=bool)
+        stalled[rows] = touch.any(axis=1)
+        self._stalled = stalled
 
     def _track_contacts(self, D: FloatArray) -> None:
         """Start and end contacts from the clearance matrix (module docstring), set the stall flags."""
