@@ -367,9 +367,9 @@ class OwnerDistance:
 
     def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
         g = self.geom if geom is None else geom
-        pre = self._pre if geom is None or geom is self.geom else _SegmentConstants(g)
         out = np.full((len(px), self.n_owners), np.inf)
         if len(g.segs):
+            pre = self._pre if geom is None or geom is self.geom else _SegmentConstants(g)
             d = pre.distance(px, py)
             _reduce_into(out, d, self._seg)
             if len(g.poly_start) and bool((d <= self._seg_reach).any()):

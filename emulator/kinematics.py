@@ -296,37 +296,41 @@ class Drive:
         if active is not None:
             wt = np.where(active, wt, 0.0)
 
-        if (move is None and head is None and not any_est and bool((vt == v0).all())
-                and bool((wt == w0).all())):
-            # steady: every velocity is at its target (so within its caps) and stays there
-            v, w = v0.copy(), w0.copy()
+        # a velocity at its target (so within its caps) stays there: that half of the update is skipped
+        if move is None and not any_est and bool((vt == v0).all()):
+            v = v0.copy()
             v_step = v0
         else:
             speeding_v = (np.abs(vt) > np.abs(v0)) & (v0 * vt >= 0.0)
             a_v = np.where(speeding_v, self.trans_accel, self.trans_decel)
-            speeding_w = (np.abs(wt) > np.abs(w0)) & (w0 * wt >= 0.0)
-            a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
             if any_est:
                 a_v = np.where(self.estopped, ESTOP_TRANS_DECEL, a_v)
-                a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
-            adv, adw = a_v * dt, a_w * dt
+            adv = a_v * dt
             v = v0 + _clip(vt - v0, -adv, adv)
-            w = w0 + _clip(wt - w0, -adw, adw)
-            # MOVE / HEAD: never overshoot the end in the last step
+            # MOVE: never overshoot the end in the last step
             if move is not None:
                 mv = move & (v * left > 0.0)
                 if active is not None:
                     mv &= active
                 v = np.where(mv, np.sign(v) * np.minimum(np.abs(v), np.abs(left) / dt), v)
+            v = _clip(v, -self.v_cap, self.v_cap)  # hard cap
+            v_step = v.copy()
+        if head is None and not any_est and bool((wt == w0).all()):
+            w = w0.copy()
+        else:
+            speeding_w = (np.abs(wt) > np.abs(w0)) & (w0 * wt >= 0.0)
+            a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
+            if any_est:
+                a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
+            adw = a_w * dt
+            w = w0 + _clip(wt - w0, -adw, adw)
+            # HEAD: never overshoot the end in the last step
             if head is not None and err is not None:
                 hd = head & (w * err > 0.0)
                 if active is not None:
                     hd &= active
                 w = np.where(hd, np.sign(w) * np.minimum(np.abs(w), np.abs(err) / dt), w)
-            # hard caps
-            v = _clip(v, -self.v_cap, self.v_cap)
-            w = _clip(w, -self.w_cap, self.w_cap)
-            v_step = v.copy()
+            w = _clip(w, -self.w_cap, self.w_cap)  # hard cap
 
         self.move_left = left - v * dt
         if move is not None:

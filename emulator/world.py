@@ -147,6 +147,7 @@ class World:
         self._mover_geom = self._place_movers(0.0)
         self._mover_t = 0.0
         self._n_movers = len(movers)
+        self._mover_speed = self.movers.max_speed
         # m each robot may still travel before a collision check is needed, kept apart for the static
         # objects, the movers and the other robots (rows; they close in at different speeds)
         self._budget = np.zeros((3, n))
@@ -359,22 +360,22 @@ class World:
         """
         t_old, t_new = self.t, self.t + dt
         d = self.drive
-        x, y = d.x.copy(), d.y.copy()
-        dx, dy = d.step(dt)
+        dx, dy = d.step(dt)  # turns the robots; x and y are left alone
         step = np.hypot(dx, dy)
         budget = self._budget - step
         if self.n > 1 or self._n_movers:
-            budget -= np.array([[0.0], [self.movers.max_speed * dt], [float(step.max())]])
+            budget -= np.array([[0.0], [self._mover_speed * dt], [float(step.max())]])
         tick = self._tick
         self._tick = tick + 1
         if (budget > 0.0).all():
             self._budget = budget
-            d.x, d.y = x + dx, y + dy
+            d.x, d.y = d.x + dx, d.y + dy
             self.ground_v = np.where(d.v >= 0.0, step, -step) / dt
             self.t = t_new
             self._fresh = False
             return
         self._fresh = False
+        x, y = d.x.copy(), d.y.copy()
         risk = ~(budget > 0.0).all(axis=0)
         self.t = t_new
         pushed = False
