@@ -139,14 +139,3 @@ class RawClient:
                 await self.task
 
 
-def leftover_tasks() -> list[str]:
-    me = asyncio.current_task()
-    return [t.get_name() for t in asyncio.all_tasks() if t is not me and not t.done()]
-
-
-async def assert_no_tasks_left() -> None:
-    for _ in range(50):
-        if not leftover_tasks():
-            return
-        await asyncio.sleep(0.01)
-    raise AssertionError(f"tasks left running: {leftover_tasks()}")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import itertools
 import math
-import threading
 
 import pytest
 
@@ -19,16 +18,7 @@ from arcos.params import P3DX
 from arcos.simple_robot import SimpleRobot
 from arcos.sync import ClientSyncConfig
 from arcos.transport import memory_pair
-
-
-@pytest.fixture(autouse=True)
-async def no_leftovers():
-    threads = set(threading.enumerate())
-    yield
-    await asyncio.sleep(0)
-    tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task() and not t.done()]
-    assert not tasks, tasks
-    assert set(threading.enumerate()) <= threads
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 
 async def start(robot: SimpleRobot | None = None, **kw):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import threading
 from pathlib import Path
 
 import pytest
@@ -14,19 +13,12 @@ from arcos import connect_tcp
 from arcos.codec import decode_robot_packet
 from arcos.packets import Sip
 from arcos.params import P3DX
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 NOMAP = SHARED / "vectors" / "aria-to-mobilesim-nomap.jsonl"
 
 
-@pytest.fixture(autouse=True)
-async def no_leftovers():
-    threads = set(threading.enumerate())
-    yield
-    await asyncio.sleep(0)
-    tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task() and not t.done()]
-    assert not tasks, tasks
-    assert set(threading.enumerate()) <= threads
 
 
 def load() -> list[tuple[float, str, bytes]]:

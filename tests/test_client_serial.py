@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import threading
 
 import pytest
 
@@ -13,19 +12,11 @@ from arcos import connect_serial
 from arcos.constants import Command
 from arcos.simple_robot import SimpleRobot
 from arcos.transport.serial import PtyRobotEnd
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs os.openpty")
 
 
-@pytest.fixture(autouse=True)
-async def no_leftovers():
-    threads = set(threading.enumerate())
-    yield
-    await asyncio.sleep(0)
-    tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task() and not t.done()]
-    assert not tasks, tasks
-    extra = [t for t in threading.enumerate() if t not in threads and t.name.startswith("arcos-serial")]
-    assert not extra, extra
 
 
 @contextlib.asynccontextmanager

@@ -4,23 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import socket
-import threading
 
 import pytest
 
 from arcos import ConnectError, connect_tcp
 from arcos.constants import Command
 from arcos.simple_robot import SimpleRobot, SimpleRobotServer
-
-
-@pytest.fixture(autouse=True)
-async def no_leftovers():
-    threads = set(threading.enumerate())
-    yield
-    await asyncio.sleep(0)
-    tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task() and not t.done()]
-    assert not tasks, tasks
-    assert set(threading.enumerate()) <= threads
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 
 def free_port() -> int:

@@ -12,7 +12,7 @@ import asyncio
 import contextlib
 import math
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import Callable
 
 import pytest
 
@@ -20,16 +20,12 @@ from controller.cli import build_parser
 from controller.drive import goal_in_new_frame, run_drive
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
-from tests.emulator_helpers import assert_no_tasks_left
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 GOAL = (1.2, 0.0)
 COAST = 0.4 * 0.4 / (2 * 0.3)  # m: a P3-DX at 0.4 m/s decelerating at 0.3 m/s² (not seen by either odometry)
 
 
-@pytest.fixture(autouse=True)
-async def no_leaked_tasks() -> AsyncIterator[None]:
-    yield
-    await assert_no_tasks_left()
 
 
 async def _until(cond: Callable[[], bool], what: str, timeout: float) -> None:

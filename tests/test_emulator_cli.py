@@ -17,7 +17,7 @@ import pytest
 from arcos.client import connect_serial, connect_tcp
 from emulator.cli import main
 from emulator.session import EMULATOR_NAME
-from tests.emulator_helpers import assert_no_tasks_left
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 ROOT = Path(__file__).resolve().parents[1]
 START_TIMEOUT = 20.0  # wall seconds for the interpreter to start and import numpy on a slow machine
@@ -25,10 +25,6 @@ LISTEN = re.compile(r"^robot (\d+) (\S+) listening on 127\.0\.0\.1:(\d+)$")
 SERIAL = re.compile(r"^robot (\d+) (\S+) serial on (/dev/\S+)$")
 
 
-@pytest.fixture(autouse=True)
-async def no_leaked_tasks() -> AsyncIterator[None]:
-    yield
-    await assert_no_tasks_left()
 
 
 @contextlib.asynccontextmanager

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import AsyncIterator
 from pathlib import Path
 
 import pytest
@@ -21,16 +20,13 @@ from emulator.cli import build_parser
 from emulator.server import SIP_TIMES_KEPT, EmulatorServer, ServerConfig
 from emulator.session import RobotSession
 from emulator.world import World
-from tests.emulator_helpers import assert_no_tasks_left, running, until
+from tests.emulator_helpers import running, until
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 from tests.wire_helpers import open_wire
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(autouse=True)
-async def no_leaked_tasks() -> AsyncIterator[None]:
-    yield
-    await assert_no_tasks_left()
 
 
 def open_session(**kw: object) -> RobotSession:

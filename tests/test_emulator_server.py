@@ -10,7 +10,6 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
-from collections.abc import AsyncIterator
 from pathlib import Path
 
 import numpy as np
@@ -28,16 +27,13 @@ from emulator.movers import Mover
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.session import EMULATOR_NAME
 from emulator.world import RobotSpec, World
-from tests.emulator_helpers import TIMEOUT, RawClient, assert_no_tasks_left, running, sim_wait, until
+from tests.emulator_helpers import TIMEOUT, RawClient, running, sim_wait, until
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 SPEED = 10.0
 SIM_TIMEOUT = TIMEOUT * SPEED  # wait_sip/request_sim_truth timeouts are simulated seconds: TIMEOUT of wall time
 
 
-@pytest.fixture(autouse=True)
-async def no_leaked_tasks() -> AsyncIterator[None]:
-    yield
-    await assert_no_tasks_left()
 
 
 def world_with(*obstacles: tuple[str, Box | Circle | Segment], start: tuple[float, float, float] = (0, 0, 0),

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import itertools
-from collections.abc import AsyncIterator
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +24,8 @@ from arcos.packets import SimStat, SyncReply
 from emulator.mapfile import load_map
 from emulator.session import EMULATOR_NAME
 from emulator.world import RobotSpec, World
-from tests.emulator_helpers import TIMEOUT, RawClient, assert_no_tasks_left, running
+from tests.emulator_helpers import TIMEOUT, RawClient, running
+from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 from tests.vectors import Frame, load
 
 # vectors/README.md: the first SIP's ranges in box.map at the origin facing +x
@@ -35,10 +35,6 @@ RECORDINGS = ["aria-to-mobilesim-nomap.jsonl", "aria-to-mobilesim-boxmap.jsonl",
 SPEED = 4.0  # replay 4x faster than recorded, the server's world running at the same speed
 
 
-@pytest.fixture(autouse=True)
-async def no_leaked_tasks() -> AsyncIterator[None]:
-    yield
-    await assert_no_tasks_left()
 
 
 def box_world(shared: Path, with_map: bool = True) -> World:
