@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, angular_velocity, wrap_angle
+from controller.field import FieldSettings
 from controller.pso import DEFAULT_BOUNDS, CycleFitness, ParticleSwarm, PsoBounds, PsoSettings
 
 __all__ = [
@@ -32,8 +32,6 @@ __all__ = [
     "ObstacleMemory",
     "PlannerConfig",
     "PlannerOutput",
-    "evasive_command",
-    "predict_points",
     "safe_speed",
     "stopping_speed",
 ]
@@ -58,8 +56,7 @@ class PlannerConfig:
     trans_decel: float = 0.3  # m/s², the robot's deceleration, used by the safety cap and the goal approach
     goal_tolerance: float = 0.10  # m
     v_floor: float = 0.1  # m/s, floor of v_r in eq. 14 (a stopped robot still has a field)
-    d_max_floor: float = 0.25  # m, floor of D_max in eq. 13 ahead (reaches past the safety stop distance)
-    d_max_floor_side: float = 0.45  # m, floor of D_max beside and behind (field.direction_floor)
+    d_max_floor: float = 0.25  # m, floor of D_max in eq. 13 (reaches past the safety stop distance)
     e_r_max: float = 0.95  # E_r is clipped below 1 (eq. 13 finite and positive)
     pso: PsoSettings = field(default_factory=PsoSettings)
     bounds: PsoBounds = DEFAULT_BOUNDS
@@ -75,12 +72,6 @@ class PlannerConfig:
     goal_approach: bool = True  # cap v so the robot can stop inside the goal tolerance
     escape: bool = True  # local-minimum escape along the obstacle (controller.field.escape_force)
     escape_release: float = 2.0  # s without escape before the latched side is released
-    predict_s: float = 1.0  # s, an approaching point is moved this far ahead in time towards the robot
-    approach_max: float = 0.6  # m/s, cap of a point's approach speed (sonar artefacts)
-    evade: bool = True  # evasive move when an approaching point is inside the danger radius
-    danger_radius: float = 0.35  # m, edge distance of a (predicted) approaching point that triggers evasion
-    approach_min: float = 0.1  # m/s, slower approach counts as static (surface sampling of static objects)
-    v_reverse: float = 0.25  # m/s, largest backwards speed (evasion only)
 
     def __post_init__(self) -> None:
         positive = {
@@ -104,8 +95,7 @@ class PlannerConfig:
     def field_settings(self) -> FieldSettings:
         return FieldSettings(
             v_max=self.v_max, f_max=self.f_max, r_r=self.robot_radius, dt=self.dt, w_max=self.w_max,
-            v_floor=self.v_floor, d_max_floor=self.d_max_floor, d_max_floor_side=self.d_max_floor_side,
-            e_r_max=self.e_r_max, rot_decel=self.rot_decel,
+            v_floor=self.v_floor, d_max_floor=self.d_max_floor, e_r_max=self.e_r_max, rot_decel=self.rot_decel,
         )
 
 
@@ -131,7 +121,6 @@ class PlannerOutput:
     w_field: float
     limited: bool
     evaluations: int
-    evading: bool = False
 
 
 class ObstacleMemory:
@@ -145,7 +134,7 @@ class ObstacleMemory:
     moving obstacle is updated instead of smeared. At most ``capacity`` points; the oldest slot is reused.
     """
 
-    __slots__ = ("_count", "_next", "_rays", "_t", "_xy", "capacity", "horizon", "thin")
+    __slots__ = ("_count", "_next", "_t", "_xy", "capacity", "horizon", "thin")
 
     def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
@@ -157,7 +146,6 @@ class ObstacleMemory:
         self._t = np.full(capacity, -np.inf)
         self._next = 0
         self._count = 0
-        self._rays: list[tuple[float, FloatArray, FloatArray]] = []  # (t, origins (K, 2), ends (K, 2))
 
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
@@ -167,28 +155,6 @@ class ObstacleMemory:
         self._t.fill(-np.inf)
         self._next = 0
         self._count = 0
-        self._rays.clear()
-
-    def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
-                 margin: float = 0.08) -> None:
-        """Remember the free space of one scan: each reading's ray from its transducer ``origins`` (K, 2) to its
-        endpoint ``ends`` (K, 2) (the echo, or the point at maximum range when nothing was seen).
-
-        Not in the paper (docs/planner.md, "free space"). A remembered point that one of these rays passes
-        through (within ``width`` of the ray, more than ``margin`` before its end) is no longer there: it is
-        forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The rays
-        are kept for ``horizon`` s for ``points_and_approach``.
-        """
-        o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
-        e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
-        self._rays = [r for r in self._rays if r[0] >= t - self.horizon]
-        if o.shape[0] == 0:
-            return
-        self._rays.append((t, o, e))
-        live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
-        if live.size:
-            crossed = _through(self._xy[live], o, e, width, margin)
-            self._t[live[crossed]] = -np.inf
 
     def add(self, t: float, points: FloatArray) -> None:
         """Remember the hits ``points`` (K, 2) seen at time ``t`` (s)."""
@@ -223,78 +189,8 @@ class ObstacleMemory:
         out: FloatArray = self._xy[keep]
         return out
 
-    def points_and_approach(
-        self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
-        min_free_age: float = 0.15, arrival: float = 0.15,
-    ) -> tuple[FloatArray, FloatArray]:
-        """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0).
-
-        Not in the paper (docs/planner.md, "approaching points"). Distances are taken from the robot's
-        *current* position, so a static point is as far in an old scan as in the newest one and the robot's own
-        motion cancels out. For each point of the newest scan (within ``newest`` s of the latest time), the
-        remembered points at least ``min_age`` s older and within ``link`` m of it (the same object, most
-        likely) are found; if the nearest of them to the robot is farther than the new point, the object came
-        nearer: approach = (d_old − d_new) / (age difference). Older points and points with no such partner get 0.
-
-        With rays (``add_rays``) the test is stricter, because with one ray per transducer the echoes off a
-        static object wander over its surface as the robot moves and turns, and the nearest of them can look
-        like an approach: a new point counts only if a ray at least ``min_free_age`` s older passed through
-        its place (the place was free, so what is there now came in). Such a point approaches at least at
-        ``arrival`` m/s, at the measured rate when that is faster.
-        """
-        keep = (self._t >= t - self.horizon) & (self._t <= t)
-        pts: FloatArray = self._xy[keep]
-        ts = self._t[keep]
-        approach = np.zeros(pts.shape[0])
-        if pts.shape[0] < 2:
-            return pts, approach
-        t_new = float(ts.max())
-        new = np.flatnonzero(ts >= t_new - newest)
-        old = np.flatnonzero(ts <= t_new - min_age)
-        if new.size == 0 or old.size == 0:
-            return pts, approach
-        if self._rays:
-            # only points where an older ray saw free space are new arrivals (a mover), not a static surface
-            older = [r for r in self._rays if r[0] <= t_new - min_free_age]
-            if not older:
-                return pts, approach
-            o = np.concatenate([r[1] for r in older])
-            e = np.concatenate([r[2] for r in older])
-            new = new[_through(pts[new], o, e, 0.02, 0.1)]
-            if new.size == 0:
-                return pts, approach
-        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
-        sep2 = (pts[new, None, 0] - pts[old, 0]) ** 2 + (pts[new, None, 1] - pts[old, 1]) ** 2
-        d_old = np.where(sep2 < link * link, d[old][None, :], np.inf)
-        j = np.argmin(d_old, axis=1)
-        best = d_old[np.arange(new.size), j]
-        linked = np.isfinite(best)
-        dt_old = t_new - ts[old][j]
-        rate = np.where(linked, (best - d[new]) / np.maximum(dt_old, 1e-3), arrival)
-        approach[new] = np.maximum(rate, arrival if self._rays else 0.0)
-        return pts, approach
-
     def __len__(self) -> int:
         return int(np.count_nonzero(np.isfinite(self._t)))
-
-
-def _through(
-    points: FloatArray, origins: FloatArray, ends: FloatArray, width: float, margin: float
-) -> NDArray[np.bool_]:
-    """For each point (N, 2): does a ray origin → end (R rays) pass within ``width`` of it, more than ``margin``
-    before the ray's end (so the reading saw past the point)? ``(N,)``."""
-    u = ends - origins
-    length = np.hypot(u[:, 0], u[:, 1])
-    ok = length > 1e-9
-    ux = np.where(ok, u[:, 0] / np.where(ok, length, 1.0), 0.0)
-    uy = np.where(ok, u[:, 1] / np.where(ok, length, 1.0), 0.0)
-    rx = points[:, None, 0] - origins[:, 0]
-    ry = points[:, None, 1] - origins[:, 1]
-    along = rx * ux + ry * uy
-    lateral = np.abs(rx * uy - ry * ux)
-    hit = ok & (along > 0.0) & (along < length - margin) & (lateral < width)
-    out: NDArray[np.bool_] = np.asarray(hit.any(axis=1), dtype=bool)
-    return out
 
 
 def stopping_speed(gap: float, decel: float, reaction_time: float) -> float:
@@ -336,66 +232,10 @@ def safe_speed(v: float, x: float, y: float, theta: float, points: FloatArray, c
     (forward component > 0) gives v = 0: the robot never drives towards a point that close; it may still turn.
     """
     half = config.robot_radius + config.corridor_margin
-    back = v < 0.0
-    gap = corridor_gap(x, y, theta + math.pi if back else theta, points, config.robot_radius, half)
-    gap -= config.stop_margin
+    gap = corridor_gap(x, y, theta, points, config.robot_radius, half) - config.stop_margin
     if math.isinf(gap):
         return v
-    cap = stopping_speed(gap, config.trans_decel, config.reaction_time)
-    return -min(-v, cap) if back else min(v, cap)
-
-
-def predict_points(
-    x: float, y: float, points: FloatArray, rate: FloatArray, horizon: float, radius: float
-) -> FloatArray:
-    """Move each point ``rate · horizon`` towards the robot's centre (not in the paper; docs/planner.md).
-
-    ``rate`` (M,) is the point's approach speed (m/s, 0 for a static point). A point is never moved nearer than
-    1 cm outside the robot's disc, so a predicted point stays a point the robot has to keep away from, not one
-    already inside it (which would point eq. 10 the wrong way once it passes the centre).
-    """
-    dx, dy = points[:, 0] - x, points[:, 1] - y
-    d = np.hypot(dx, dy)
-    shift = np.minimum(rate * horizon, np.maximum(d - radius - 0.01, 0.0))
-    scale = np.where(d > 0.0, (d - shift) / np.where(d > 0.0, d, 1.0), 1.0)
-    out: FloatArray = np.stack((x + dx * scale, y + dy * scale), axis=1)
-    return out
-
-
-def evasive_command(
-    x: float, y: float, theta: float, v_measured: float, points: FloatArray, rate: FloatArray,
-    config: PlannerConfig,
-) -> tuple[float, float] | None:
-    """The evasive move (not in the paper): ``None`` unless an approaching point is within ``danger_radius``.
-
-    ``points`` are the predicted points, ``rate`` their approach speeds. The escape direction ``e`` is the sum
-    of the unit vectors from the dangerous points to the robot, weighted by 1 / edge distance. The robot moves
-    along its own axis (it needs no turn to start): forwards at ``v_max`` when ``e`` has a forward component,
-    backwards at ``v_reverse`` when it points behind (a mover coming head-on), and along its current motion when
-    ``e`` is nearly square to the heading (a mover from the side: moving along the axis clears its path). ω
-    turns the axis of motion towards ``e`` (eq. 6's form, clamped like the field's ω). The caller still applies
-    the stopping-distance cap in the direction of motion.
-    """
-    dx, dy = x - points[:, 0], y - points[:, 1]
-    d = np.hypot(dx, dy)
-    gap = d - config.robot_radius
-    danger = (rate > 0.0) & (gap < config.danger_radius)
-    if not danger.any():
-        return None
-    wgt = 1.0 / np.maximum(gap[danger], 0.02)
-    ex = float((dx[danger] / np.maximum(d[danger], 1e-6) * wgt).sum())
-    ey = float((dy[danger] / np.maximum(d[danger], 1e-6) * wgt).sum())
-    along = ex * math.cos(theta) + ey * math.sin(theta)
-    norm = math.hypot(ex, ey)
-    if norm == 0.0:
-        return None
-    clear_cut = abs(along) > 0.3 * norm
-    sign = (1.0 if along > 0.0 else -1.0) if clear_cut else (-1.0 if v_measured < -0.02 else 1.0)
-    target = math.atan2(sign * ey, sign * ex)
-    err = float(wrap_angle(target - theta))
-    w = float(angular_velocity(np.array([err]), config.dt, config.w_max, config.rot_decel)[0])
-    v = config.v_max if sign > 0.0 else -config.v_reverse
-    return v, w
+    return min(v, stopping_speed(gap, config.trans_decel, config.reaction_time))
 
 
 class _FieldPlanner:
@@ -435,16 +275,8 @@ class _FieldPlanner:
     def _current_params(self) -> Params:
         raise NotImplementedError
 
-    def step(
-        self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
-        approach: FloatArray | None = None,
-    ) -> PlannerOutput:
-        """One control cycle: pose and measured speed from odometry, obstacle points (M, 2), odometry frame.
-
-        ``approach`` (M,), optional: how fast each point comes nearer (m/s, ``ObstacleMemory.points_and_approach``);
-        approaching points are moved ``predict_s`` ahead in time (``predict_points``) before the field, the PSO
-        and the safety cap see them, and one inside ``danger_radius`` triggers the evasive move.
-        """
+    def step(self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray) -> PlannerOutput:
+        """One control cycle: pose and measured speed from odometry, obstacle points (M, 2), odometry frame."""
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
         d_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
@@ -457,13 +289,6 @@ class _FieldPlanner:
                 n_points=int(pts.shape[0]), goal_distance=d_goal, v_field=0.0, w_field=0.0, limited=False,
                 evaluations=0,
             )
-        rate = None if approach is None else np.minimum(np.asarray(approach, dtype=np.float64), cfg.approach_max)
-        seen = pts
-        if rate is not None and rate.shape[0] == pts.shape[0] and (rate > cfg.approach_min).any():
-            rate = np.where(rate > cfg.approach_min, rate, 0.0)
-            pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
-        else:
-            rate = None
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
             phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
@@ -473,29 +298,16 @@ class _FieldPlanner:
         v_arr, w_arr, _, side_arr = fit.controls(params[None, :])
         v_field, w_field = float(v_arr[0]), float(w_arr[0])
         self._latch(float(side_arr[0]))
-        v, w = v_field, w_field
-        evading = False
-        if cfg.evade and rate is not None:
-            cmd = evasive_command(x, y, theta, v_measured, pts, rate, cfg)
-            if cmd is not None:
-                v, w = cmd
-                evading = True
-                if cfg.safety:  # the way out must be free where things are now; the other way if it is not
-                    v = safe_speed(v, x, y, theta, seen, cfg)
-                    other = safe_speed(-cfg.v_reverse if v_field >= 0.0 and v >= 0.0 else cfg.v_max,
-                                       x, y, theta, seen, cfg)
-                    if abs(v) < 0.05 and abs(other) > abs(v):
-                        v = other
-        if cfg.goal_approach and not evading:
+        v = v_field
+        if cfg.goal_approach:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
-        if cfg.safety and not evading:
+        if cfg.safety:
             v = safe_speed(v, x, y, theta, pts, cfg)
         p = params.tolist()
         return PlannerOutput(
-            v=v, w=w, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,
+            v=v, w=w_field, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,
             nearest=fit.nearest_edge_distance, n_points=int(pts.shape[0]), goal_distance=d_goal,
-            v_field=v_field, w_field=w_field, limited=abs(v) < abs(v_field), evaluations=evaluations,
-            evading=evading,
+            v_field=v_field, w_field=w_field, limited=v < v_field, evaluations=evaluations,
         )
 
 

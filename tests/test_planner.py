@@ -24,8 +24,6 @@ from controller.planner import (
     PlannerConfig,
     PlannerOutput,
     corridor_gap,
-    evasive_command,
-    predict_points,
     safe_speed,
     stopping_speed,
 )
@@ -113,14 +111,7 @@ Shape = Circle | Box
 
 def sonar_hits(x: float, y: float, th: float, shapes: list[Shape]) -> np.ndarray:
     """Endpoints (K, 2) of the 16 readings that hit something below max range, in the world frame."""
-    return sonar_scan(x, y, th, shapes)[0]
-
-
-def sonar_scan(x: float, y: float, th: float, shapes: list[Shape]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(hit endpoints (K, 2), every transducer's origin (16, 2), every ray's end (16, 2), at max range if none)."""
     hits = []
-    origins = []
-    ends = []
     for pose in P3DX.sonar_poses:
         ox = x + math.cos(th) * pose.x - math.sin(th) * pose.y
         oy = y + math.sin(th) * pose.x + math.cos(th) * pose.y
@@ -130,13 +121,10 @@ def sonar_scan(x: float, y: float, th: float, shapes: list[Shape]) -> tuple[np.n
             dx, dy = math.cos(axis + off), math.sin(axis + off)
             for shape in shapes:
                 rng = min(rng, shape.ray(ox, oy, dx, dy))
-        origins.append((ox, oy))
         if rng < SONAR_MAX:
             rng = max(rng, SONAR_MIN)
             hits.append((ox + rng * math.cos(axis), oy + rng * math.sin(axis)))
-        rng = min(rng, SONAR_MAX)
-        ends.append((ox + rng * math.cos(axis), oy + rng * math.sin(axis)))
-    return np.array(hits, dtype=np.float64).reshape(-1, 2), np.array(origins), np.array(ends)
+    return np.array(hits, dtype=np.float64).reshape(-1, 2)
 
 
 @dataclass
@@ -168,11 +156,8 @@ def simulate(
     outputs: list[PlannerOutput] = []
     t = 0.0
     while t < t_max:
-        hits, origins, ends = sonar_scan(x, y, th, shapes)
-        memory.add(t, hits)
-        memory.add_rays(t, origins, ends)
-        pts, approach = memory.points_and_approach(t, x, y)
-        out = planner.step(x, y, th, v, pts, approach)
+        memory.add(t, sonar_hits(x, y, th, shapes))
+        out = planner.step(x, y, th, v, memory.points(t))
         outputs.append(out)
         if out.reached:
             return Run(True, min_clear, t, path, outputs)
@@ -231,63 +216,6 @@ def test_obstacle_memory_expiry_and_thinning() -> None:
     mem.add(1.0, np.zeros((0, 2)))
     mem.clear()
     assert len(mem) == 0
-
-
-def test_free_space_forgets_a_point_a_ray_passes_through() -> None:
-    mem = ObstacleMemory()
-    mem.add(0.0, np.array([[1.0, 0.0], [0.0, 1.0]]))
-    # a ray from the origin along +x to 3 m: (1, 0) is gone (the mover left), (0, 1) is kept
-    mem.add_rays(0.1, np.array([[0.0, 0.0]]), np.array([[3.0, 0.0]]))
-    assert mem.points(0.1).tolist() == [[0.0, 1.0]]
-    # a ray that ends at the point (its echo) does not remove it
-    mem.add_rays(0.2, np.array([[0.0, 0.0]]), np.array([[0.0, 1.0]]))
-    assert mem.points(0.2).tolist() == [[0.0, 1.0]]
-
-
-def test_approach_of_a_mover_and_of_a_static_point() -> None:
-    # robot at the origin. t = 0: a ray along +x saw free space to 3 m; an echo off an object at (1.5, 0.1)
-    mem = ObstacleMemory()
-    mem.add_rays(0.0, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[3.0, 0.0], [1.5, 0.1]]))
-    mem.add(0.0, np.array([[1.5, 0.1]]))
-    # t = 0.3: the object is at (1.2, 0.0), on the old free ray; (0.0, 2.0) is static (no ray saw past it)
-    mem.add(0.3, np.array([[1.2, 0.0], [0.0, 2.0]]))
-    pts, approach = mem.points_and_approach(0.3, 0.0, 0.0)
-    rate = {tuple(p): a for p, a in zip(pts.tolist(), approach.tolist(), strict=True)}
-    # d_old = hypot(1.5, 0.1) = 1.5033, d_new = 1.2: (1.5033 - 1.2) / 0.3 = 1.011 m/s
-    assert rate[(1.2, 0.0)] == pytest.approx((math.hypot(1.5, 0.1) - 1.2) / 0.3)
-    assert rate[(0.0, 2.0)] == 0.0 and rate[(1.5, 0.1)] == 0.0  # static, and an older point
-    # without rays (the paper's plain memory) nothing is flagged unless a linked older point was farther
-    plain = ObstacleMemory()
-    plain.add(0.0, np.array([[0.0, 2.0]]))
-    plain.add(0.3, np.array([[0.0, 2.0]]))
-    assert plain.points_and_approach(0.3, 0.0, 0.0)[1].tolist() == [0.0]
-
-
-def test_predict_points_moves_towards_the_robot_but_not_into_it() -> None:
-    pts = np.array([[1.0, 0.0], [0.0, 0.4], [-2.0, 0.0]])
-    out = predict_points(0.0, 0.0, pts, np.array([0.3, 0.5, 0.0]), 1.0, 0.25)
-    np.testing.assert_allclose(out, [[0.7, 0.0], [0.0, 0.26], [-2.0, 0.0]])
-
-
-def test_evasion_drives_away_along_the_axis_and_may_reverse() -> None:
-    cfg = PlannerConfig()
-    behind = np.array([[-0.5, 0.0]])  # edge distance 0.25 < danger radius 0.35, approaching
-    v, w = evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.3]), cfg) or (math.nan, math.nan)
-    assert v == cfg.v_max and w == pytest.approx(0.0)
-    ahead = np.array([[0.5, 0.05]])
-    v, _ = evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cfg) or (math.nan, math.nan)
-    assert v == -cfg.v_reverse
-    assert evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.0]), cfg) is None  # static: the field's job
-    assert evasive_command(0.0, 0.0, 0.0, 0.0, np.array([[2.0, 0.0]]), np.array([0.3]), cfg) is None  # far
-    # reversing is capped by the corridor behind like driving forwards by the one ahead
-    assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[-0.3, 0.0]]), cfg) == 0.0
-    assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[0.3, 0.0]]), cfg) == -0.25
-
-
-def test_planner_evades_a_point_coming_from_behind() -> None:
-    planner = Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0))
-    out = planner.step(0.0, 0.0, 0.0, 0.0, np.array([[-0.6, 0.0]]), np.array([0.3]))
-    assert out.evading and out.v > 0.0
 
 
 def test_obstacle_memory_capacity_ring() -> None:
