@@ -154,6 +154,7 @@ class World:
         self._fresh = False  # is _D up to date with the current poses
         self._tick = 0  # substeps taken
         self._row_tick = np.full(n, -1, dtype=np.int64)  # _rows[i] is robot i's _D row at this tick
+        self._exact = np.ones((2, n), dtype=bool)  # _rows[i]'s static / mover columns are true values
 
         self.object_names: tuple[str, ...] = (*names, *(m.name for m in movers), *(r.name for r in self.robots))
         self._robot_col0 = self._n_static + self._n_movers
@@ -311,6 +312,7 @@ class World:
             self._D = self._distances(d.x, d.y, d.x, d.y)
             self._fresh = True
             self._rows = self._D.copy()
+            self._exact[:] = True
             self._row_tick[:] = self._tick
         return self._D
 
@@ -347,6 +349,33 @@ class World:
         self._track_contacts(self._matrix())
         self._budget = self._budgets(self._D)
 
+    def _group_rows(self, px: FloatArray, py: FloatArray, rx: FloatArray, ry: FloatArray,
+                    rows: npt.NDArray[np.intp], want: npt.NDArray[np.bool_], lo: FloatArray,
+                    mover_geom: Geometry | None = None) -> FloatArray:
+        """:meth:`_distances` of the robots ``rows`` with the static (``want[0]``) or mover (``want[1]``)
+        columns computed only when asked for; a group not computed gets the row's lower bound ``lo[g]`` (a
+        clearance the robot is known to have to that whole group) in all of its columns."""
+        r_rows = self.radius[rows]
+        out = np.empty((len(px), len(self.object_names)))
+        c0, c1 = self._n_static, self._robot_col0
+        if c0:
+            if want[0]:
+                out[:, :c0] = self._static_dist.per_owner(px, py) - r_rows[:, None]
+            else:
+                out[:, :c0] = lo[0][:, None]
+        if c1 > c0:
+            if want[1]:
+                mg = self._mover_geom if mover_geom is None else mover_geom
+                out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg) - r_rows[:, None]
+            else:
+                out[:, c0:c1] = lo[1][:, None]
+        rr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
+        rr -= r_rows[:, None]
+        rr -= self.radius
+        rr[np.arange(len(px)), rows] = np.inf
+        out[:, c1:] = rr
+        return out
+
     def _substep(self, dt: float) -> None:
         """One physics substep (module docstring), with a per-robot broad phase.
 
@@ -357,17 +386,26 @@ class World:
         touch nor be cut back nor be pushed, and is not in contact with anything, so only the robots whose
         budget ran out ("at risk") get their rows of the clearance matrix computed; every value computed is
         the one the full matrix would have (rows are independent of each other).
+
+        Within a row, the static and mover columns are computed only when some robot at risk has run out
+        of that budget; otherwise they hold the lower bound ``budget + CONTACT_RELEASE`` (> CONTACT_RELEASE).
+        Such a placeholder never decides anything: a robot is blocked only by a negative clearance, which
+        only computed columns can have, and where a blocked robot's clearance before the move (the secant's
+        start) would come from a placeholder, that group is computed (``_exact`` says which cached groups
+        hold true values).
         """
         t_old, t_new = self.t, self.t + dt
         d = self.drive
         dx, dy = d.step(dt)  # turns the robots; x and y are left alone
         step = np.hypot(dx, dy)
-        budget = self._budget - step
+        budget_old = self._budget
+        budget = budget_old - step
         if self.n > 1 or self._n_movers:
             budget -= np.array([[0.0], [self._mover_speed * dt], [float(step.max())]])
         tick = self._tick
         self._tick = tick + 1
-        if (budget > 0.0).all():
+        ok_b = budget > 0.0
+        if ok_b.all():
             self._budget = budget
             d.x, d.y = d.x + dx, d.y + dy
             self.ground_v = np.where(d.v >= 0.0, step, -step) / dt
@@ -376,33 +414,46 @@ class World:
             return
         self._fresh = False
         x, y = d.x.copy(), d.y.copy()
-        risk = ~(budget > 0.0).all(axis=0)
+        risk = ~ok_b.all(axis=0)
         self.t = t_new
         pushed = False
         geom_old: Geometry | None = None
         if self._n_movers:
             geom_old = self._mover_geom if self._mover_t == t_old else None
-            self._sync_movers()
-            near = np.flatnonzero(~(budget[1] > 0.0))  # only these can overlap a mover now
-            pushed = bool(len(near)) and self._push_by_movers(near, budget)
+            near = np.flatnonzero(~ok_b[1])  # only these can overlap a mover now
+            if len(near):
+                self._sync_movers()
+                pushed = self._push_by_movers(near, budget)
             if pushed:
                 x, y = d.x.copy(), d.y.copy()
-                risk = ~(budget > 0.0).all(axis=0)
+                ok_b = budget > 0.0
+                risk = ~ok_b.all(axis=0)
         at = np.flatnonzero(risk)
+        # the groups computed (some robot at risk has run out of that budget; all after a push, which moves
+        # robots without lowering their static budgets) and the placeholders
+        want = np.ones(2, dtype=bool) if pushed else np.asarray(~ok_b[:2, at].all(axis=1), dtype=bool)
+        if want[1]:
+            self._sync_movers()
+        lo_new = budget[:2, at] + CONTACT_RELEASE
         # clearances before the move: at the substep's start with the movers where they were then (the last
         # substep's matrix), or, after a push, at the pushed positions with the movers where they are now
         if pushed:
             rows0 = self._distances(x[at], y[at], x, y, at)
+            exact0 = np.ones((2, len(at)), dtype=bool)
         else:
             rows0 = self._rows[at]
+            exact0 = self._exact[:, at]
             need = self._row_tick[at] != tick
             if need.any():
                 nr = at[need]
-                if self._n_movers and geom_old is None:
+                if want[1] and geom_old is None:
                     geom_old = self._place_movers(t_old)
-                rows0[need] = self._distances(x[nr], y[nr], x, y, nr, mover_geom=geom_old)
+                rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want, budget_old[:2, nr] + CONTACT_RELEASE,
+                                               mover_geom=geom_old)
+                exact0[:, need] = want[:, None]
         cx, cy = x + dx, y + dy
-        D = self._distances(cx[at], cy[at], cx, cy, at)
+        D = self._group_rows(cx[at], cy[at], cx, cy, at, want, lo_new)
+        exact = np.repeat(want[:, None], len(at), axis=1)
         c1 = D.min(axis=1)
         c0 = rows0.min(axis=1)
         blocked_at = ((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0) & (c1 < c0)
@@ -412,14 +463,40 @@ class World:
             blocked[b] = True
             ox = np.where(blocked, x, cx)
             oy = np.where(blocked, y, cy)
-            # clearance before the move: the last step's value (movers have moved since, but a mover that
-            # came closer has pushed the robot out already)
+            lo_b = lo_new[:, blocked_at]
+            # the secant starts from the true clearance before the move: placeholders below the smallest
+            # computed value are replaced by the true values
+            r0 = rows0[blocked_at]
+            e0 = exact0[:, blocked_at]
             c0b = c0[blocked_at]
+            if not e0.all():
+                c0_, c1_ = self._n_static, self._robot_col0
+                groups = ((0, slice(0, c0_)), (1, slice(c0_, c1_)))
+                known = r0[:, c1_:].min(axis=1) if r0.shape[1] > c1_ else np.full(len(b), np.inf)
+                for g, cols in groups:
+                    if cols.stop > cols.start:
+                        known = np.where(e0[g], np.minimum(known, r0[:, cols].min(axis=1)), known)
+                fix = np.zeros(len(b), dtype=bool)
+                for g, cols in groups:
+                    if cols.stop > cols.start:
+                        fix |= ~e0[g] & (r0[:, cols.start] < known)
+                if fix.any():
+                    fb = b[fix]
+                    if self._n_movers and geom_old is None:
+                        geom_old = self._place_movers(t_old)
+                    true0 = self._group_rows(x[fb], y[fb], x, y, fb, np.ones(2, dtype=bool), lo_b[:, fix],
+                                             mover_geom=geom_old)
+                    r0[fix] = true0
+                    rows0[np.flatnonzero(blocked_at)[fix]] = true0
+                    exact0[:, np.flatnonzero(blocked_at)[fix]] = True
+                    c0b = r0.min(axis=1)
             floor = np.minimum(c0b, 0.0)
             s = np.zeros(len(b))
             cs = c1[blocked_at]
             hi = np.ones(len(b))
             active = c0b > 0.0  # robots already touching stay where they are (s = 0)
+            Db = np.empty((len(b), D.shape[1]))
+            took = np.zeros(len(b), dtype=bool)
             for _ in range(4):
                 if not active.any():
                     break
@@ -428,16 +505,30 @@ class World:
                     trial = np.where(active, hi * c0b / (c0b - cs), 0.0)
                 trial = np.clip(np.nan_to_num(trial) * (1.0 - _CUT_MARGIN), 0.0, 1.0)
                 px, py = x[b] + trial * dx[b], y[b] + trial * dy[b]
-                ct = self._distances(px, py, ox, oy, b).min(axis=1)
+                Dt = self._group_rows(px, py, ox, oy, b, want, lo_b)
+                ct = Dt.min(axis=1)
                 ok = active & (ct >= floor - 1e-12)
                 s = np.where(ok, trial, s)
+                Db[ok] = Dt[ok]
+                took |= ok
                 active &= ~ok & (trial > 0.0)
                 hi = np.where(active, trial, hi)
                 cs = np.where(active, ct, cs)
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
-            # only the cut-back rows and the robot-robot block change
-            D[blocked_at] = self._distances(cx[b], cy[b], cx, cy, b)
+            # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
+            # row at the cut-back position; a robot left where it was keeps its static columns
+            stay = ~took
+            if stay.any():
+                sb = b[stay]
+                Ds = self._group_rows(cx[sb], cy[sb], cx, cy, sb, np.array([False, bool(want[1])]),
+                                      lo_b[:, stay])
+                c0_ = self._n_static
+                Ds[:, :c0_] = r0[stay, :c0_]
+                Db[stay] = Ds
+                bi = np.flatnonzero(blocked_at)[stay]
+                exact[0, bi] = exact0[0, bi]
+            D[blocked_at] = Db
             rr = (np.hypot(cx[at, None] - cx[None, :], cy[at, None] - cy[None, :]) - self.radius[at, None]
                   - self.radius)
             rr[np.arange(len(at)), at] = np.inf
@@ -447,9 +538,14 @@ class World:
         self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
         d.x, d.y = cx, cy
         self._rows[at] = D
+        self._exact[:, at] = exact
         self._row_tick[at] = tick + 1
         self._track_rows(at, D)
-        budget[:, at] = self._budgets(D)
+        nb = self._budgets(D)
+        # a group left at its placeholder keeps its budget exactly (no rounding through the placeholder)
+        keep = ~exact
+        nb[:2][keep] = budget[:2, at][keep]
+        budget[:, at] = nb
         self._budget = budget
 
     def _budgets(self, D: FloatArray) -> FloatArray:
