@@ -38,8 +38,8 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 _Pairs = tuple[tuple[npt.NDArray[Any], ...], tuple[npt.NDArray[Any], ...]]
 BEAM_WIDTH_RAD = math.radians(30.0)
-CULL_MOVE = 0.25  # m a robot may move before its rays' static candidates are chosen again
-CULL_TURN = 0.12  # rad a robot may turn before its rays' static candidates are chosen again
+CULL_MOVE = 0.75  # m a robot may move before its rays' static candidates are chosen again
+CULL_TURN = 0.3  # rad a robot may turn before its rays' static candidates are chosen again
 _SMALL = 24  # robots: up to this many, every ray is tested against every other robot's body
 _CULL_EPS = 1e-6  # m of slack on every culling distance (rounding)
 
