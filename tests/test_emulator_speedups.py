@@ -129,3 +129,36 @@ def test_broad_phase_changes_nothing() -> None:
     assert [(e.t, e.robot_name, e.other_name) for e in a.contact_events] == \
         [(e.t, e.robot_name, e.other_name) for e in b.contact_events]
     assert len(a.contact_events) > 5
+
+
+def test_skipped_columns_change_nothing_when_pressed() -> None:
+    """Robots driven into walls, boxes and each other (stalled for many substeps) while movers pass: the
+    contact check that leaves the static or mover columns at their lower bounds gives the full check's
+    poses, contacts and clearances."""
+    walls: list[tuple[str, Shape]] = [("w1", Segment(-3.0, -3.0, 3.0, -3.0)), ("w2", Segment(3.0, -3.0, 3.0, 3.0)),
+                                      ("b1", Box(0.0, 1.5, 1.0, 0.4, 0.3)), ("c1", Circle(-1.5, 0.0, 0.3))]
+    movers = [Mover("m1", Circle(0.0, 0.0, 0.25), ((-2.5, -1.0), (2.5, -1.0)), 0.4),
+              Mover("m2", Box(0.0, 0.0, 0.3, 0.3), ((-1.0, 2.5), (-1.0, -2.5)), 0.5, "loop")]
+    starts = [(0.0, -2.2, -1.4), (2.2, 0.0, 0.1), (0.0, 0.8, 1.6), (-0.8, 0.0, 3.1), (0.9, -0.3, 0.0),
+              (1.5, -0.3, 3.1)]
+    robots = [RobotSpec(f"r{k}", start=s) for k, s in enumerate(starts)]
+    kw = {"obstacles": walls, "movers": movers}
+    a = World(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
+    b = _CheckEverySubstep(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
+    rng = np.random.default_rng(2)
+    for step in range(80):
+        if step % 10 == 0:
+            for i in range(len(robots)):
+                v, w_ = float(rng.uniform(0.2, 0.7)), float(rng.uniform(-0.3, 0.3))
+                for world in (a, b):
+                    world.drive.set_vel(i, v)
+                    world.drive.set_rot_vel(i, w_)
+        a.step(0.1)
+        b.step(0.1)
+        assert np.allclose(a.poses(), b.poses(), rtol=0.0, atol=1e-12), step
+        assert np.array_equal(a.stalled_flags(), b.stalled_flags()), step
+        assert a.contact_counts() == b.contact_counts(), step
+        assert np.allclose(a.clearances(), b.clearances(), rtol=0.0, atol=1e-12), step
+    assert [(e.t, e.robot_name, e.other_name) for e in a.contact_events] == \
+        [(e.t, e.robot_name, e.other_name) for e in b.contact_events]
+    assert sum(a.contact_counts()) >= 4
