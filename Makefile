@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo bench lint venv clean
+.PHONY: test demo bench load fuzz lint venv clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,15 @@ bench: $(STAMP)
 	$(PY) bench/client.py
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
+
+# 64 robots, 64 clients commanding every 40 ms, for 60 s (issue 7)
+load: $(STAMP)
+	$(PY) bench/load.py --seconds 60
+
+# coverage-guided fuzzing of the framer, the command decoder and the robot session (atheris)
+fuzz: $(STAMP)
+	$(PY) -m pip install --quiet atheris
+	$(PY) bench/fuzz_atheris.py --seconds 60
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache
