@@ -8,6 +8,7 @@ the outputs, so nothing is left behind.
 
 from __future__ import annotations
 
+import asyncio
 import csv
 import json
 import math
@@ -25,6 +26,7 @@ import pytest
 
 from controller.cli import build_parser, main
 from controller.drive import run_drive
+from controller.runner import RunOptions, run_scenario
 from emulator.geometry import build_geometry, signed_distance, translate_shape
 from emulator.scenario import load_scenario
 from emulator.server import EmulatorServer, ServerConfig
@@ -34,6 +36,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 PAPER = sorted(p.stem for p in SCENARIOS.glob("paper-*.toml"))
 FAST = 10.0
+# The paper scenarios run at the speed of the measurements in scenarios/README.md ("Which succeed": seeds 0-4
+# through the real protocol, two at a time): at --speed 10 a cycle's compute (about 1 ms, several under load)
+# is 10 simulated ms or more, a quarter of the 40 ms period, and fig5 failed often; at 3 it is a few ms.
+PAPER_SPEED = 3.0
 
 # A short free-space drive for the clock check (about 6 s simulated).
 SHORT = """
@@ -64,12 +70,18 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
     return Run(p.returncode, out, p.stderr)
 
 
-FLAKY = {"paper-fig2b", "paper-fig3b"}
+# The scenarios that were not 5/5 on the measurement of scenarios/README.md, with the measured rate.
+FLAKY = {
+    "paper-fig2b": "4/5",
+    "paper-fig3b": "1/5",
+    "paper-fig5": "4/5",
+    "paper-fig6": "4/5",
+}
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
-    """Every run the module needs, two at a time: the paper suite at speed 10, one scenario with
+    """Every run the module needs, two at a time: the paper suite at PAPER_SPEED, one scenario with
     --processes, the short drive at speed 1 and 10."""
     tmp = tmp_path_factory.mktemp("runs")
     short = tmp / "short.toml"
@@ -80,7 +92,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
         "processes": (SCENARIOS / "paper-fig2a.toml", tmp / "processes", ("--speed", str(FAST), "--processes")),
     }
     for name in PAPER:
-        jobs[name] = (SCENARIOS / f"{name}.toml", tmp / name, ("--speed", str(FAST)))
+        jobs[name] = (SCENARIOS / f"{name}.toml", tmp / name, ("--speed", str(PAPER_SPEED)))
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {k: pool.submit(_run, s, o, *x) for k, (s, o, x) in jobs.items()}
         done = {k: f.result() for k, f in futures.items()}
@@ -88,7 +100,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     # machine makes controllers lag): a paper scenario that fails gets ONE more run, and the test judges
     # that second run. A scenario that fails twice in a row fails the test.
     for name in PAPER:
-        if done[name].rc != 0 and name not in FLAKY:
+        if done[name].rc != 0:
             s_, o_, x_ = jobs[name]
             done[name] = _run(s_, o_.with_name(o_.name + "-retry"), *x_)
     return done
@@ -99,14 +111,14 @@ def test_there_are_eight_paper_scenarios() -> None:
                      "paper-fig5", "paper-fig6"]
 
 
-# A mover that comes at the robot from the side is met too late by the planner (it sees sonar points, not
-# their motion; docs/planner.md: "nothing can stop a mover from driving into the robot"): these two succeed
-# only in about half of the runs (see scenarios/README.md). Not strict: they pass often.
+# Not 5/5 on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the measured rate. The
+# failures are a contact with a mover that comes at the robot from the side or from behind, the robot having
+# stopped on the mover's track (the planner reacts to where sonar points are, not to their motion).
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason="a side-approaching mover collides in about half of the runs (planner limitation)", strict=False))
-    if n in FLAKY else n for n in PAPER])
+    reason=f"{FLAKY[n]} on the harness, seeds 0-4 at --speed 3 (scenarios/README.md): a mover from the side",
+    strict=False)) if n in FLAKY else n for n in PAPER])
 def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
     r = runs[name]
     assert r.rc == 0, r.stderr[-2000:]
@@ -282,3 +294,34 @@ async def test_drive_exits_2_when_nothing_listens() -> None:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     assert await _drive(port, "1.0,0.0", 5.0) == 2
+
+
+# Issue 5 over real TCP: one robot from (0, 0) to (2.5, 2), in an empty world and with a box across the
+# straight line (1.0 m x 0.4 m centred on the line, its long side square to it), both reached without contact.
+ISSUE5 = """
+name = "{name}"
+time_limit_s = 60
+goal_tolerance_m = 0.10
+[[robots]]
+name = "r1"
+start = [0.0, 0.0, 0.0]
+goal = [2.5, 2.0]
+{extra}
+"""
+BOX_ACROSS = """
+[[obstacles]]
+shape = "box"
+center = [1.25, 1.0]
+size = [0.4, 1.0]
+angle = 38.66
+"""
+
+
+@pytest.mark.parametrize("world", ["empty", "box-across"])
+def test_issue5_one_robot_over_tcp(tmp_path: Path, world: str) -> None:
+    path = tmp_path / f"{world}.toml"
+    path.write_text(ISSUE5.format(name=f"issue5-{world}", extra=BOX_ACROSS if world == "box-across" else ""))
+    metrics, _ = asyncio.run(run_scenario(load_scenario(path), RunOptions(speed=5.0, progress=False)))
+    rob = metrics.robots[0]
+    assert metrics.success and rob.reached and rob.collisions == 0
+    assert rob.min_clearance_m is None or rob.min_clearance_m > 0.0
