@@ -9,6 +9,7 @@ against circles and boxes, the endpoints of real hits (below max range) handed t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -295,7 +296,9 @@ def _box_across() -> list[Shape]:
         pytest.param(lambda: [Circle(1.5, 0.0, 0.25, 0.0, 0.2)], id="moving-circle"),
     ],
 )
-def test_reaches_goal_without_contact(cls: type[Dcf2Planner] | type[Dvsf2Planner], world) -> None:
+def test_reaches_goal_without_contact(
+    cls: type[Dcf2Planner] | type[Dvsf2Planner], world: Callable[[], list[Shape]]
+) -> None:
     planner = cls(GOAL, PlannerConfig(), np.random.default_rng(1))
     run = simulate(planner, world(), t_max=35.0)
     assert run.reached, f"not reached, ended at {run.path[-1]}"
