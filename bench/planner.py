@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.planner import Dcf2Planner, PlannerConfig
+from controller.planner import Dcf2Planner, ObstacleMemory, PlannerConfig
 from controller.pso import CycleFitness, ParticleSwarm, PsoSettings
 
 
@@ -32,6 +32,31 @@ def _cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list[floa
     for i in range(cycles):
         t0 = time.perf_counter()
         planner.step(0.0, 0.0, 0.01 * i, 0.3, pts)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def _loop_cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list[float]:
+    """The whole per-cycle work of ``ControlLoop``: every 2.5 cycles (a 100 ms SIP) 16 sonar readings into the
+    memory (hits and free-space rays), then ``points_and_motion`` and ``step`` with approach rates and
+    velocities. One reading is an echo off a mover coming at the robot, so the prediction and evasion run."""
+    rng = np.random.default_rng(seed)
+    planner = Dcf2Planner((2.5, 2.0), config, rng)
+    memory = ObstacleMemory.from_config(config)
+    ang = np.linspace(-math.pi, math.pi, 16, endpoint=False)
+    base = rng.uniform(0.8, 3.0, 16)
+    times = []
+    for i in range(cycles):
+        t = i * config.cycle
+        t0 = time.perf_counter()
+        if i % 5 in (0, 3):  # SIPs at 0 and 100 ms of every 200 ms
+            r = base.copy()
+            r[4] = 1.6 - 0.3 * ((t % 4.0) / 1.0)  # the mover, 0.3 m/s towards the robot, every 4 s again
+            ends = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1)
+            memory.add(t, ends)
+            memory.add_rays(t, np.zeros((16, 2)), ends)
+        pts, approach, velocity = memory.points_and_motion(t, 0.0, 0.0)
+        planner.step(0.0, 0.0, 0.01 * i, 0.3, pts, approach, velocity)
         times.append(time.perf_counter() - t0)
     return times
 
@@ -86,6 +111,8 @@ def main() -> int:
     config = PlannerConfig()
     _cycle_times(config, 200)  # warm-up
     default = _pct(_cycle_times(config, 3000))
+    _loop_cycle_times(config, 200)
+    loop = _pct(_loop_cycle_times(config, 3000))
     sweep = []
     for particles in (8, 16, 32):
         for iters in (4, 8, 16):
@@ -99,7 +126,8 @@ def main() -> int:
         "cpu": pinned,
         "default": {"particles": p, "iterations": it, "sonar_points": 16, **default},
         "budget_ms": 2.0,
-        "meets_budget": default["p99_ms"] <= 2.0,
+        "meets_budget": default["p99_ms"] <= 2.0 and loop["p99_ms"] <= 2.0,
+        "loop_cycle": {"memory": "16 readings per SIP, rays, one mover", **loop},
         "sweep": sweep,
         "pso_only_ms": ours * 1e3,
     }

@@ -42,10 +42,12 @@ __all__ = [
     "attractive_force",
     "d_max",
     "d_min",
+    "direction_floor",
     "e_r",
     "edge_distance",
     "escape_force",
     "field_control",
+    "field_force",
     "heading_error",
     "heading_slowdown",
     "linear_velocity",
@@ -96,19 +98,34 @@ def e_r(
 
 
 def d_max(
-    k_r: FloatArray, e_r_: FloatArray, r_r: float, cos_theta: FloatArray, floor: float = 0.0
+    k_r: FloatArray, e_r_: FloatArray, r_r: float, cos_theta: FloatArray, floor: float = 0.0,
+    floor_side: float | None = None,
 ) -> FloatArray:
     """Eq. 13: ``D_max = k_r · E_r · R_r / (1 − E_r · cos θ)``, at least ``floor``.
 
     ``k_r``, ``e_r_`` are ``(P,)``, ``cos_theta`` is ``(M,)`` (θ of eq. 15); the result is ``(P, M)``. With
     ``E_r < 1`` the denominator is positive, so ``D_max ≥ 0``: the field is an ellipse-like lobe stretched
     ahead of the robot (θ = 0) and shortest behind it (θ = π). ``floor`` (the planner uses 0.25 m) keeps a
-    slow or stopped robot's field from shrinking below the distance at which the safety cap stops it.
+    slow or stopped robot's field from shrinking below the distance at which the safety cap stops it;
+    with ``floor_side`` the floor depends on the bearing (``direction_floor``).
     """
     num = (np.asarray(k_r) * np.asarray(e_r_) * r_r)[:, None]
     out: FloatArray = num / (1.0 - np.multiply.outer(e_r_, cos_theta))
-    if floor > 0.0:
+    if floor_side is not None and floor_side != floor:
+        np.maximum(out, direction_floor(cos_theta, floor, floor_side)[None, :], out=out)
+    elif floor > 0.0:
         np.maximum(out, floor, out=out)
+    return out
+
+
+def direction_floor(cos_theta: FloatArray, ahead: float, side: float) -> FloatArray:
+    """Not in the paper: the floor of eq. 13 by bearing, ``side + (ahead − side) · max(cos θ, 0)``.
+
+    ``ahead`` straight ahead (θ = 0), ``side`` at and behind the beam (|θ| ≥ 90°). Eq. 13's lobe is longest
+    ahead and shortest behind (θ = π: ``k_r E_r R_r / (1 + E_r)`` < R_r): a floor of ``side`` keeps a
+    bubble beside and behind the robot, where movers and other robots come from. ``(M,)``.
+    """
+    out: FloatArray = side + (ahead - side) * np.maximum(np.asarray(cos_theta, dtype=np.float64), 0.0)
     return out
 
 
@@ -269,7 +286,8 @@ class FieldSettings:
     dt: float = 0.08  # s, Δt of eqs. 4 and 6
     w_max: float = math.radians(100.0)  # rad/s, MobileSim p3dx rotational limit
     v_floor: float = 0.1  # m/s, the floor of v_r in eq. 14
-    d_max_floor: float = 0.25  # m, the floor of D_max (eq. 13)
+    d_max_floor: float = 0.25  # m, the floor of D_max (eq. 13) straight ahead
+    d_max_floor_side: float = 0.25  # m, the floor beside and behind (direction_floor)
     e_r_max: float = 0.95  # clip of E_r (eq. 14) below 1
     rot_decel: float | None = math.radians(100.0)  # rad/s², braking-aware ω cap; None: plain clamp
     heading_slowdown: bool = True  # v · max(cos(heading error), 0) after eq. 7
@@ -279,12 +297,44 @@ class FieldSettings:
             raise ValueError("v_max, f_max, r_r, dt and w_max must be positive")
         if not 0.0 < self.e_r_max < 1.0:
             raise ValueError("e_r_max must lie in (0, 1) so that eq. 13 stays finite")
-        if self.d_max_floor < 0.0:
-            raise ValueError("d_max_floor must be non-negative")
+        if self.d_max_floor < 0.0 or self.d_max_floor_side < 0.0:
+            raise ValueError("d_max_floor and d_max_floor_side must be non-negative")
         if self.v_floor <= 0.0:
             raise ValueError("v_floor must be positive, or a stopped robot feels no field")
         if self.rot_decel is not None and self.rot_decel <= 0.0:
             raise ValueError("rot_decel must be positive or None")
+
+
+def field_force(
+    params: FloatArray,
+    x: float,
+    y: float,
+    v_r: float,
+    goal: tuple[float, float],
+    geometry: ObstacleGeometry,
+    settings: FieldSettings,
+    escape_side: float | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eqs. 5 and 8-15 for P parameter vectors: ``(F_total (P, 2), max_j |F_rep,j| (P,), escape side (P,))``.
+
+    ``escape_side``: ``None`` for the paper's field alone; a number enables ``escape_force`` (0: choose the
+    side, ±1: the latched side).
+    """
+    s = settings
+    k_r, k_v, k_f = params[:, K_R], params[:, K_V], params[:, K_F]
+    q, k_dmin = params[:, Q], params[:, K_DMIN]
+    f_att = attractive_force(q, x, y, goal[0], goal[1])
+    n = params.shape[0]
+    if geometry.count == 0:
+        return f_att, np.zeros(n), np.zeros(n)
+    er = e_r(v_r, s.v_max, k_v, s.v_floor, s.e_r_max)
+    dmax = d_max(k_r, er, s.r_r, geometry.cos_theta, s.d_max_floor, s.d_max_floor_side)
+    mag = repulsive_magnitude(geometry.d_j, dmax, d_min(k_dmin, dmax), k_f, s.f_max)
+    max_rep: FloatArray = mag.max(axis=1)
+    if escape_side is None:
+        return total_force(f_att, mag, geometry.units), max_rep, np.zeros(n)
+    f_tot, sides = escape_force(f_att, mag @ geometry.units, escape_side)
+    return f_tot, max_rep, sides
 
 
 def field_control(
@@ -300,31 +350,13 @@ def field_control(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Eqs. 5-15 for P parameter vectors X = [k_r, k_v, k_f, Q, k_dmin] (``params`` (P, 5)).
 
-    ``escape_side``: ``None`` for the paper's field alone; a number enables ``escape_force`` (0: choose the
-    side, ±1: the latched side). Returns ``(v, ω, max_j |F_rep,j|, escape side used)``, each ``(P,)``.
+    ``escape_side`` as in ``field_force``. Returns ``(v, ω, max_j |F_rep,j|, escape side used)``, each ``(P,)``.
     """
     s = settings
-    k_r, k_v, k_f = params[:, K_R], params[:, K_V], params[:, K_F]
-    q, k_dmin = params[:, Q], params[:, K_DMIN]
-    f_att = attractive_force(q, x, y, goal[0], goal[1])
-    n = params.shape[0]
-    if geometry.count == 0:
-        max_rep = np.zeros(n)
-        f_tot = f_att
-        sides = np.zeros(n)
-    else:
-        er = e_r(v_r, s.v_max, k_v, s.v_floor, s.e_r_max)
-        dmax = d_max(k_r, er, s.r_r, geometry.cos_theta, s.d_max_floor)
-        mag = repulsive_magnitude(geometry.d_j, dmax, d_min(k_dmin, dmax), k_f, s.f_max)
-        max_rep = mag.max(axis=1)
-        if escape_side is None:
-            f_tot = total_force(f_att, mag, geometry.units)
-            sides = np.zeros(n)
-        else:
-            f_tot, sides = escape_force(f_att, mag @ geometry.units, escape_side)
+    f_tot, max_rep, sides = field_force(params, x, y, v_r, goal, geometry, settings, escape_side)
     err = heading_error(f_tot, theta_t)
     w = angular_velocity(err, s.dt, s.w_max, s.rot_decel)
-    v = linear_velocity(s.v_max, max_rep, k_f)
+    v = linear_velocity(s.v_max, max_rep, params[:, K_F])
     if s.heading_slowdown:
         v = heading_slowdown(v, err)
     return v, w, max_rep, sides

@@ -88,10 +88,16 @@ class ControlLoop:
         if s.sip_count == self._last_sip:
             return
         self._last_sip = s.sip_count
-        hits = [(e.odom_x, e.odom_y) for e in s.sonar if e is not None and not e.is_max_range
-                and e.received_at >= s.sip_time]
+        fresh = [e for e in s.sonar if e is not None and e.received_at >= s.sip_time]
+        hits = [(e.odom_x, e.odom_y) for e in fresh if not e.is_max_range]
         if hits:
             self.memory.add(s.sip_time, np.array(hits, dtype=np.float64))
+        if fresh:  # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
+            ends = np.array([(e.odom_x, e.odom_y) for e in fresh], dtype=np.float64)
+            ang = np.array([s.th + e.pose.th for e in fresh])
+            rng = np.array([e.range for e in fresh])
+            origins = ends - rng[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+            self.memory.add_rays(s.sip_time, origins, ends)
 
     async def _tick(self, tick: Tick) -> None:
         client = self.client
@@ -109,7 +115,8 @@ class ControlLoop:
             x += s.v * math.cos(th) * age
             y += s.v * math.sin(th) * age
             th += s.w * age
-        out = self.planner.step(x, y, th, abs(s.v), self.memory.points(tick.now))
+        pts, approach, velocity = self.memory.points_and_motion(tick.now, x, y)
+        out = self.planner.step(x, y, th, s.v, pts, approach, velocity)
         self.last_output = out
         if self.on_cycle is not None:
             self.on_cycle(tick.now, out)

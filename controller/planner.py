@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings
+from controller.field import FieldSettings, angular_velocity, wrap_angle
 from controller.pso import DEFAULT_BOUNDS, CycleFitness, ParticleSwarm, PsoBounds, PsoSettings
 
 __all__ = [
@@ -32,8 +32,11 @@ __all__ = [
     "ObstacleMemory",
     "PlannerConfig",
     "PlannerOutput",
+    "evasive_command",
+    "predict_points",
     "safe_speed",
     "stopping_speed",
+    "sweep_points",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -56,7 +59,8 @@ class PlannerConfig:
     trans_decel: float = 0.3  # m/s², the robot's deceleration, used by the safety cap and the goal approach
     goal_tolerance: float = 0.10  # m
     v_floor: float = 0.1  # m/s, floor of v_r in eq. 14 (a stopped robot still has a field)
-    d_max_floor: float = 0.25  # m, floor of D_max in eq. 13 (reaches past the safety stop distance)
+    d_max_floor: float = 0.25  # m, floor of D_max in eq. 13 ahead (reaches past the safety stop distance)
+    d_max_floor_side: float = 0.45  # m, floor of D_max beside and behind (field.direction_floor)
     e_r_max: float = 0.95  # E_r is clipped below 1 (eq. 13 finite and positive)
     pso: PsoSettings = field(default_factory=PsoSettings)
     bounds: PsoBounds = DEFAULT_BOUNDS
@@ -66,12 +70,27 @@ class PlannerConfig:
     memory_thin: float = 0.03  # m, a new point this close to a remembered one replaces it
     memory_capacity: int = 512
     safety: bool = True  # the stopping-distance cap on v
+    safety_rate: bool = False  # the cap moves approaching points by what they cover while the robot stops
     stop_margin: float = 0.05  # m, the robot plans to stop this far short of contact
     corridor_margin: float = 0.03  # m, extra half-width of the corridor swept ahead
     reaction_time: float = 0.1  # s, command latency (one cycle) plus the age of a sonar reading
     goal_approach: bool = True  # cap v so the robot can stop inside the goal tolerance
     escape: bool = True  # local-minimum escape along the obstacle (controller.field.escape_force)
     escape_release: float = 2.0  # s without escape before the latched side is released
+    sweep: bool = True  # with velocities: approaching points repeated along their velocity (sweep_points)
+    predict_s: float = 1.0  # s, an approaching point is moved this far ahead in time towards the robot
+    approach_max: float = 0.6  # m/s, cap of a point's approach speed (sonar artefacts)
+    evade: bool = True  # evasive move when an approaching point is inside the danger radius
+    danger_radius: float = 0.35  # m, edge distance of a (predicted) approaching point that triggers evasion
+    approach_min: float = 0.1  # m/s, slower approach counts as static (surface sampling of static objects)
+    v_reverse: float = 0.25  # m/s, largest backwards speed (evasion only)
+    evade_bearing: float = 0.0  # rad, if > 0 only a threat beyond ±evade_bearing of the heading is evaded
+    evade_rate: float = 0.10  # m/s, only a point approaching at least this fast is evaded
+    evade_yield: float = 0.05  # m/s, ... and faster than the robot itself closes on it, by this much
+    evade_release: float = 0.10  # m, hysteresis: while evading, the danger radius grows by this much
+    heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
+    evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
+    evade_hold: float = 0.6  # s, evasion (and its direction) is held this long after the last trigger
 
     def __post_init__(self) -> None:
         positive = {
@@ -95,7 +114,8 @@ class PlannerConfig:
     def field_settings(self) -> FieldSettings:
         return FieldSettings(
             v_max=self.v_max, f_max=self.f_max, r_r=self.robot_radius, dt=self.dt, w_max=self.w_max,
-            v_floor=self.v_floor, d_max_floor=self.d_max_floor, e_r_max=self.e_r_max, rot_decel=self.rot_decel,
+            v_floor=self.v_floor, d_max_floor=self.d_max_floor, d_max_floor_side=self.d_max_floor_side,
+            e_r_max=self.e_r_max, rot_decel=self.rot_decel,
         )
 
 
@@ -121,6 +141,7 @@ class PlannerOutput:
     w_field: float
     limited: bool
     evaluations: int
+    evading: bool = False
 
 
 class ObstacleMemory:
@@ -134,7 +155,7 @@ class ObstacleMemory:
     moving obstacle is updated instead of smeared. At most ``capacity`` points; the oldest slot is reused.
     """
 
-    __slots__ = ("_count", "_next", "_t", "_xy", "capacity", "horizon", "thin")
+    __slots__ = ("_count", "_next", "_rays", "_t", "_xy", "capacity", "horizon", "thin")
 
     def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
@@ -146,6 +167,7 @@ class ObstacleMemory:
         self._t = np.full(capacity, -np.inf)
         self._next = 0
         self._count = 0
+        self._rays: list[tuple[float, FloatArray, FloatArray]] = []  # (t, origins (K, 2), ends (K, 2))
 
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
@@ -155,6 +177,28 @@ class ObstacleMemory:
         self._t.fill(-np.inf)
         self._next = 0
         self._count = 0
+        self._rays.clear()
+
+    def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
+                 margin: float = 0.08) -> None:
+        """Remember the free space of one scan: each reading's ray from its transducer ``origins`` (K, 2) to its
+        endpoint ``ends`` (K, 2) (the echo, or the point at maximum range when nothing was seen).
+
+        Not in the paper (docs/planner.md, "free space"). A remembered point that one of these rays passes
+        through (within ``width`` of the ray, more than ``margin`` before its end) is no longer there: it is
+        forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The rays
+        are kept for ``horizon`` s for ``points_and_approach``.
+        """
+        o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
+        e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
+        self._rays = [r for r in self._rays if r[0] >= t - self.horizon]
+        if o.shape[0] == 0:
+            return
+        self._rays.append((t, o, e))
+        live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
+        if live.size:
+            crossed = _through(self._xy[live], o, e, width, margin)
+            self._t[live[crossed]] = -np.inf
 
     def add(self, t: float, points: FloatArray) -> None:
         """Remember the hits ``points`` (K, 2) seen at time ``t`` (s)."""
@@ -189,8 +233,95 @@ class ObstacleMemory:
         out: FloatArray = self._xy[keep]
         return out
 
+    def points_and_approach(
+        self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
+        min_free_age: float = 0.15, arrival: float = 0.15,
+    ) -> tuple[FloatArray, FloatArray]:
+        """``points_and_motion`` without the velocities."""
+        pts, approach, _vel = self.points_and_motion(
+            t, x, y, link=link, min_age=min_age, newest=newest, min_free_age=min_free_age, arrival=arrival
+        )
+        return pts, approach
+
+    def points_and_motion(
+        self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
+        min_free_age: float = 0.15, arrival: float = 0.15,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0).
+
+        Not in the paper (docs/planner.md, "approaching points"). Distances are taken from the robot's
+        *current* position, so a static point is as far in an old scan as in the newest one and the robot's own
+        motion cancels out. For each point of the newest scan (within ``newest`` s of the latest time), the
+        remembered points at least ``min_age`` s older and within ``link`` m of it (the same object, most
+        likely) are found; if the nearest of them to the robot is farther than the new point, the object came
+        nearer: approach = (d_old − d_new) / (age difference). Older points and points with no such partner get 0.
+
+        With rays (``add_rays``) the test is stricter, because with one ray per transducer the echoes off a
+        static object wander over its surface as the robot moves and turns, and the nearest of them can look
+        like an approach: a new point counts only if a ray at least ``min_free_age`` s older passed through
+        its place (the place was free, so what is there now came in). Such a point approaches at least at
+        ``arrival`` m/s, at the measured rate when that is faster.
+        """
+        keep = (self._t >= t - self.horizon) & (self._t <= t)
+        pts: FloatArray = self._xy[keep]
+        ts = self._t[keep]
+        approach = np.zeros(pts.shape[0])
+        vel = np.zeros((pts.shape[0], 2))
+        if pts.shape[0] < 2:
+            return pts, approach, vel
+        t_new = float(ts.max())
+        new = np.flatnonzero(ts >= t_new - newest)
+        old = np.flatnonzero(ts <= t_new - min_age)
+        if new.size == 0 or old.size == 0:
+            return pts, approach, vel
+        if self._rays:
+            # only points where an older ray saw free space are new arrivals (a mover), not a static surface
+            older = [r for r in self._rays if r[0] <= t_new - min_free_age]
+            if not older:
+                return pts, approach, vel
+            o = np.concatenate([r[1] for r in older])
+            e = np.concatenate([r[2] for r in older])
+            new = new[_through(pts[new], o, e, 0.02, 0.1)]
+            if new.size == 0:
+                return pts, approach, vel
+        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+        sep2 = (pts[new, None, 0] - pts[old, 0]) ** 2 + (pts[new, None, 1] - pts[old, 1]) ** 2
+        d_old = np.where(sep2 < link * link, d[old][None, :], np.inf)
+        j = np.argmin(d_old, axis=1)
+        best = d_old[np.arange(new.size), j]
+        linked = np.isfinite(best)
+        dt_old = t_new - ts[old][j]
+        rate = np.where(linked, (best - d[new]) / np.maximum(dt_old, 1e-3), arrival)
+        approach[new] = np.maximum(rate, arrival if self._rays else 0.0)
+        near = np.argmin(np.where(sep2 < link * link, sep2, np.inf), axis=1)  # the old point nearest to each new
+        dt_near = np.maximum(t_new - ts[old][near], 1e-3)
+        disp = (pts[new] - pts[old][near]) / dt_near[:, None]
+        towards = np.stack((x - pts[new, 0], y - pts[new, 1]), axis=1) / np.maximum(d[new], 1e-6)[:, None]
+        est = np.where(linked[:, None], disp, arrival * towards)
+        vel[new] = np.where((approach[new] > 0.0)[:, None], est, 0.0)
+        return pts, approach, vel
+
     def __len__(self) -> int:
         return int(np.count_nonzero(np.isfinite(self._t)))
+
+
+def _through(
+    points: FloatArray, origins: FloatArray, ends: FloatArray, width: float, margin: float
+) -> NDArray[np.bool_]:
+    """For each point (N, 2): does a ray origin → end (R rays) pass within ``width`` of it, more than ``margin``
+    before the ray's end (so the reading saw past the point)? ``(N,)``."""
+    u = ends - origins
+    length = np.hypot(u[:, 0], u[:, 1])
+    ok = length > 1e-9
+    ux = np.where(ok, u[:, 0] / np.where(ok, length, 1.0), 0.0)
+    uy = np.where(ok, u[:, 1] / np.where(ok, length, 1.0), 0.0)
+    rx = points[:, None, 0] - origins[:, 0]
+    ry = points[:, None, 1] - origins[:, 1]
+    along = rx * ux + ry * uy
+    lateral = np.abs(rx * uy - ry * ux)
+    hit = ok & (along > 0.0) & (along < length - margin) & (lateral < width)
+    out: NDArray[np.bool_] = np.asarray(hit.any(axis=1), dtype=bool)
+    return out
 
 
 def stopping_speed(gap: float, decel: float, reaction_time: float) -> float:
@@ -223,8 +354,15 @@ def corridor_gap(
     return float(travel.min())
 
 
-def safe_speed(v: float, x: float, y: float, theta: float, points: FloatArray, config: PlannerConfig) -> float:
+def safe_speed(
+    v: float, x: float, y: float, theta: float, points: FloatArray, config: PlannerConfig,
+    rate: FloatArray | None = None,
+) -> float:
     """The safety guarantee: cap ``v`` so the robot can stop before any obstacle point ahead.
+
+    With ``rate`` (M,), the points' approach speeds, each point is first moved towards the robot by the
+    distance it covers while the robot stops from ``v`` (``rate · (reaction_time + |v| / trans_decel)``,
+    ``predict_points``): the robot brakes earlier for a point that comes at it (not in the paper).
 
     The corridor is the band swept by the robot's disc inflated by ``corridor_margin``; the robot must be
     able to stop, after ``reaction_time`` at its current command and then at ``trans_decel``, at least
@@ -232,10 +370,142 @@ def safe_speed(v: float, x: float, y: float, theta: float, points: FloatArray, c
     (forward component > 0) gives v = 0: the robot never drives towards a point that close; it may still turn.
     """
     half = config.robot_radius + config.corridor_margin
-    gap = corridor_gap(x, y, theta, points, config.robot_radius, half) - config.stop_margin
+    back = v < 0.0
+    if rate is not None and points.shape[0] and (rate > 0.0).any():
+        t_stop = config.reaction_time + abs(v) / config.trans_decel
+        points = predict_points(x, y, points, rate, t_stop, config.robot_radius)
+    gap = corridor_gap(x, y, theta + math.pi if back else theta, points, config.robot_radius, half)
+    gap -= config.stop_margin
     if math.isinf(gap):
         return v
-    return min(v, stopping_speed(gap, config.trans_decel, config.reaction_time))
+    cap = stopping_speed(gap, config.trans_decel, config.reaction_time)
+    return -min(-v, cap) if back else min(v, cap)
+
+
+def predict_points(
+    x: float, y: float, points: FloatArray, rate: FloatArray, horizon: float, radius: float
+) -> FloatArray:
+    """Move each point ``rate · horizon`` towards the robot's centre (not in the paper; docs/planner.md).
+
+    ``rate`` (M,) is the point's approach speed (m/s, 0 for a static point). A point is never moved nearer than
+    1 cm outside the robot's disc, so a predicted point stays a point the robot has to keep away from, not one
+    already inside it (which would point eq. 10 the wrong way once it passes the centre).
+    """
+    dx, dy = points[:, 0] - x, points[:, 1] - y
+    d = np.hypot(dx, dy)
+    shift = np.minimum(rate * horizon, np.maximum(d - radius - 0.01, 0.0))
+    scale = np.where(d > 0.0, (d - shift) / np.where(d > 0.0, d, 1.0), 1.0)
+    out: FloatArray = np.stack((x + dx * scale, y + dy * scale), axis=1)
+    return out
+
+
+#: Copies per approaching point in ``sweep_points``, evenly spaced over the prediction horizon.
+SWEEP_COPIES = 2
+
+
+def sweep_points(
+    x: float, y: float, points: FloatArray, rate: FloatArray, velocity: FloatArray, horizon: float, radius: float,
+    speed_max: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The points and, for each approaching one (``rate > 0``), copies along its velocity (speed capped at
+    ``speed_max``) at ``horizon / 2`` and ``horizon`` s: the path it sweeps (not in the paper; docs/planner.md).
+
+    Copies that would fall inside the robot's disc (centre distance ≤ ``radius`` + 1 cm) are dropped, as in
+    ``predict_points``. Returns the points (M + K, 2), their rates (M + K,) and velocities (M + K, 2), capped
+    and zero where the rate is, a copy keeping its source's.
+    """
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    moving = rate > 0.0
+    all_vel = velocity * (np.where(moving, np.minimum(speed, speed_max), 0.0) / np.maximum(speed, 1e-9))[:, None]
+    if not moving.any():
+        return points, rate, all_vel
+    vel = all_vel[moving]
+    src, src_rate = points[moving], rate[moving]
+    copies = np.concatenate([src + (k / SWEEP_COPIES) * horizon * vel for k in range(1, SWEEP_COPIES + 1)])
+    copy_rate = np.tile(src_rate, SWEEP_COPIES)
+    outside = np.hypot(copies[:, 0] - x, copies[:, 1] - y) > radius + 0.01
+    out_pts: FloatArray = np.concatenate((points, copies[outside]))
+    out_rate: FloatArray = np.concatenate((rate, copy_rate[outside]))
+    out_vel: FloatArray = np.concatenate((all_vel, np.tile(vel, (SWEEP_COPIES, 1))[outside]))
+    return out_pts, out_rate, out_vel
+
+
+def _axis_clearance(
+    x: float, y: float, theta: float, v_measured: float, points: FloatArray, velocity: FloatArray,
+    config: PlannerConfig, sign: float, horizon: float = 1.5, samples: int = 16,
+) -> float:
+    """Smallest edge distance over ``horizon`` s between the robot, accelerating at ``trans_decel`` from
+    ``v_measured`` to v_max (``sign`` +1) or −v_reverse (−1) along its axis, and ``points`` moving at
+    ``velocity`` (M, 2)."""
+    target = config.v_max if sign > 0.0 else -config.v_reverse
+    tau = np.linspace(0.0, horizon, samples)
+    a = config.trans_decel * (1.0 if target >= v_measured else -1.0)
+    t_ramp = abs(target - v_measured) / config.trans_decel
+    ramp = np.minimum(tau, t_ramp)
+    travel = v_measured * ramp + 0.5 * a * ramp * ramp + target * (tau - ramp)
+    rx, ry = x + travel * math.cos(theta), y + travel * math.sin(theta)
+    qx = points[:, 0, None] + velocity[:, 0, None] * tau
+    qy = points[:, 1, None] + velocity[:, 1, None] * tau
+    return float(np.hypot(qx - rx, qy - ry).min()) - config.robot_radius
+
+
+def evasive_command(
+    x: float, y: float, theta: float, v_measured: float, points: FloatArray, rate: FloatArray,
+    config: PlannerConfig, *, radius: float | None = None, sign: float = 0.0, velocity: FloatArray | None = None,
+) -> tuple[float, float, float] | None:
+    """The evasive move (not in the paper): ``None`` unless a threat is within ``radius``.
+
+    A threat is a (predicted) point approaching at ``evade_rate`` or faster whose bearing θ (eq. 15) lies
+    beyond ``±evade_bearing`` of the heading, i.e. beside or behind the robot. The approach rate is measured
+    from the robot's current position (``ObstacleMemory.points_and_approach``), so it is the point's own
+    motion, not the robot's. A threat ahead is not evaded: the safety cap stops the robot short of it and
+    the field steers round it; another robot running this planner does the same, so two robots meeting
+    head-on both stop instead of taking turns at evading. ``radius`` defaults to ``danger_radius``.
+
+    The escape direction ``e`` is the sum of the unit vectors from the threats to the robot, weighted by
+    1 / edge distance. The robot moves along its own axis (it needs no turn to start): forwards at ``v_max``
+    when ``e`` has a forward component, backwards at ``v_reverse`` when it points behind, and along its
+    current motion when ``e`` is nearly square to the heading. ``sign`` (±1) forces the direction of a
+    latched evasion (0: choose). ω turns the axis of motion towards ``e`` (eq. 6's form, clamped like the
+    field's ω). With ``velocity`` (M, 2), the points' velocity estimates, the direction is instead the one
+    whose motion along the axis (accelerating at ``trans_decel``) keeps the larger clearance from the threats
+    moving at their velocities over the next 1.5 s, when the two differ by more than 2 cm: against a mover
+    coming from behind along the robot's path, for instance, backing out of its way beats running ahead of it.
+    Returns ``(v, ω, sign)``; the caller still applies the stopping-distance cap.
+    """
+    r = config.danger_radius if radius is None else radius
+    dx, dy = x - points[:, 0], y - points[:, 1]
+    d = np.hypot(dx, dy)
+    gap = d - config.robot_radius
+    safe_d = np.maximum(d, 1e-6)
+    cos_theta = -(dx * math.cos(theta) + dy * math.sin(theta)) / safe_d  # eq. 15, cos θ of each point
+    closing = v_measured * cos_theta  # how fast the robot's own motion closes on each point
+    danger = (rate >= config.evade_rate) & (rate > closing + config.evade_yield) & (gap < r)
+    if config.evade_bearing > 0.0:
+        danger &= cos_theta < math.cos(config.evade_bearing)
+    if not danger.any():
+        return None
+    wgt = 1.0 / np.maximum(gap[danger], 0.02)
+    ex = float((dx[danger] / safe_d[danger] * wgt).sum())
+    ey = float((dy[danger] / safe_d[danger] * wgt).sum())
+    along = ex * math.cos(theta) + ey * math.sin(theta)
+    norm = math.hypot(ex, ey)
+    if norm == 0.0:
+        return None
+    if sign == 0.0 and velocity is not None:  # the way along the axis that keeps farther from the threats' paths
+        vel = velocity[danger]
+        fwd = _axis_clearance(x, y, theta, v_measured, points[danger], vel, config, 1.0)
+        back = _axis_clearance(x, y, theta, v_measured, points[danger], vel, config, -1.0)
+        if abs(fwd - back) > 0.02:
+            sign = 1.0 if fwd > back else -1.0
+    if sign == 0.0:
+        clear_cut = abs(along) > 0.3 * norm
+        sign = (1.0 if along > 0.0 else -1.0) if clear_cut else (-1.0 if v_measured < -0.02 else 1.0)
+    target = math.atan2(sign * ey, sign * ex)
+    err = float(wrap_angle(target - theta))
+    w = float(angular_velocity(np.array([err]), config.dt, config.w_max, config.rot_decel)[0])
+    v = config.v_max if sign > 0.0 else -config.v_reverse
+    return v, w, sign
 
 
 class _FieldPlanner:
@@ -247,6 +517,9 @@ class _FieldPlanner:
         self.goal = (float(goal[0]), float(goal[1]))
         self._side = 0.0
         self._idle = 0
+        self._evade_sign = 0.0  # direction of a held evasion (+1 forwards, −1 backwards), 0 none
+        self._evade_left = 0.0  # s the evasion is still held without a new trigger
+        self._psi: float | None = None  # the low-passed direction of F_total (heading_tau)
 
     @property
     def escape_side(self) -> float:
@@ -257,6 +530,9 @@ class _FieldPlanner:
         self.goal = (float(goal[0]), float(goal[1]))
         self._side = 0.0
         self._idle = 0
+        self._evade_sign = 0.0
+        self._evade_left = 0.0
+        self._psi = None
 
     def _choose(self, fit: CycleFitness) -> tuple[FloatArray, float, int]:
         raise NotImplementedError
@@ -275,8 +551,59 @@ class _FieldPlanner:
     def _current_params(self) -> Params:
         raise NotImplementedError
 
-    def step(self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray) -> PlannerOutput:
-        """One control cycle: pose and measured speed from odometry, obstacle points (M, 2), odometry frame."""
+    def _smoothed_w(self, fit: CycleFitness, params: FloatArray, theta: float, w_field: float) -> float:
+        """Eq. 6 on a low-passed force direction ψ (not in the paper): ψ ← ψ + β · wrap(∠F_total − ψ) with
+        β = cycle / (heading_tau + cycle), then ω = wrap(ψ − θ_t) / Δt with the same clamps as the field's ω."""
+        cfg = self.config
+        f = fit.force(params[None, :])[0]
+        if f[0] == 0.0 and f[1] == 0.0:
+            return w_field
+        angle = math.atan2(float(f[1]), float(f[0]))
+        if self._psi is None:
+            self._psi = angle
+        else:
+            beta = cfg.cycle / (cfg.heading_tau + cfg.cycle)
+            self._psi = float(wrap_angle(self._psi + beta * float(wrap_angle(angle - self._psi))))
+        err = float(wrap_angle(self._psi - theta))
+        return float(angular_velocity(np.array([err]), cfg.dt, cfg.w_max, cfg.rot_decel)[0])
+
+    def _evade(
+        self, x: float, y: float, theta: float, v_measured: float, pts: FloatArray, rate: FloatArray | None,
+        velocity: FloatArray | None = None,
+    ) -> tuple[float, float] | None:
+        """The evasive move with hysteresis: triggered inside ``danger_radius``, kept while a threat stays inside
+        ``danger_radius + evade_release``, and held (with its direction) ``evade_hold`` s after the last one."""
+        cfg = self.config
+        cmd = None
+        if rate is not None:
+            radius = cfg.danger_radius + (cfg.evade_release if self._evade_sign != 0.0 else 0.0)
+            cmd = evasive_command(x, y, theta, v_measured, pts, rate, cfg, radius=radius, sign=self._evade_sign,
+                                  velocity=velocity)
+        if cmd is not None:
+            self._evade_sign = cmd[2]
+            self._evade_left = cfg.evade_hold
+            return cmd[0], cmd[1]
+        if self._evade_sign == 0.0:
+            return None
+        self._evade_left -= cfg.cycle
+        if self._evade_left <= 0.0:
+            self._evade_sign = 0.0
+            return None
+        return (cfg.v_max if self._evade_sign > 0.0 else -cfg.v_reverse), 0.0
+
+    def step(
+        self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
+        approach: FloatArray | None = None, velocity: FloatArray | None = None,
+    ) -> PlannerOutput:
+        """One control cycle: pose and measured speed from odometry, obstacle points (M, 2), odometry frame.
+
+        ``approach`` (M,), optional: how fast each point comes nearer (m/s, ``ObstacleMemory.points_and_approach``);
+        approaching points are moved ``predict_s`` ahead in time (``predict_points``) before the field, the PSO
+        and the safety cap see them, and one inside ``danger_radius`` triggers the evasive move. ``velocity``
+        (M, 2), optional (``ObstacleMemory.points_and_motion``): then an approaching point stays where it is
+        and is repeated along its own velocity at ``predict_s / 2`` and ``predict_s`` (``sweep_points``), so
+        the robot keeps out of the mover's path instead of only away from the mover.
+        """
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
         d_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
@@ -289,6 +616,20 @@ class _FieldPlanner:
                 n_points=int(pts.shape[0]), goal_distance=d_goal, v_field=0.0, w_field=0.0, limited=False,
                 evaluations=0,
             )
+        rate = None if approach is None else np.minimum(np.asarray(approach, dtype=np.float64), cfg.approach_max)
+        seen = pts
+        vel: FloatArray | None = None
+        if rate is not None and rate.shape[0] == pts.shape[0] and (rate > cfg.approach_min).any():
+            rate = np.where(rate > cfg.approach_min, rate, 0.0)
+            if velocity is not None and cfg.sweep:
+                pts, rate, vel = sweep_points(
+                    x, y, pts, rate, np.asarray(velocity, dtype=np.float64).reshape(-1, 2), cfg.predict_s,
+                    cfg.robot_radius, cfg.approach_max,
+                )
+            else:
+                pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
+        else:
+            rate = None
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
             phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
@@ -298,16 +639,31 @@ class _FieldPlanner:
         v_arr, w_arr, _, side_arr = fit.controls(params[None, :])
         v_field, w_field = float(v_arr[0]), float(w_arr[0])
         self._latch(float(side_arr[0]))
-        v = v_field
-        if cfg.goal_approach:
+        if cfg.heading_tau > 0.0:
+            w_field = self._smoothed_w(fit, params, theta, w_field)
+        v, w = v_field, w_field
+        evading = False
+        if cfg.evade:
+            cmd = self._evade(x, y, theta, v_measured, pts, rate, vel if cfg.evade_velocity else None)
+            if cmd is not None:
+                v, w = cmd
+                evading = True
+                if cfg.safety:  # the way out must be free where things are now; the other way if it is not
+                    v = safe_speed(v, x, y, theta, seen, cfg)
+                    other = safe_speed(-cfg.v_reverse if v_field >= 0.0 and v >= 0.0 else cfg.v_max,
+                                       x, y, theta, seen, cfg)
+                    if abs(v) < 0.05 and abs(other) > abs(v):
+                        v = other
+        if cfg.goal_approach and not evading:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
-        if cfg.safety:
-            v = safe_speed(v, x, y, theta, pts, cfg)
+        if cfg.safety and not evading:
+            v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
         p = params.tolist()
         return PlannerOutput(
-            v=v, w=w_field, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,
+            v=v, w=w, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,
             nearest=fit.nearest_edge_distance, n_points=int(pts.shape[0]), goal_distance=d_goal,
-            v_field=v_field, w_field=w_field, limited=v < v_field, evaluations=evaluations,
+            v_field=v_field, w_field=w_field, limited=abs(v) < abs(v_field), evaluations=evaluations,
+            evading=evading,
         )
 
 

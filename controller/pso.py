@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, field_control, obstacle_geometry
+from controller.field import FieldSettings, field_control, field_force, obstacle_geometry
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -204,6 +204,14 @@ class CycleFitness:
         return field_control(
             params, x, y, theta_t, v_r, self._goal, self._geometry, self._settings, self.escape_side
         )
+
+    def force(self, params: FloatArray) -> FloatArray:
+        """F_total (eq. 5, with the escape) for parameter vectors (P, 5): (P, 2)."""
+        x, y, _theta_t, v_r = self._state
+        f_tot, _max_rep, _side = field_force(
+            params, x, y, v_r, self._goal, self._geometry, self._settings, self.escape_side
+        )
+        return f_tot
 
     def __call__(self, params: FloatArray) -> FloatArray:
         x, y, theta_t, _ = self._state

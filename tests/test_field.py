@@ -15,6 +15,7 @@ from controller.field import (
     attractive_force,
     d_max,
     d_min,
+    direction_floor,
     e_r,
     edge_distance,
     escape_force,
@@ -54,6 +55,14 @@ def test_d_max_eq_13_and_d_min_eq_12() -> None:
     np.testing.assert_allclose(d_min(A([0.3]), dm), [[0.15, 0.075, 0.05]])
     # floor: a stopped robot (E_r = 0) would get D_max = 0; floored at 0.25
     np.testing.assert_allclose(d_max(A([2.0]), A([0.0]), 0.25, A([1.0]), floor=0.25), [[0.25]])
+
+
+def test_direction_floor_keeps_a_bubble_beside_and_behind() -> None:
+    # side + (ahead - side) max(cos, 0): ahead 0.25, at 60° 0.45 - 0.2*0.5 = 0.35, beside and behind 0.45
+    np.testing.assert_allclose(direction_floor(A([1.0, 0.5, 0.0, -1.0]), 0.25, 0.45), [0.25, 0.35, 0.45, 0.45])
+    # eq. 13 behind a moving robot is short (0.1667 m here); the floor lifts it, the long lobe ahead is kept
+    dm = d_max(A([2.0]), A([0.5]), 0.25, A([1.0, 0.0, -1.0]), floor=0.25, floor_side=0.45)
+    np.testing.assert_allclose(dm, [[0.5, 0.45, 0.45]])
 
 
 def test_repulsive_magnitude_eq_11_bands() -> None:

@@ -25,8 +25,11 @@ from controller.planner import (
     PlannerConfig,
     PlannerOutput,
     corridor_gap,
+    evasive_command,
+    predict_points,
     safe_speed,
     stopping_speed,
+    sweep_points,
 )
 
 # ---------------------------------------------------------------------------------------------- simulation
@@ -112,7 +115,14 @@ Shape = Circle | Box
 
 def sonar_hits(x: float, y: float, th: float, shapes: list[Shape]) -> np.ndarray:
     """Endpoints (K, 2) of the 16 readings that hit something below max range, in the world frame."""
+    return sonar_scan(x, y, th, shapes)[0]
+
+
+def sonar_scan(x: float, y: float, th: float, shapes: list[Shape]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(hit endpoints (K, 2), every transducer's origin (16, 2), every ray's end (16, 2), at max range if none)."""
     hits = []
+    origins = []
+    ends = []
     for pose in P3DX.sonar_poses:
         ox = x + math.cos(th) * pose.x - math.sin(th) * pose.y
         oy = y + math.sin(th) * pose.x + math.cos(th) * pose.y
@@ -122,10 +132,13 @@ def sonar_hits(x: float, y: float, th: float, shapes: list[Shape]) -> np.ndarray
             dx, dy = math.cos(axis + off), math.sin(axis + off)
             for shape in shapes:
                 rng = min(rng, shape.ray(ox, oy, dx, dy))
+        origins.append((ox, oy))
         if rng < SONAR_MAX:
             rng = max(rng, SONAR_MIN)
             hits.append((ox + rng * math.cos(axis), oy + rng * math.sin(axis)))
-    return np.array(hits, dtype=np.float64).reshape(-1, 2)
+        rng = min(rng, SONAR_MAX)
+        ends.append((ox + rng * math.cos(axis), oy + rng * math.sin(axis)))
+    return np.array(hits, dtype=np.float64).reshape(-1, 2), np.array(origins), np.array(ends)
 
 
 @dataclass
@@ -157,8 +170,11 @@ def simulate(
     outputs: list[PlannerOutput] = []
     t = 0.0
     while t < t_max:
-        memory.add(t, sonar_hits(x, y, th, shapes))
-        out = planner.step(x, y, th, v, memory.points(t))
+        hits, origins, ends = sonar_scan(x, y, th, shapes)
+        memory.add(t, hits)
+        memory.add_rays(t, origins, ends)
+        pts, approach = memory.points_and_approach(t, x, y)
+        out = planner.step(x, y, th, v, pts, approach)
         outputs.append(out)
         if out.reached:
             return Run(True, min_clear, t, path, outputs)
@@ -217,6 +233,143 @@ def test_obstacle_memory_expiry_and_thinning() -> None:
     mem.add(1.0, np.zeros((0, 2)))
     mem.clear()
     assert len(mem) == 0
+
+
+def test_free_space_forgets_a_point_a_ray_passes_through() -> None:
+    mem = ObstacleMemory()
+    mem.add(0.0, np.array([[1.0, 0.0], [0.0, 1.0]]))
+    # a ray from the origin along +x to 3 m: (1, 0) is gone (the mover left), (0, 1) is kept
+    mem.add_rays(0.1, np.array([[0.0, 0.0]]), np.array([[3.0, 0.0]]))
+    assert mem.points(0.1).tolist() == [[0.0, 1.0]]
+    # a ray that ends at the point (its echo) does not remove it
+    mem.add_rays(0.2, np.array([[0.0, 0.0]]), np.array([[0.0, 1.0]]))
+    assert mem.points(0.2).tolist() == [[0.0, 1.0]]
+
+
+def test_approach_of_a_mover_and_of_a_static_point() -> None:
+    # robot at the origin. t = 0: a ray along +x saw free space to 3 m; an echo off an object at (1.5, 0.1)
+    mem = ObstacleMemory()
+    mem.add_rays(0.0, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[3.0, 0.0], [1.5, 0.1]]))
+    mem.add(0.0, np.array([[1.5, 0.1]]))
+    # t = 0.3: the object is at (1.2, 0.0), on the old free ray; (0.0, 2.0) is static (no ray saw past it)
+    mem.add(0.3, np.array([[1.2, 0.0], [0.0, 2.0]]))
+    pts, approach = mem.points_and_approach(0.3, 0.0, 0.0)
+    rate = {tuple(p): a for p, a in zip(pts.tolist(), approach.tolist(), strict=True)}
+    # d_old = hypot(1.5, 0.1) = 1.5033, d_new = 1.2: (1.5033 - 1.2) / 0.3 = 1.011 m/s
+    assert rate[(1.2, 0.0)] == pytest.approx((math.hypot(1.5, 0.1) - 1.2) / 0.3)
+    assert rate[(0.0, 2.0)] == 0.0 and rate[(1.5, 0.1)] == 0.0  # static, and an older point
+    # without rays (the paper's plain memory) nothing is flagged unless a linked older point was farther
+    plain = ObstacleMemory()
+    plain.add(0.0, np.array([[0.0, 2.0]]))
+    plain.add(0.3, np.array([[0.0, 2.0]]))
+    assert plain.points_and_approach(0.3, 0.0, 0.0)[1].tolist() == [0.0]
+
+
+def test_predict_points_moves_towards_the_robot_but_not_into_it() -> None:
+    pts = np.array([[1.0, 0.0], [0.0, 0.4], [-2.0, 0.0]])
+    out = predict_points(0.0, 0.0, pts, np.array([0.3, 0.5, 0.0]), 1.0, 0.25)
+    np.testing.assert_allclose(out, [[0.7, 0.0], [0.0, 0.26], [-2.0, 0.0]])
+
+
+def test_evasion_drives_away_along_the_axis_and_may_reverse() -> None:
+    cfg = PlannerConfig()
+    behind = np.array([[-0.5, 0.0]])  # edge distance 0.25 < danger radius 0.35, approaching
+    v, w, sign = evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.3]), cfg) or (math.nan,) * 3
+    assert v == cfg.v_max and w == pytest.approx(0.0) and sign == 1.0
+    ahead = np.array([[0.5, 0.05]])  # coming head-on at a stopped robot: it backs away
+    v, _, sign = evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cfg) or (math.nan,) * 3
+    assert v == -cfg.v_reverse and sign == -1.0
+    # a latched direction is kept
+    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cfg, sign=1.0) or (math.nan,) * 3
+    assert v == cfg.v_max
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.0]), cfg) is None  # static: the field's job
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.08]), cfg) is None  # slower than evade_rate
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, np.array([[-2.0, 0.0]]), np.array([0.3]), cfg) is None  # far
+    # yielding: a point that comes no faster than the robot closes on it (+ evade_yield) is not evaded; the
+    # robot is the one closing, and its safety cap stops it
+    assert evasive_command(0.0, 0.0, 0.0, 0.3, ahead, np.array([0.3]), cfg) is None
+    assert evasive_command(0.0, 0.0, 0.0, 0.3, behind, np.array([0.3]), cfg) is not None  # driving away: no help
+    # hysteresis: at an edge distance of 0.40 m only a running evasion (radius 0.35 + 0.10) goes on
+    mid = np.array([[-0.65, 0.0]])
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, mid, np.array([0.3]), cfg) is None
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, mid, np.array([0.3]), cfg, radius=0.45) is not None
+    # optional cone: with evade_bearing = 60° a threat ahead is left to the safety cap
+    cone = PlannerConfig(evade_bearing=math.radians(60.0))
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cone) is None
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.3]), cone) is not None
+    # reversing is capped by the corridor behind like driving forwards by the one ahead
+    assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[-0.3, 0.0]]), cfg) == 0.0
+    assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[0.3, 0.0]]), cfg) == -0.25
+
+
+def test_evasion_direction_from_the_threats_velocity() -> None:
+    cfg = PlannerConfig()
+    # straight to the left, coming at the robot's front-left: square to the heading, so without velocities the
+    # robot keeps its current direction (forwards), into the mover's path; with them it backs out of the way
+    left = np.array([[0.0, 0.5]])
+    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, left, np.array([0.3]), cfg) or (math.nan,) * 3
+    assert v > 0.0
+    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, left, np.array([0.3]), cfg,
+                              velocity=np.array([[0.1, -0.3]])) or (math.nan,) * 3
+    assert v == -cfg.v_reverse
+    # coming from straight behind along the robot's path: running ahead of it keeps the larger clearance
+    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, np.array([[-0.5, 0.0]]), np.array([0.3]), cfg,
+                              velocity=np.array([[0.3, 0.0]])) or (math.nan,) * 3
+    assert v == cfg.v_max
+
+
+def test_safety_cap_brakes_earlier_for_an_approaching_point() -> None:
+    cfg = PlannerConfig()
+    ahead = np.array([[1.0, 0.0]])
+    static = safe_speed(0.4, 0.0, 0.0, 0.0, ahead, cfg)
+    coming = safe_speed(0.4, 0.0, 0.0, 0.0, ahead, cfg, np.array([0.3]))
+    assert coming < static
+    # moved by 0.3 · (0.1 + 0.4 / 0.3) = 0.43 m: the cap of a static point at 0.57 m
+    assert coming == pytest.approx(safe_speed(0.4, 0.0, 0.0, 0.0, np.array([[0.57, 0.0]]), cfg))
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, ahead, cfg, np.array([0.0])) == static
+
+
+def test_planner_evades_a_point_coming_from_behind_and_holds_the_evasion() -> None:
+    cfg = PlannerConfig()
+    planner = Dcf2Planner((3.0, 0.0), cfg, np.random.default_rng(0))
+    out = planner.step(0.0, 0.0, 0.0, 0.0, np.array([[-0.6, 0.0]]), np.array([0.3]))
+    assert out.evading and out.v > 0.0
+    # the threat is no longer seen: the evasion is held for evade_hold s, then the field takes over
+    held = [planner.step(0.0, 0.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros(0)).evading for _ in range(30)]
+    n_held = round(cfg.evade_hold / cfg.cycle) - 1
+    assert all(held[:n_held]) and not any(held[n_held + 1:])
+
+
+def test_two_robots_meeting_head_on_at_equal_speed_do_not_evade() -> None:
+    # each sees the other approach at its own speed: neither is faster, neither evades (both stop)
+    planner = Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0))
+    out = planner.step(0.0, 0.0, 0.0, 0.3, np.array([[0.55, 0.0]]), np.array([0.3]))
+    assert not out.evading and out.v >= 0.0
+
+
+def test_sweep_points_repeats_an_approaching_point_along_its_velocity() -> None:
+    pts = np.array([[1.0, -1.0], [2.0, 0.0]])
+    out, rate, vel = sweep_points(0.0, 0.0, pts, np.array([0.3, 0.0]), np.array([[0.0, 0.4], [0.1, 0.0]]), 1.0,
+                                  0.25, 0.6)
+    np.testing.assert_allclose(out, [[1.0, -1.0], [2.0, 0.0], [1.0, -0.8], [1.0, -0.6]])
+    np.testing.assert_allclose(rate, [0.3, 0.0, 0.3, 0.3])
+    np.testing.assert_allclose(vel, [[0.0, 0.4], [0.0, 0.0], [0.0, 0.4], [0.0, 0.4]])  # static: no velocity
+    # speed capped; a copy inside the robot's disc is dropped
+    out, _, _ = sweep_points(0.0, 0.0, np.array([[0.0, -1.0]]), np.array([0.3]), np.array([[0.0, 2.0]]), 1.0,
+                             0.25, 1.0)
+    np.testing.assert_allclose(out, [[0.0, -1.0], [0.0, -0.5]])
+
+
+def test_points_and_motion_gives_the_velocity_of_a_mover() -> None:
+    mem = ObstacleMemory()
+    mem.add_rays(0.0, np.array([[0.0, 0.0]]), np.array([[3.0, 0.0]]))
+    mem.add(0.0, np.array([[1.2, -0.3]]))
+    mem.add(0.3, np.array([[1.2, 0.0]]))  # on the old free ray: came in, 0.3 m in 0.3 s along +y
+    pts, approach, vel = mem.points_and_motion(0.3, 0.0, 0.0)
+    i = pts.tolist().index([1.2, 0.0])
+    assert approach[i] > 0.0
+    np.testing.assert_allclose(vel[i], [0.0, 1.0])
+    np.testing.assert_allclose(np.delete(vel, i, axis=0), 0.0)
 
 
 def test_obstacle_memory_capacity_ring() -> None:
@@ -321,3 +474,16 @@ def test_moving_circle_crossing_the_path() -> None:
     shapes: list[Shape] = [Circle(1.9, 0.4, 0.25, -0.1, 0.15)]
     run = simulate(Dcf2Planner(GOAL, PlannerConfig(), np.random.default_rng(2)), shapes, t_max=35.0)
     assert run.reached and run.min_clearance > 0.0
+
+
+def test_heading_smoothing_low_passes_the_force_direction() -> None:
+    raw = Dcf2Planner((3.0, 0.0), PlannerConfig(heading_tau=0.0), np.random.default_rng(0))
+    smooth = Dcf2Planner((3.0, 0.0), PlannerConfig(heading_tau=0.2), np.random.default_rng(0))
+    free = np.zeros((0, 2))
+    for p in (raw, smooth):
+        assert p.step(0.0, 0.0, 0.0, 0.2, free).w == pytest.approx(0.0)  # straight at the goal: ψ = 0
+    # a point appears ahead-left: the field turns right at once, the smoothed direction only by a fraction
+    pts = np.array([[0.45, 0.12]])
+    w_raw = raw.step(0.0, 0.0, 0.0, 0.2, pts).w
+    w_smooth = smooth.step(0.0, 0.0, 0.0, 0.2, pts).w
+    assert w_raw < 0.0 and w_raw < w_smooth < 0.0

@@ -72,10 +72,10 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
 
 # The scenarios that were not 5/5 on the measurement of scenarios/README.md, with the measured rate.
 FLAKY = {
-    "paper-fig2b": "4/5",
-    "paper-fig3b": "1/5",
-    "paper-fig5": "4/5",
-    "paper-fig6": "4/5",
+    "paper-fig2b": "4/5 (one contact with the mover)",
+    "paper-fig4b": "4/5 (one time-out, no contact)",
+    "paper-fig5": "5/5 and 4/5 in two harness runs (a mover the robot closes on at its own speed)",
+    "paper-fig6": "4/5 (one time-out, no contact)",
 }
 
 
@@ -111,13 +111,12 @@ def test_there_are_eight_paper_scenarios() -> None:
                      "paper-fig5", "paper-fig6"]
 
 
-# Not 5/5 on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the measured rate. The
-# failures are a contact with a mover that comes at the robot from the side or from behind, the robot having
-# stopped on the mover's track (the planner reacts to where sonar points are, not to their motion).
+# Not 5/5 on the measurement (scenarios/README.md, "Which succeed", planner v5): non-strict xfail with the
+# measured rate and the kind of failure.
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason=f"{FLAKY[n]} on the harness, seeds 0-4 at --speed 3 (scenarios/README.md): a mover from the side",
+    reason=f"{FLAKY[n]} on the harness, seeds 0-4 at --speed 3 (scenarios/README.md)",
     strict=False)) if n in FLAKY else n for n in PAPER])
 def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
     r = runs[name]
