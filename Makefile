@@ -24,7 +24,7 @@ test: lint
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --speed 10
+	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --speed 5
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
