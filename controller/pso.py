@@ -21,7 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, field_control, field_force, obstacle_geometry
+from controller.field import (
+    FieldSettings,
+    direction_floor,
+    escape_force,
+    field_control,
+    field_force,
+    obstacle_geometry,
+)
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -151,15 +158,51 @@ def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) ->
     return out
 
 
+class _Buffers:
+    """Work arrays of ``CycleFitness`` for one swarm size P, laid out (point, particle) so that per-particle
+    rows broadcast without reshaping; allocated on the first call with that P."""
+
+    __slots__ = (
+        "ae", "ce", "d_pm", "dd", "er", "ext", "f", "gain", "half", "lim", "mask", "msk", "num", "p", "pt", "r_pm",
+        "sh", "snh", "vt", "w", "z", "zd", "zm",
+    )
+
+    def __init__(self, p: int, m: int, k: int) -> None:
+        self.p = p
+        self.pt = np.empty((5, p))
+        self.er, self.num, self.vt, self.w = (np.empty(p) for _ in range(4))
+        self.ae, self.ce, self.lim, self.half, self.sh, self.snh, self.gain = (np.empty(p) for _ in range(7))
+        self.msk = np.empty(p, dtype=bool)
+        self.r_pm = np.empty((m, p))
+        self.d_pm = np.empty((m, p))
+        self.mask = np.empty((m, p), dtype=bool)
+        self.ext = np.empty((m + 2, p))  # rows: |F_rep,j| (m), Q, max_j |F_rep,j|; U_T @ ext[:m+1] is F_total
+        self.f = np.empty((2, p))
+        self.z = np.empty(p, dtype=np.complex128)
+        self.zm = np.empty(p, dtype=np.complex128)
+        self.zd = np.empty((k, p), dtype=np.complex128)
+        self.dd = np.empty((k, p))
+
+
 class CycleFitness:
     """The fitness of eq. 18 for one control cycle: the robot state and obstacle points are fixed.
 
     ``controls(X)`` gives the field's (v, ω, max |F_rep|) for parameter vectors X (P, 5); calling the object
     gives the fitness (P,).
+
+    Calling the object is the hot path of the swarm (one call per iteration), so it is a fused version of
+    ``controls`` + ``predict_position`` + eqs. 16-18: everything that does not depend on the particle is done
+    once here (the m-nearest selection, the floor of eq. 13, the attraction's direction), the work arrays are
+    reused, and the geometry is expressed in the robot's frame (x ahead, y to the left). In that frame
+    ``∠F_total − θ_t`` is ``atan2`` of the rotated force directly (no wrap), and the predicted displacement,
+    the goal and the nearest points are complex numbers, so eq. 4's sum, eq. 16 and eq. 17 are a few complex
+    operations. The results equal the plain composition of the field's functions up to rounding (≤ 1e-15;
+    tests/test_pso.py compares them).
     """
 
     __slots__ = (
-        "_geometry", "_goal", "_nearest", "_phi1", "_phi2", "_settings", "_state", "_steps", "escape_side",
+        "_buf", "_cos_col", "_dfloor", "_dj_col", "_geometry", "_goal", "_goal_r", "_heading", "_nearest",
+        "_nearest_r", "_origin", "_phi1", "_phi2", "_settings", "_speed", "_state", "_steps", "_u_t", "escape_side",
     )
 
     def __init__(
@@ -184,13 +227,38 @@ class CycleFitness:
         self._settings = settings
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
-        self._geometry = obstacle_geometry(x, y, theta_t, points, settings.r_r)
+        self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
         n = points.shape[0]
         if n > m_nearest:
-            idx = np.argpartition(self._geometry.centre, m_nearest - 1)[:m_nearest]
+            idx = np.argpartition(g.centre, m_nearest - 1)[:m_nearest]
             self._nearest: FloatArray = points[idx]
         else:
             self._nearest = points
+        # per-cycle, particle-independent parts of the fused evaluation (robot frame: rotate by −θ_t)
+        s = settings
+        c, sn = math.cos(theta_t), math.sin(theta_t)
+        self._speed = max(abs(v_r), s.v_floor)
+        self._dfloor: FloatArray | float | None = None
+        if s.d_max_floor_side != s.d_max_floor:
+            self._dfloor = direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)[:, None]
+        elif s.d_max_floor > 0.0:
+            self._dfloor = s.d_max_floor
+        dx, dy = goal[0] - x, goal[1] - y
+        dist = math.hypot(dx, dy)
+        ax, ay = (dx / dist, dy / dist) if dist > 0.0 else (0.0, 0.0)
+        u_t = np.empty((2, n + 1))  # eq. 10's units and the attraction's direction, rotated by −θ_t
+        u_t[0, :n] = g.units[:, 0] * c + g.units[:, 1] * sn
+        u_t[1, :n] = g.units[:, 1] * c - g.units[:, 0] * sn
+        u_t[:, n] = (ax * c + ay * sn + 0.0, ay * c - ax * sn + 0.0)
+        self._u_t = u_t
+        self._cos_col = g.cos_theta[:, None].copy()
+        self._dj_col = g.d_j[:, None].copy()
+        # eq. 4's prediction and eqs. 16-17 stay in the world frame, as complex numbers x + jy
+        self._goal_r = complex(goal[0], goal[1])
+        self._nearest_r = (self._nearest[:, 0] + 1j * self._nearest[:, 1])[:, None]
+        self._origin = complex(x, y)
+        self._heading = complex(c, sn)
+        self._buf: _Buffers | None = None
 
     @property
     def nearest_edge_distance(self) -> float:
@@ -213,11 +281,111 @@ class CycleFitness:
         )
         return f_tot
 
-    def __call__(self, params: FloatArray) -> FloatArray:
+    def reference(self, params: FloatArray) -> FloatArray:
+        """The fitness as the plain composition of ``controls``, ``predict_position`` and eqs. 16-18."""
         x, y, theta_t, _ = self._state
         v, w, _max_rep, _side = self.controls(params)
         xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._steps)
         return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
+
+    def __call__(self, params: FloatArray) -> FloatArray:
+        m = self._geometry.count
+        if m == 0:
+            return self.reference(params)
+        params = np.asarray(params, dtype=np.float64)
+        p = params.shape[0]
+        b = self._buf
+        if b is None or b.p != p:
+            b = self._buf = _Buffers(p, m, self._nearest.shape[0])
+        s = self._settings
+        pt = b.pt
+        np.copyto(pt, params.T)
+        k_r, k_v, k_f, q, k_dmin = pt
+        # eq. 14: E_r = min(v_r / (v_max k_v), e_r_max)
+        er = np.multiply(k_v, s.v_max, out=b.er)
+        np.divide(self._speed, er, out=er)
+        np.minimum(er, s.e_r_max, out=er)
+        num = np.multiply(k_r, er, out=b.num)
+        num *= s.r_r
+        # eq. 13 (with its floor), eq. 12, eq. 11; (M, P)
+        dmax = np.multiply(er, self._cos_col, out=b.r_pm)
+        np.subtract(1.0, dmax, out=dmax)
+        np.divide(num, dmax, out=dmax)
+        if self._dfloor is not None:
+            np.maximum(dmax, self._dfloor, out=dmax)
+        den = np.multiply(k_dmin, dmax, out=b.d_pm)
+        np.subtract(dmax, den, out=den)
+        ratio = np.subtract(dmax, self._dj_col, out=dmax)
+        np.divide(ratio, den, out=ratio)
+        ext = b.ext
+        mag = ext[:m]
+        np.maximum(ratio, 0.0, out=mag)
+        np.multiply(k_f, mag, out=mag)
+        np.putmask(mag, np.greater(ratio, 1.0, out=b.mask), s.f_max)
+        max_rep = np.maximum.reduce(mag, axis=0, out=ext[m + 1])
+        # eq. 5 in the robot frame
+        ext[m] = q
+        f = b.f
+        if self.escape_side is None:
+            np.matmul(self._u_t, ext[: m + 1], out=f)
+        else:
+            u = self._u_t
+            f_tot, _sides = escape_force(np.multiply.outer(q, u[:, m]), (u[:, :m] @ mag).T, self.escape_side)
+            f[:] = f_tot.T
+        fx = f[0]
+        fx += 0.0  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
+        # eq. 6: the heading error and ω (clamped, and braking-aware)
+        err = np.arctan2(f[1], fx, out=b.ae)
+        ae = np.abs(err, out=b.ce)
+        w = np.divide(ae, s.dt, out=b.w)
+        if s.rot_decel is not None:
+            lim = np.multiply(ae, 2.0 * s.rot_decel, out=b.lim)
+            np.sqrt(lim, out=lim)
+            np.minimum(lim, s.w_max, out=lim)
+            np.minimum(w, lim, out=w)
+        else:
+            np.minimum(w, s.w_max, out=w)
+        np.copysign(w, err, out=w)
+        # eq. 7 and the heading slowdown
+        v = np.divide(max_rep, k_f, out=b.vt)
+        v += 1.0
+        np.divide(s.v_max, v, out=v)
+        if s.heading_slowdown:
+            c = np.cos(err, out=b.ce)
+            np.maximum(c, 0.0, out=c)
+            v *= c
+        # eq. 4, n steps: p + v Δt · sin(nα/2)/sin(α/2) · e^{j(θ_t + (n−1)α/2)}, α = ωΔt, p as x + jy
+        v *= s.dt
+        z = b.z
+        n = self._steps
+        if n == 1:
+            np.multiply(v, self._heading, out=z)
+        else:
+            half = np.multiply(w, 0.5, out=b.half)
+            half *= s.dt
+            sh = np.sin(half, out=b.sh)
+            snh = np.multiply(half, float(n), out=b.snh)
+            np.sin(snh, out=snh)
+            gain = b.gain
+            gain.fill(float(n))
+            np.divide(snh, sh, out=gain, where=np.greater_equal(np.abs(sh, out=b.lim), 1e-9, out=b.msk))
+            mid = np.multiply(half, float(n - 1), out=b.lim)
+            mid += self._state[2]
+            np.multiply(mid, 1j, out=z)
+            np.exp(z, out=z)
+            v *= gain
+            z *= v
+        z += self._origin
+        # eqs. 16-18
+        path = np.abs(np.subtract(z, self._goal_r, out=b.zm), out=b.num)
+        path *= self._phi1
+        d = np.abs(np.subtract(z, self._nearest_r, out=b.zd), out=b.dd)
+        np.maximum(d, 1e-3, out=d)
+        np.divide(1.0, d, out=d)
+        dist = np.add.reduce(d, axis=0, out=b.er)
+        dist *= self._phi2
+        out: FloatArray = path + dist
+        return out
 
 
 class ParticleSwarm:
@@ -235,6 +403,10 @@ class ParticleSwarm:
         self._pbest = np.empty((n, 5))
         self._pbest_f = np.empty(n)
         self._r = np.empty((2, n, 5))
+        self._diff = np.empty((2, n, 5))  # pbest − x, gbest − x
+        self._improved = np.empty(n, dtype=bool)
+        self._c12 = np.array([settings.c1, settings.c2])[:, None, None]
+        self._nvmax = -self._vmax
 
     def optimize(self, fitness_fn: Fitness, warm_start: FloatArray | None = None) -> PsoResult:
         """Minimize ``fitness_fn`` (maps (P, 5) to (P,)); ``warm_start`` (5,) is seeded as particle 0."""
@@ -251,23 +423,33 @@ class ParticleSwarm:
         v *= vmax
         pbest[:] = x
         pbest_f.fill(np.inf)
+        improved, diff, c12, nvmax = self._improved, self._diff, self._c12, self._nvmax
+        d_local, d_global = diff
+        last = s.iterations - 1
+        w = s.w
         g = 0
         for it in range(s.iterations):
             f = fitness_fn(x)
-            improved = f < pbest_f
-            pbest[improved] = x[improved]
-            pbest_f[improved] = f[improved]
-            g = int(np.argmin(pbest_f))
-            if it == s.iterations - 1:
+            np.less(f, pbest_f, out=improved)
+            np.copyto(pbest, x, where=improved[:, None])
+            np.copyto(pbest_f, f, where=improved)
+            g = int(pbest_f.argmin())
+            if it == last:
                 break
             rng.random(out=r)
             # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), then clamp and move
-            v *= s.w
-            v += s.c1 * r[0] * (pbest - x)
-            v += s.c2 * r[1] * (pbest[g] - x)
-            np.clip(v, -vmax, vmax, out=v)
+            r *= c12
+            np.subtract(pbest, x, out=d_local)
+            np.subtract(pbest[g], x, out=d_global)
+            r *= diff
+            v *= w
+            v += r[0]
+            v += r[1]
+            np.maximum(v, nvmax, out=v)
+            np.minimum(v, vmax, out=v)
             x += v
-            np.clip(x, lo, hi, out=x)
+            np.maximum(x, lo, out=x)
+            np.minimum(x, hi, out=x)
         return PsoResult(
             best=pbest[g].copy(), fitness=float(pbest_f[g]), evaluations=s.particles * s.iterations
         )

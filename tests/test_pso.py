@@ -76,7 +76,8 @@ def test_pso_minimizes_a_quadratic() -> None:
     target = (lo + hi) / 2
 
     def sphere(x: np.ndarray) -> np.ndarray:
-        return (((x - target) / (hi - lo)) ** 2).sum(axis=1)
+        out: np.ndarray = (((x - target) / (hi - lo)) ** 2).sum(axis=1)
+        return out
 
     swarm = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(particles=20, iterations=40), np.random.default_rng(0))
     res = swarm.optimize(sphere)
@@ -120,3 +121,72 @@ def test_pso_reproducible_with_seed() -> None:
     a = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(), np.random.default_rng(7)).optimize(fit)
     b = ParticleSwarm(DEFAULT_BOUNDS, PsoSettings(), np.random.default_rng(7)).optimize(fit)
     np.testing.assert_array_equal(a.best, b.best)
+
+
+def _reference_optimize(
+    fit: object, settings: PsoSettings, rng: np.random.Generator, warm: np.ndarray | None
+) -> tuple[np.ndarray, float]:
+    """The swarm as first written (np.clip, boolean indexing): the optimized loop must match it exactly."""
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    vmax = settings.v_clamp * (hi - lo)
+    n = settings.particles
+    x = rng.random((n, 5)) * (hi - lo) + lo
+    if warm is not None:
+        x[0] = np.clip(warm, lo, hi)
+    v = (rng.random((n, 5)) - 0.5) * vmax
+    pbest, pbest_f = x.copy(), np.full(n, np.inf)
+    g = 0
+    for it in range(settings.iterations):
+        f = fit(x)  # type: ignore[operator]
+        improved = f < pbest_f
+        pbest[improved] = x[improved]
+        pbest_f[improved] = f[improved]
+        g = int(np.argmin(pbest_f))
+        if it == settings.iterations - 1:
+            break
+        r = rng.random((2, n, 5))
+        v = settings.w * v + settings.c1 * r[0] * (pbest - x) + settings.c2 * r[1] * (pbest[g] - x)
+        v = np.clip(v, -vmax, vmax)
+        x = np.clip(x + v, lo, hi)
+    return pbest[g], float(pbest_f[g])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fused_fitness_matches_the_plain_composition(seed: int) -> None:
+    # CycleFitness.__call__ is a fused, buffer-reusing version of controls + predict_position + eqs. 16-18
+    rng = np.random.default_rng(seed)
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    for case in range(24):
+        m = int(rng.integers(0, 20)) if case else 0
+        ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.3, 3.0, m)
+        pts = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1).reshape(-1, 2) + 0.5
+        side = (None, 0.0, 1.0, -1.0)[case % 4]
+        settings_ = (FieldSettings(), FieldSettings(d_max_floor_side=0.6, rot_decel=None, heading_slowdown=False),
+                     FieldSettings(d_max_floor=0.0, d_max_floor_side=0.0))[case % 3]
+        goal = (0.5, 0.5) if case == 5 else (float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)))
+        fit = CycleFitness(0.5, 0.5, float(rng.uniform(-4, 4)), float(rng.uniform(-0.4, 0.4)), goal, pts,
+                           settings_, m_nearest=int(rng.integers(1, 8)), horizon_steps=(1, 20, 5)[case % 3],
+                           escape_side=side)
+        for p in (1, 16, 7):
+            x = rng.uniform(lo, hi, (p, 5))
+            np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_swarm_matches_the_reference_loop(seed: int) -> None:
+    # same random numbers in the same order, same updates: identical results on a fitness without ties
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    target = lo + (hi - lo) * np.random.default_rng(seed).random(5)
+
+    def sphere(x: np.ndarray) -> np.ndarray:
+        out: np.ndarray = (((x - target) / (hi - lo)) ** 2).sum(axis=1)
+        return out
+
+    s = PsoSettings(particles=5 + 4 * seed, iterations=3 + 2 * seed)
+    warm = None if seed % 2 else (lo + hi) / 2
+    rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
+    best, best_f = _reference_optimize(sphere, s, rng_a, warm)
+    res = ParticleSwarm(DEFAULT_BOUNDS, s, rng_b).optimize(sphere, warm)
+    np.testing.assert_array_equal(res.best, best)
+    assert res.fitness == best_f
+    assert rng_a.random() == rng_b.random()
