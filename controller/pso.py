@@ -48,6 +48,12 @@ Fitness = Callable[[FloatArray], FloatArray]
 
 PARAM_NAMES: tuple[str, ...] = ("k_r", "k_v", "k_f", "Q", "k_dmin")
 
+_absolute, _add, _arctan2, _copysign, _cos = np.absolute, np.add, np.arctan2, np.copysign, np.cos
+_divide, _exp, _greater, _matmul, _maximum = np.divide, np.exp, np.greater, np.matmul, np.maximum
+_less, _minimum, _multiply, _not_equal = np.less, np.minimum, np.multiply, np.not_equal
+_sin, _sqrt, _subtract = np.sin, np.sqrt, np.subtract
+_max_reduce, _add_reduce, _putmask, _np_copyto = np.maximum.reduce, np.add.reduce, np.putmask, np.copyto
+
 
 @dataclass(frozen=True, slots=True)
 class PsoBounds:
@@ -163,25 +169,32 @@ class _Buffers:
     rows broadcast without reshaping; allocated on the first call with that P."""
 
     __slots__ = (
-        "ae", "ce", "d_pm", "dd", "er", "ext", "f", "gain", "half", "lim", "mask", "msk", "num", "p", "pt", "r_pm",
-        "sh", "snh", "vt", "w", "z", "zd", "zm",
+        "a", "ae", "bb", "coef", "d", "dist", "dk", "er", "err", "f", "fx", "fy", "gain", "half", "hs", "lim", "mag",
+        "mask", "mr", "msk", "num", "omk", "p", "path", "pt", "rows", "sh", "snh", "v", "w", "work", "z", "zd", "zm",
     )
 
     def __init__(self, p: int, m: int, k: int) -> None:
         self.p = p
-        self.pt = np.empty((5, p))
-        self.er, self.num, self.vt, self.w = (np.empty(p) for _ in range(4))
-        self.ae, self.ce, self.lim, self.half, self.sh, self.snh, self.gain = (np.empty(p) for _ in range(7))
+        # rows 0..m−1: |F_rep,j|; rows m..m+4: X transposed (k_r, k_v, k_f, Q, k_dmin); U_T @ work is F_total
+        self.work = np.empty((m + 5, p))
+        self.mag = self.work[:m]
+        self.pt = self.work[m:]
+        self.rows = tuple(self.pt)
+        self.a, self.ae, self.bb, self.coef, self.dist, self.err, self.gain = (np.empty(p) for _ in range(7))
+        self.lim, self.mr, self.num, self.omk, self.path, self.v, self.w = (np.empty(p) for _ in range(7))
+        self.er = np.empty(p)
+        self.hs = np.empty((2, p))  # α/2 and nα/2, then their sines
+        self.half, self.snh = self.hs[0], self.hs[1]
+        self.sh = np.empty(p)
         self.msk = np.empty(p, dtype=bool)
-        self.r_pm = np.empty((m, p))
-        self.d_pm = np.empty((m, p))
+        self.d = np.empty((m, p))
         self.mask = np.empty((m, p), dtype=bool)
-        self.ext = np.empty((m + 2, p))  # rows: |F_rep,j| (m), Q, max_j |F_rep,j|; U_T @ ext[:m+1] is F_total
         self.f = np.empty((2, p))
+        self.fx, self.fy = self.f[0], self.f[1]
         self.z = np.empty(p, dtype=np.complex128)
         self.zm = np.empty(p, dtype=np.complex128)
         self.zd = np.empty((k, p), dtype=np.complex128)
-        self.dd = np.empty((k, p))
+        self.dk = np.empty((k, p))
 
 
 class CycleFitness:
@@ -193,16 +206,18 @@ class CycleFitness:
     Calling the object is the hot path of the swarm (one call per iteration), so it is a fused version of
     ``controls`` + ``predict_position`` + eqs. 16-18: everything that does not depend on the particle is done
     once here (the m-nearest selection, the floor of eq. 13, the attraction's direction), the work arrays are
-    reused, and the geometry is expressed in the robot's frame (x ahead, y to the left). In that frame
-    ``∠F_total − θ_t`` is ``atan2`` of the rotated force directly (no wrap), and the predicted displacement,
-    the goal and the nearest points are complex numbers, so eq. 4's sum, eq. 16 and eq. 17 are a few complex
-    operations. The results equal the plain composition of the field's functions up to rounding (≤ 1e-15;
-    tests/test_pso.py compares them).
+    reused, eq. 13 is evaluated as 1 / D_max (fewer (M, P) operations), and the force is expressed in the
+    robot's frame (x ahead, y to the left), where ``∠F_total − θ_t`` is ``atan2`` of the force directly (no
+    wrap). The predicted position, the goal and the nearest points are complex numbers x + jy, so eq. 4's sum
+    and eqs. 16-17 are a few complex operations. The results equal the plain composition (``reference``) up to
+    rounding (relative
+    differences of a few 1e-14 at most; tests/test_pso.py compares them).
     """
 
     __slots__ = (
-        "_buf", "_cos_col", "_dfloor", "_dj_col", "_geometry", "_goal", "_goal_r", "_heading", "_nearest",
-        "_nearest_r", "_origin", "_phi1", "_phi2", "_settings", "_speed", "_state", "_steps", "_u_t", "escape_side",
+        "_buf", "_consts", "_cos_col", "_geometry", "_goal", "_goal_c", "_heading", "_inv_floor", "_j_theta",
+        "_nearest", "_nearest_c", "_neg_dj", "_origin", "_phi1", "_phi2", "_settings", "_state", "_steps", "_u_t",
+        "escape_side",
     )
 
     def __init__(
@@ -237,27 +252,33 @@ class CycleFitness:
         # per-cycle, particle-independent parts of the fused evaluation (robot frame: rotate by −θ_t)
         s = settings
         c, sn = math.cos(theta_t), math.sin(theta_t)
-        self._speed = max(abs(v_r), s.v_floor)
-        self._dfloor: FloatArray | float | None = None
-        if s.d_max_floor_side != s.d_max_floor:
-            self._dfloor = direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)[:, None]
-        elif s.d_max_floor > 0.0:
-            self._dfloor = s.d_max_floor
+        self._consts = (
+            max(abs(v_r), s.v_floor), s.v_max, s.e_r_max, s.r_r, s.f_max, s.dt, s.w_max,
+            None if s.rot_decel is None else 2.0 * s.rot_decel, s.v_max * s.dt, 0.5 * s.dt, s.heading_slowdown,
+        )
+        # eq. 13's floor as a ceiling of 1 / D_max
+        self._inv_floor: FloatArray | float | None = None
+        with np.errstate(divide="ignore"):
+            if s.d_max_floor_side != s.d_max_floor:
+                self._inv_floor = 1.0 / direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)[:, None]
+            elif s.d_max_floor > 0.0:
+                self._inv_floor = 1.0 / s.d_max_floor
         dx, dy = goal[0] - x, goal[1] - y
         dist = math.hypot(dx, dy)
         ax, ay = (dx / dist, dy / dist) if dist > 0.0 else (0.0, 0.0)
-        u_t = np.empty((2, n + 1))  # eq. 10's units and the attraction's direction, rotated by −θ_t
+        u_t = np.zeros((2, n + 5))  # eq. 10's units, then the attraction's direction in the Q column
         u_t[0, :n] = g.units[:, 0] * c + g.units[:, 1] * sn
         u_t[1, :n] = g.units[:, 1] * c - g.units[:, 0] * sn
-        u_t[:, n] = (ax * c + ay * sn + 0.0, ay * c - ax * sn + 0.0)
+        u_t[:, n + 3] = (ax * c + ay * sn + 0.0, ay * c - ax * sn + 0.0)
         self._u_t = u_t
         self._cos_col = g.cos_theta[:, None].copy()
-        self._dj_col = g.d_j[:, None].copy()
+        self._neg_dj = -g.d_j[:, None]
         # eq. 4's prediction and eqs. 16-17 stay in the world frame, as complex numbers x + jy
-        self._goal_r = complex(goal[0], goal[1])
-        self._nearest_r = (self._nearest[:, 0] + 1j * self._nearest[:, 1])[:, None]
+        self._goal_c = complex(goal[0], goal[1])
+        self._nearest_c = (self._nearest[:, 0] + 1j * self._nearest[:, 1])[:, None]
         self._origin = complex(x, y)
         self._heading = complex(c, sn)
+        self._j_theta = 1j * theta_t
         self._buf: _Buffers | None = None
 
     @property
@@ -289,6 +310,8 @@ class CycleFitness:
         return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
+        # ufuncs with a positional out (cheaper than out= or in-place operators at these sizes); np.minimum and
+        # np.maximum take out= (a positional out is deprecated there and warns)
         m = self._geometry.count
         if m == 0:
             return self.reference(params)
@@ -297,94 +320,89 @@ class CycleFitness:
         b = self._buf
         if b is None or b.p != p:
             b = self._buf = _Buffers(p, m, self._nearest.shape[0])
-        s = self._settings
-        pt = b.pt
-        np.copyto(pt, params.T)
-        k_r, k_v, k_f, q, k_dmin = pt
+        speed, v_max, e_r_max, r_r, f_max, dt, w_max, k_rot, v_max_dt, half_dt, slowdown = self._consts
+        _np_copyto(b.pt, params.T)
+        k_r, k_v, k_f, _q, k_dmin = b.rows
         # eq. 14: E_r = min(v_r / (v_max k_v), e_r_max)
-        er = np.multiply(k_v, s.v_max, out=b.er)
-        np.divide(self._speed, er, out=er)
-        np.minimum(er, s.e_r_max, out=er)
-        num = np.multiply(k_r, er, out=b.num)
-        num *= s.r_r
-        # eq. 13 (with its floor), eq. 12, eq. 11; (M, P)
-        dmax = np.multiply(er, self._cos_col, out=b.r_pm)
-        np.subtract(1.0, dmax, out=dmax)
-        np.divide(num, dmax, out=dmax)
-        if self._dfloor is not None:
-            np.maximum(dmax, self._dfloor, out=dmax)
-        den = np.multiply(k_dmin, dmax, out=b.d_pm)
-        np.subtract(dmax, den, out=den)
-        ratio = np.subtract(dmax, self._dj_col, out=dmax)
-        np.divide(ratio, den, out=ratio)
-        ext = b.ext
-        mag = ext[:m]
-        np.maximum(ratio, 0.0, out=mag)
-        np.multiply(k_f, mag, out=mag)
-        np.putmask(mag, np.greater(ratio, 1.0, out=b.mask), s.f_max)
-        max_rep = np.maximum.reduce(mag, axis=0, out=ext[m + 1])
-        # eq. 5 in the robot frame
-        ext[m] = q
-        f = b.f
+        er = _multiply(k_v, v_max, b.er)
+        _divide(speed, er, er)
+        _minimum(er, e_r_max, out=er)
+        # eq. 13 as 1 / D_max = 1/num − (E_r/num) cos θ, num = k_r E_r R_r; its floor caps 1 / D_max
+        num = _multiply(k_r, er, b.num)
+        _multiply(num, r_r, num)
+        a = _divide(1.0, num, b.a)
+        bb = _multiply(er, a, b.bb)
+        inv = _multiply(self._cos_col, bb, b.d)  # (M, P)
+        _subtract(a, inv, inv)
+        if self._inv_floor is not None:
+            _minimum(inv, self._inv_floor, out=inv)
+        # eqs. 11-12: t = (D_max − D_j) / D_max = ratio · (1 − k_dmin);
+        # |F_rep| = k_f · max(ratio, 0), F_max where ratio > 1 (t > 1 − k_dmin)
+        t = _multiply(self._neg_dj, inv, inv)
+        _add(t, 1.0, t)
+        omk = _subtract(1.0, k_dmin, b.omk)
+        coef = _divide(k_f, omk, b.coef)
+        mag = b.mag
+        _maximum(t, 0.0, out=mag)
+        _multiply(mag, coef, mag)
+        _putmask(mag, _greater(t, omk, b.mask), f_max)
+        max_rep = _max_reduce(mag, axis=0, out=b.mr)
+        # eq. 5 in the robot frame: one product gives Σ_j |F_rep,j| u_j + Q · goal direction
+        f, fx, fy = b.f, b.fx, b.fy
         if self.escape_side is None:
-            np.matmul(self._u_t, ext[: m + 1], out=f)
+            _matmul(self._u_t, b.work, f)
         else:
             u = self._u_t
-            f_tot, _sides = escape_force(np.multiply.outer(q, u[:, m]), (u[:, :m] @ mag).T, self.escape_side)
-            f[:] = f_tot.T
-        fx = f[0]
-        fx += 0.0  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
-        # eq. 6: the heading error and ω (clamped, and braking-aware)
-        err = np.arctan2(f[1], fx, out=b.ae)
-        ae = np.abs(err, out=b.ce)
-        w = np.divide(ae, s.dt, out=b.w)
-        if s.rot_decel is not None:
-            lim = np.multiply(ae, 2.0 * s.rot_decel, out=b.lim)
-            np.sqrt(lim, out=lim)
-            np.minimum(lim, s.w_max, out=lim)
-            np.minimum(w, lim, out=w)
+            f_tot, _sides = escape_force(np.multiply.outer(_q, u[:, m + 3]), (u[:, :m] @ mag).T, self.escape_side)
+            _np_copyto(f, f_tot.T)
+        _add(fx, 0.0, fx)  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
+        # eq. 6: the heading error and ω = sign(err) · min(|err| / Δt, w_max, sqrt(2 α |err|))
+        err = _arctan2(fy, fx, b.err)
+        ae = _absolute(err, b.ae)
+        w = _divide(ae, dt, b.w)
+        if k_rot is not None:
+            lim = _multiply(ae, k_rot, b.lim)
+            _sqrt(lim, lim)
+            _minimum(lim, w_max, out=lim)
+            _minimum(w, lim, out=w)
         else:
-            np.minimum(w, s.w_max, out=w)
-        np.copysign(w, err, out=w)
-        # eq. 7 and the heading slowdown
-        v = np.divide(max_rep, k_f, out=b.vt)
-        v += 1.0
-        np.divide(s.v_max, v, out=v)
-        if s.heading_slowdown:
-            c = np.cos(err, out=b.ce)
-            np.maximum(c, 0.0, out=c)
-            v *= c
+            _minimum(w, w_max, out=w)
+        _copysign(w, err, w)
+        # eq. 7 and the heading slowdown, times Δt: the step of eq. 4
+        v = _divide(max_rep, k_f, b.v)
+        _add(v, 1.0, v)
+        _divide(v_max_dt, v, v)
+        if slowdown:
+            cos_err = _cos(err, b.lim)
+            _maximum(cos_err, 0.0, out=cos_err)
+            _multiply(v, cos_err, v)
         # eq. 4, n steps: p + v Δt · sin(nα/2)/sin(α/2) · e^{j(θ_t + (n−1)α/2)}, α = ωΔt, p as x + jy
-        v *= s.dt
         z = b.z
         n = self._steps
         if n == 1:
-            np.multiply(v, self._heading, out=z)
+            _multiply(v, self._heading, z)
         else:
-            half = np.multiply(w, 0.5, out=b.half)
-            half *= s.dt
-            sh = np.sin(half, out=b.sh)
-            snh = np.multiply(half, float(n), out=b.snh)
-            np.sin(snh, out=snh)
+            half = _multiply(w, half_dt, b.half)
+            _multiply(half, float(n), b.snh)
+            hs = _sin(b.hs, b.hs)  # sin(α/2), sin(nα/2)
             gain = b.gain
             gain.fill(float(n))
-            np.divide(snh, sh, out=gain, where=np.greater_equal(np.abs(sh, out=b.lim), 1e-9, out=b.msk))
-            mid = np.multiply(half, float(n - 1), out=b.lim)
-            mid += self._state[2]
-            np.multiply(mid, 1j, out=z)
-            np.exp(z, out=z)
-            v *= gain
-            z *= v
-        z += self._origin
+            _divide(hs[1], hs[0], gain, where=_not_equal(hs[0], 0.0, b.msk))
+            # the half-angle is overwritten by its sine: recompute (n − 1)α/2 from ω
+            _multiply(w, half_dt * (n - 1), b.sh)
+            _multiply(b.sh, 1j, z)
+            _add(z, self._j_theta, z)
+            _exp(z, z)
+            _multiply(v, gain, v)
+            _multiply(z, v, z)
+        _add(z, self._origin, z)
         # eqs. 16-18
-        path = np.abs(np.subtract(z, self._goal_r, out=b.zm), out=b.num)
-        path *= self._phi1
-        d = np.abs(np.subtract(z, self._nearest_r, out=b.zd), out=b.dd)
-        np.maximum(d, 1e-3, out=d)
-        np.divide(1.0, d, out=d)
-        dist = np.add.reduce(d, axis=0, out=b.er)
-        dist *= self._phi2
-        out: FloatArray = path + dist
+        path = _absolute(_subtract(z, self._goal_c, b.zm), b.path)
+        _multiply(path, self._phi1, path)
+        d = _absolute(_subtract(z, self._nearest_c, b.zd), b.dk)
+        _maximum(d, 1e-3, out=d)
+        _divide(self._phi2, d, d)
+        out: FloatArray = _add(path, _add_reduce(d, axis=0, out=b.dist))
         return out
 
 
@@ -405,8 +423,14 @@ class ParticleSwarm:
         self._r = np.empty((2, n, 5))
         self._diff = np.empty((2, n, 5))  # pbest − x, gbest − x
         self._improved = np.empty(n, dtype=bool)
-        self._c12 = np.array([settings.c1, settings.c2])[:, None, None]
-        self._nvmax = -self._vmax
+        self._improved_col = self._improved[:, None]
+        self._c12 = np.empty((2, n, 5))
+        self._c12[0], self._c12[1] = settings.c1, settings.c2
+        self._w = np.full((n, 5), settings.w)
+        self._vmax_full = np.broadcast_to(self._vmax, (n, 5)).copy()
+        self._nvmax = -self._vmax_full
+        self._lo_full = np.broadcast_to(self._lo, (n, 5)).copy()
+        self._hi_full = np.broadcast_to(self._hi, (n, 5)).copy()
 
     def optimize(self, fitness_fn: Fitness, warm_start: FloatArray | None = None) -> PsoResult:
         """Minimize ``fitness_fn`` (maps (P, 5) to (P,)); ``warm_start`` (5,) is seeded as particle 0."""
@@ -423,33 +447,37 @@ class ParticleSwarm:
         v *= vmax
         pbest[:] = x
         pbest_f.fill(np.inf)
-        improved, diff, c12, nvmax = self._improved, self._diff, self._c12, self._nvmax
+        improved, improved_col, diff, c12, w, nvmax = (
+            self._improved, self._improved_col, self._diff, self._c12, self._w, self._nvmax
+        )
+        vmax_full, lo_full, hi_full = self._vmax_full, self._lo_full, self._hi_full
         d_local, d_global = diff
+        r_local, r_global = r
         last = s.iterations - 1
-        w = s.w
         g = 0
         for it in range(s.iterations):
             f = fitness_fn(x)
-            np.less(f, pbest_f, out=improved)
-            np.copyto(pbest, x, where=improved[:, None])
-            np.copyto(pbest_f, f, where=improved)
+            _less(f, pbest_f, improved)
+            _np_copyto(pbest, x, where=improved_col)
+            _np_copyto(pbest_f, f, where=improved)
             g = int(pbest_f.argmin())
             if it == last:
                 break
             rng.random(out=r)
-            # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), then clamp and move
-            r *= c12
-            np.subtract(pbest, x, out=d_local)
-            np.subtract(pbest[g], x, out=d_global)
-            r *= diff
-            v *= w
-            v += r[0]
-            v += r[1]
-            np.maximum(v, nvmax, out=v)
-            np.minimum(v, vmax, out=v)
-            x += v
-            np.maximum(x, lo, out=x)
-            np.minimum(x, hi, out=x)
+            # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x), then clamp and move (the same operations in the
+            # same order as the plain expression; constants pre-broadcast to full shape)
+            _multiply(r, c12, r)
+            _subtract(pbest, x, d_local)
+            _subtract(pbest[g], x, d_global)
+            _multiply(r, diff, r)
+            _multiply(v, w, v)
+            _add(v, r_local, v)
+            _add(v, r_global, v)
+            _maximum(v, nvmax, out=v)
+            _minimum(v, vmax_full, out=v)
+            _add(x, v, x)
+            _maximum(x, lo_full, out=x)
+            _minimum(x, hi_full, out=x)
         return PsoResult(
             best=pbest[g].copy(), fitness=float(pbest_f[g]), evaluations=s.particles * s.iterations
         )
