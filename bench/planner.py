@@ -74,16 +74,22 @@ def _fitness(config: PlannerConfig) -> CycleFitness:
     )
 
 
-def _ours(config: PlannerConfig, particles: int, iters: int, reps: int) -> float:
+def _ours(config: PlannerConfig, particles: int, iters: int, reps: int, repeats: int = 7) -> float:
+    """Seconds per ``optimize``: the best of ``repeats`` runs of ``reps`` cycles (as ``timeit`` advises: the
+    minimum is the least disturbed by other work on the machine)."""
     fit = _fitness(config)
     swarm = ParticleSwarm(config.bounds, PsoSettings(particles=particles, iterations=iters), np.random.default_rng(2))
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        swarm.optimize(fit, None)
-    return (time.perf_counter() - t0) / reps
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            swarm.optimize(fit, None)
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
 
 
-def _pyswarms(config: PlannerConfig, particles: int, iters: int, reps: int) -> float | None:
+def _pyswarms(config: PlannerConfig, particles: int, iters: int, reps: int, repeats: int = 7) -> float | None:
+    """Seconds per pyswarms ``GlobalBestPSO`` run on the same fitness object, measured as ``_ours``."""
     try:
         import logging
 
@@ -95,11 +101,14 @@ def _pyswarms(config: PlannerConfig, particles: int, iters: int, reps: int) -> f
     fit = _fitness(config)
     lo, hi = config.bounds.arrays()
     opts = {"w": config.pso.w, "c1": config.pso.c1, "c2": config.pso.c2}
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        opt = pyswarms.single.GlobalBestPSO(n_particles=particles, dimensions=5, options=opts, bounds=(lo, hi))
-        opt.optimize(fit, iters=iters, verbose=False)
-    return (time.perf_counter() - t0) / reps
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            opt = pyswarms.single.GlobalBestPSO(n_particles=particles, dimensions=5, options=opts, bounds=(lo, hi))
+            opt.optimize(fit, iters=iters, verbose=False)
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
 
 
 def main() -> int:
@@ -119,8 +128,8 @@ def main() -> int:
             cfg = PlannerConfig(pso=PsoSettings(particles=particles, iterations=iters))
             sweep.append({"particles": particles, "iterations": iters, **_pct(_cycle_times(cfg, 500))})
     p, it = config.pso.particles, config.pso.iterations
-    ours = _ours(config, p, it, 300)
-    ref = _pyswarms(config, p, it, 30)
+    ours = _ours(config, p, it, 100)
+    ref = _pyswarms(config, p, it, 10)
     result: dict[str, Any] = {
         "benchmark": "planner",
         "cpu": pinned,
