@@ -50,6 +50,14 @@ PARAM_NAMES: tuple[str, ...] = ("k_r", "k_v", "k_f", "Q", "k_dmin")
 
 _absolute, _add, _arctan2, _copysign, _cos = np.absolute, np.add, np.arctan2, np.copysign, np.cos
 _divide, _exp, _greater, _matmul, _maximum = np.divide, np.exp, np.greater, np.matmul, np.maximum
+
+
+def _c(value: float) -> FloatArray:
+    """A 0-d array: cheaper than a Python float as a ufunc operand."""
+    return np.array(value, dtype=np.float64)
+
+
+_ONE, _ZERO, _EPS = _c(1.0), _c(0.0), _c(1e-3)
 _less, _minimum, _multiply, _not_equal = np.less, np.minimum, np.multiply, np.not_equal
 _sin, _sqrt, _subtract = np.sin, np.sqrt, np.subtract
 _max_reduce, _add_reduce, _putmask, _np_copyto = np.maximum.reduce, np.add.reduce, np.putmask, np.copyto
@@ -169,8 +177,9 @@ class _Buffers:
     rows broadcast without reshaping; allocated on the first call with that P."""
 
     __slots__ = (
-        "a", "ae", "bb", "coef", "d", "dist", "dk", "er", "err", "f", "fx", "fy", "gain", "half", "hs", "lim", "mag",
-        "mask", "mr", "msk", "num", "omk", "p", "path", "pt", "rows", "sh", "snh", "v", "w", "work", "z", "zd", "zm",
+        "a", "ae", "bb", "coef", "d", "dist", "dk", "er", "err", "f", "fx", "fy", "gain", "half", "hs", "jmid", "lim",
+        "mag", "mask", "mid", "mr", "msk", "num", "omk", "p", "path", "pt", "rows", "sh", "snh", "v", "w", "work",
+        "z", "zd", "zm",
     )
 
     def __init__(self, p: int, m: int, k: int) -> None:
@@ -195,6 +204,8 @@ class _Buffers:
         self.zm = np.empty(p, dtype=np.complex128)
         self.zd = np.empty((k, p), dtype=np.complex128)
         self.dk = np.empty((k, p))
+        self.jmid = np.zeros(p, dtype=np.complex128)
+        self.mid = self.jmid.imag
 
 
 class CycleFitness:
@@ -215,9 +226,8 @@ class CycleFitness:
     """
 
     __slots__ = (
-        "_buf", "_consts", "_cos_col", "_geometry", "_goal", "_goal_c", "_heading", "_inv_floor", "_j_theta",
-        "_nearest", "_nearest_c", "_neg_dj", "_origin", "_phi1", "_phi2", "_settings", "_state", "_steps", "_u_t",
-        "escape_side",
+        "_buf", "_consts", "_cos_col", "_geometry", "_goal", "_goal_c", "_heading", "_inv_floor", "_nearest",
+        "_nearest_c", "_neg_dj", "_phi1", "_phi2", "_settings", "_state", "_steps", "_u_t", "escape_side",
     )
 
     def __init__(
@@ -252,9 +262,12 @@ class CycleFitness:
         # per-cycle, particle-independent parts of the fused evaluation (robot frame: rotate by −θ_t)
         s = settings
         c, sn = math.cos(theta_t), math.sin(theta_t)
+        # scalars as 0-d arrays: a ufunc converts a Python float on every call
+        k_rot = None if s.rot_decel is None else _c(2.0 * s.rot_decel)
         self._consts = (
-            max(abs(v_r), s.v_floor), s.v_max, s.e_r_max, s.r_r, s.f_max, s.dt, s.w_max,
-            None if s.rot_decel is None else 2.0 * s.rot_decel, s.v_max * s.dt, 0.5 * s.dt, s.heading_slowdown,
+            _c(max(abs(v_r), s.v_floor)), _c(s.v_max), _c(s.e_r_max), _c(s.r_r), _c(s.f_max), _c(s.dt), _c(s.w_max),
+            k_rot, _c(s.v_max * s.dt), _c(0.5 * s.dt), _c(0.5 * s.dt * (horizon_steps - 1)), _c(float(horizon_steps)),
+            _c(theta_t), _c(phi1), _c(phi2), s.heading_slowdown,
         )
         # eq. 13's floor as a ceiling of 1 / D_max
         self._inv_floor: FloatArray | float | None = None
@@ -262,7 +275,7 @@ class CycleFitness:
             if s.d_max_floor_side != s.d_max_floor:
                 self._inv_floor = 1.0 / direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)[:, None]
             elif s.d_max_floor > 0.0:
-                self._inv_floor = 1.0 / s.d_max_floor
+                self._inv_floor = _c(1.0 / s.d_max_floor)
         dx, dy = goal[0] - x, goal[1] - y
         dist = math.hypot(dx, dy)
         ax, ay = (dx / dist, dy / dist) if dist > 0.0 else (0.0, 0.0)
@@ -274,11 +287,10 @@ class CycleFitness:
         self._cos_col = g.cos_theta[:, None].copy()
         self._neg_dj = -g.d_j[:, None]
         # eq. 4's prediction and eqs. 16-17 stay in the world frame, as complex numbers x + jy
-        self._goal_c = complex(goal[0], goal[1])
-        self._nearest_c = (self._nearest[:, 0] + 1j * self._nearest[:, 1])[:, None]
-        self._origin = complex(x, y)
-        self._heading = complex(c, sn)
-        self._j_theta = 1j * theta_t
+        # relative to the robot's position p: the prediction gives p' − p
+        self._goal_c = np.array(complex(goal[0] - x, goal[1] - y))
+        self._nearest_c = ((self._nearest[:, 0] - x) + 1j * (self._nearest[:, 1] - y))[:, None]
+        self._heading = np.array(complex(c, sn))
         self._buf: _Buffers | None = None
 
     @property
@@ -320,7 +332,10 @@ class CycleFitness:
         b = self._buf
         if b is None or b.p != p:
             b = self._buf = _Buffers(p, m, self._nearest.shape[0])
-        speed, v_max, e_r_max, r_r, f_max, dt, w_max, k_rot, v_max_dt, half_dt, slowdown = self._consts
+        (
+            speed, v_max, e_r_max, r_r, f_max, dt, w_max, k_rot, v_max_dt, half_dt, mid_dt, n_c, theta, phi1, phi2,
+            slowdown,
+        ) = self._consts
         _np_copyto(b.pt, params.T)
         k_r, k_v, k_f, _q, k_dmin = b.rows
         # eq. 14: E_r = min(v_r / (v_max k_v), e_r_max)
@@ -330,7 +345,7 @@ class CycleFitness:
         # eq. 13 as 1 / D_max = 1/num − (E_r/num) cos θ, num = k_r E_r R_r; its floor caps 1 / D_max
         num = _multiply(k_r, er, b.num)
         _multiply(num, r_r, num)
-        a = _divide(1.0, num, b.a)
+        a = _divide(_ONE, num, b.a)
         bb = _multiply(er, a, b.bb)
         inv = _multiply(self._cos_col, bb, b.d)  # (M, P)
         _subtract(a, inv, inv)
@@ -339,11 +354,11 @@ class CycleFitness:
         # eqs. 11-12: t = (D_max − D_j) / D_max = ratio · (1 − k_dmin);
         # |F_rep| = k_f · max(ratio, 0), F_max where ratio > 1 (t > 1 − k_dmin)
         t = _multiply(self._neg_dj, inv, inv)
-        _add(t, 1.0, t)
-        omk = _subtract(1.0, k_dmin, b.omk)
+        _add(t, _ONE, t)
+        omk = _subtract(_ONE, k_dmin, b.omk)
         coef = _divide(k_f, omk, b.coef)
         mag = b.mag
-        _maximum(t, 0.0, out=mag)
+        _maximum(t, _ZERO, out=mag)
         _multiply(mag, coef, mag)
         _putmask(mag, _greater(t, omk, b.mask), f_max)
         max_rep = _max_reduce(mag, axis=0, out=b.mr)
@@ -355,7 +370,7 @@ class CycleFitness:
             u = self._u_t
             f_tot, _sides = escape_force(np.multiply.outer(_q, u[:, m + 3]), (u[:, :m] @ mag).T, self.escape_side)
             _np_copyto(f, f_tot.T)
-        _add(fx, 0.0, fx)  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
+        _add(fx, _ZERO, fx)  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
         # eq. 6: the heading error and ω = sign(err) · min(|err| / Δt, w_max, sqrt(2 α |err|))
         err = _arctan2(fy, fx, b.err)
         ae = _absolute(err, b.ae)
@@ -370,38 +385,36 @@ class CycleFitness:
         _copysign(w, err, w)
         # eq. 7 and the heading slowdown, times Δt: the step of eq. 4
         v = _divide(max_rep, k_f, b.v)
-        _add(v, 1.0, v)
+        _add(v, _ONE, v)
         _divide(v_max_dt, v, v)
         if slowdown:
             cos_err = _cos(err, b.lim)
-            _maximum(cos_err, 0.0, out=cos_err)
+            _maximum(cos_err, _ZERO, out=cos_err)
             _multiply(v, cos_err, v)
-        # eq. 4, n steps: p + v Δt · sin(nα/2)/sin(α/2) · e^{j(θ_t + (n−1)α/2)}, α = ωΔt, p as x + jy
+        # eq. 4, n steps: p' − p = v Δt · sin(nα/2)/sin(α/2) · e^{j(θ_t + (n−1)α/2)}, α = ωΔt, as x + jy
         z = b.z
         n = self._steps
         if n == 1:
             _multiply(v, self._heading, z)
         else:
+            # j(θ_t + (n−1)α/2) in a complex buffer whose real part stays 0
+            mid = _multiply(w, mid_dt, b.mid)
+            _add(mid, theta, mid)
             half = _multiply(w, half_dt, b.half)
-            _multiply(half, float(n), b.snh)
-            hs = _sin(b.hs, b.hs)  # sin(α/2), sin(nα/2)
+            _multiply(half, n_c, b.snh)
+            _sin(b.hs, b.hs)  # in place: sin(α/2), sin(nα/2)
             gain = b.gain
             gain.fill(float(n))
-            _divide(hs[1], hs[0], gain, where=_not_equal(hs[0], 0.0, b.msk))
-            # the half-angle is overwritten by its sine: recompute (n − 1)α/2 from ω
-            _multiply(w, half_dt * (n - 1), b.sh)
-            _multiply(b.sh, 1j, z)
-            _add(z, self._j_theta, z)
-            _exp(z, z)
+            _divide(b.snh, b.half, gain, where=_not_equal(b.half, _ZERO, b.msk))
+            _exp(b.jmid, z)
             _multiply(v, gain, v)
             _multiply(z, v, z)
-        _add(z, self._origin, z)
         # eqs. 16-18
         path = _absolute(_subtract(z, self._goal_c, b.zm), b.path)
-        _multiply(path, self._phi1, path)
+        _multiply(path, phi1, path)
         d = _absolute(_subtract(z, self._nearest_c, b.zd), b.dk)
-        _maximum(d, 1e-3, out=d)
-        _divide(self._phi2, d, d)
+        _maximum(d, _EPS, out=d)
+        _divide(phi2, d, d)
         out: FloatArray = _add(path, _add_reduce(d, axis=0, out=b.dist))
         return out
 
