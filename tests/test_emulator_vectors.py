@@ -89,11 +89,18 @@ async def replay(port: int, world: World, frames: list[Frame]) -> RawClient:
     loop = asyncio.get_running_loop()
     t0 = loop.time()
     sent = [f for f in frames if f.direction == "c2r"]
+    replies = [f.t for f in frames if f.direction == "r2c" and not PacketType.is_sip_class(f.body[0])]
     for _, group in itertools.groupby(sent, key=lambda f: round(f.t, 2)):
         batch = list(group)
         delay = t0 + batch[0].t / SPEED - loop.time()
         if delay > 0:
             await asyncio.sleep(delay)
+        # Causal, not only timed: the replies the real simulator had sent before this batch must have arrived
+        # (a stalled machine would otherwise send CLOSE before the SIP that carries a SIMSTAT's turn).
+        due = sum(1 for t in replies if t < batch[0].t)
+        end = loop.time() + TIMEOUT
+        while sum(1 for g in raw.got if not PacketType.is_sip_class(g.ptype)) < due and loop.time() < end:
+            await asyncio.sleep(0.005)
         await raw.send(b"".join(f.data for f in batch))
     await asyncio.wait_for(raw.eof.wait(), TIMEOUT)
     return raw
