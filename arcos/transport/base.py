@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import asyncio
 from abc import ABC, abstractmethod
 
-__all__ = ["DEFAULT_WRITE_TIMEOUT", "Transport"]
+__all__ = ["DEFAULT_WRITE_TIMEOUT", "QueuedTransport", "Transport"]
 
 DEFAULT_WRITE_TIMEOUT = 2.0  # wall seconds
 
@@ -41,3 +42,24 @@ class Transport(ABC):
     async def wait_closed(self) -> None:
         """Wait until the OS resources are released (TCP: the socket); a no-op by default."""
         return
+
+
+class QueuedTransport(Transport):
+    """A transport whose incoming chunks are put in ``_queue`` by someone else (the memory pair's peer, the
+    serial reader thread, the pty robot end's reader callback); ``b""`` in the queue is the end of stream."""
+
+    def __init__(self) -> None:
+        self._queue: asyncio.Queue[bytes] = asyncio.Queue()
+        self._eof = False
+
+    async def read(self, timeout: float | None = None) -> bytes:
+        if self._eof:
+            return b""
+        if timeout is None:
+            data = await self._queue.get()
+        else:
+            async with asyncio.timeout(timeout):
+                data = await self._queue.get()
+        if not data:
+            self._eof = True
+        return data

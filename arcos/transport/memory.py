@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import asyncio
 from collections.abc import Callable
 
-from arcos.transport.base import Transport
+from arcos.transport.base import QueuedTransport
 
 __all__ = ["MemoryTransport", "memory_pair"]
 
 
-class MemoryTransport(Transport):
+class MemoryTransport(QueuedTransport):
     """One end of a pair. Each ``write`` arrives whole as one chunk at the peer's ``read``.
 
     ``on_write`` (if set) is called with every chunk as it is written; benchmarks use it to time commands.
@@ -19,10 +18,9 @@ class MemoryTransport(Transport):
     kind = "memory"
 
     def __init__(self) -> None:
-        self._inbox: asyncio.Queue[bytes] = asyncio.Queue()
+        super().__init__()  # the incoming queue and the end-of-stream flag
         self.peer: MemoryTransport | None = None
         self._closed = False
-        self._eof = False
         self.on_write: Callable[[bytes], None] | None = None
         self.bytes_written = 0
 
@@ -34,29 +32,17 @@ class MemoryTransport(Transport):
             raise ConnectionResetError("memory transport peer is closed")
         if data:
             self.bytes_written += len(data)
-            peer._inbox.put_nowait(bytes(data))
+            peer._queue.put_nowait(bytes(data))
             if self.on_write is not None:
                 self.on_write(data)
-
-    async def read(self, timeout: float | None = None) -> bytes:
-        if self._eof:
-            return b""
-        if timeout is None:
-            data = await self._inbox.get()
-        else:
-            async with asyncio.timeout(timeout):
-                data = await self._inbox.get()
-        if not data:
-            self._eof = True
-        return data
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        self._inbox.put_nowait(b"")
+        self._queue.put_nowait(b"")
         if self.peer is not None and not self.peer._closed:
-            self.peer._inbox.put_nowait(b"")
+            self.peer._queue.put_nowait(b"")
 
     @property
     def closed(self) -> bool:

@@ -22,7 +22,7 @@ from typing import Any
 import serial
 
 from arcos.errors import ConnectError
-from arcos.transport.base import DEFAULT_WRITE_TIMEOUT, Transport
+from arcos.transport.base import DEFAULT_WRITE_TIMEOUT, QueuedTransport
 
 __all__ = ["BAUD_CODES", "PtyRobotEnd", "SerialTransport", "baud_code"]
 
@@ -38,7 +38,7 @@ def baud_code(baud: int) -> int:
         raise ValueError(f"baud {baud} has no HOSTBAUD code (known: {sorted(BAUD_CODES)})") from None
 
 
-class SerialTransport(Transport):
+class SerialTransport(QueuedTransport):
     """A serial port opened with pyserial. Make one with ``SerialTransport.open(device, baud)`` inside a
     running loop; ``close()`` stops and joins the reader thread before closing the port."""
 
@@ -49,10 +49,9 @@ class SerialTransport(Transport):
         self._port = port
         self._loop = loop
         self.write_timeout = write_timeout
-        self._queue: asyncio.Queue[bytes] = asyncio.Queue()
+        super().__init__()  # the incoming queue and the end-of-stream flag
         self._stop = threading.Event()
         self._closed = False
-        self._eof = False
         self._thread = threading.Thread(target=self._reader, name=f"arcos-serial-{port.port}", daemon=True)
         self._thread.start()
 
@@ -104,18 +103,6 @@ class SerialTransport(Transport):
         async with asyncio.timeout(self.write_timeout):
             await asyncio.to_thread(self._port.flush)
 
-    async def read(self, timeout: float | None = None) -> bytes:
-        if self._eof:
-            return b""
-        if timeout is None:
-            data = await self._queue.get()
-        else:
-            async with asyncio.timeout(timeout):
-                data = await self._queue.get()
-        if not data:
-            self._eof = True
-        return data
-
     def close(self) -> None:
         if self._closed:
             return
@@ -141,7 +128,7 @@ _TERMIOS_SPEED: dict[int, int] = {
 }
 
 
-class PtyRobotEnd(Transport):
+class PtyRobotEnd(QueuedTransport):
     """The robot's end of a pty pair (tests): non-blocking reads of the master fd through the event loop.
 
     ``baud`` is the robot's own speed. While it differs from the speed the client set on the slave (read
@@ -156,9 +143,8 @@ class PtyRobotEnd(Transport):
         self._slave = slave_fd
         self.baud = baud
         self._loop = asyncio.get_running_loop()
-        self._queue: asyncio.Queue[bytes] = asyncio.Queue()
+        super().__init__()  # the incoming queue and the end-of-stream flag
         self._closed = False
-        self._eof = False
         os.set_blocking(master_fd, False)
         self._loop.add_reader(master_fd, self._on_readable)
 
@@ -201,18 +187,6 @@ class PtyRobotEnd(Transport):
                     await asyncio.sleep(0.001)
                     continue
                 view = view[n:]
-
-    async def read(self, timeout: float | None = None) -> bytes:
-        if self._eof:
-            return b""
-        if timeout is None:
-            data = await self._queue.get()
-        else:
-            async with asyncio.timeout(timeout):
-                data = await self._queue.get()
-        if not data:
-            self._eof = True
-        return data
 
     def close(self) -> None:
         """Stop reading the master fd (the test owns and closes both fds)."""
