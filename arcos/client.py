@@ -57,7 +57,7 @@ from arcos.commands import CommandPacket
 from arcos.constants import Command, PacketType
 from arcos.errors import ConnectError, ConnectionLost
 from arcos.framing import Framer
-from arcos.packets import ConfigPacket, RawPacket, RobotPacket, SimStat, Sip, SyncReply
+from arcos.packets import ConfigPacket, RawPacket, RobotPacket, SimStat, Sip, StallBumperBits, SyncReply
 from arcos.params import P3DX, RobotParams, SonarPose, params_for
 from arcos.sync import ClientState, ClientSync, ClientSyncConfig
 from arcos.transport.base import Transport
@@ -154,7 +154,7 @@ class ClientStats:
 
 
 @dataclass(frozen=True, slots=True)
-class StateSnapshot:
+class StateSnapshot(StallBumperBits):
     """The robot's state after one SIP, SI units. Replaced (never mutated) on every SIP.
 
     Pose ``x, y, th`` is odometric (x/y unwrapped, th in (-π, π]); ``v`` m/s, ``w`` rad/s (the SIP's ROTVEL
@@ -185,26 +185,6 @@ class StateSnapshot:
     @property
     def pose(self) -> tuple[float, float, float]:
         return (self.x, self.y, self.th)
-
-    @property
-    def left_stalled(self) -> bool:
-        return bool(self.stall_bumpers & 0x0001)
-
-    @property
-    def right_stalled(self) -> bool:
-        return bool(self.stall_bumpers & 0x0100)
-
-    @property
-    def stalled(self) -> bool:
-        return self.left_stalled or self.right_stalled
-
-    @property
-    def front_bumpers(self) -> int:
-        return (self.stall_bumpers >> 9) & 0x7F
-
-    @property
-    def rear_bumpers(self) -> int:
-        return (self.stall_bumpers >> 1) & 0x7F
 
     def age(self, now: float) -> float:
         """Seconds since this SIP arrived (pass ``clock.now()``)."""

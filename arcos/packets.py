@@ -29,6 +29,7 @@ __all__ = [
     "SimStat",
     "Sip",
     "SonarReading",
+    "StallBumperBits",
     "SyncReply",
 ]
 
@@ -92,8 +93,38 @@ SIP_OPTIONAL_FIELDS: tuple[tuple[str, str], ...] = (
 _SIP_OPTIONAL_NAMES = tuple(n for n, _ in SIP_OPTIONAL_FIELDS)
 
 
+class StallBumperBits:
+    """The SIP's STALL AND BUMPERS word read as ARIA reads it (§5.1): bit 0 left wheel stalled, bit 8 right
+    wheel stalled, bits 1-7 rear and 9-15 front bumper segments. Shared by ``Sip`` and the client's state."""
+
+    __slots__ = ()
+    stall_bumpers: int
+
+    @property
+    def left_stalled(self) -> bool:
+        return bool(self.stall_bumpers & 0x0001)
+
+    @property
+    def right_stalled(self) -> bool:
+        return bool(self.stall_bumpers & 0x0100)
+
+    @property
+    def stalled(self) -> bool:
+        return bool(self.stall_bumpers & 0x0101)
+
+    @property
+    def front_bumpers(self) -> int:
+        """Bits 9-15: front bumper segments (ARIA: high byte)."""
+        return (self.stall_bumpers >> 9) & 0x7F
+
+    @property
+    def rear_bumpers(self) -> int:
+        """Bits 1-7: rear bumper segments (ARIA: low byte)."""
+        return (self.stall_bumpers >> 1) & 0x7F
+
+
 @dataclass(frozen=True, slots=True)
-class Sip:
+class Sip(StallBumperBits):
     """Standard motor SIP, type 0x32 (stopped) or 0x33 (moving) (§5.1). Raw robot units.
 
     ``x``/``y`` are the u16 position counters as sent (ARIA uses the low 15 bits), ``th`` the heading in
@@ -145,23 +176,6 @@ class Sip:
     def sonar_enabled(self) -> bool:
         return bool(self.flags & 0x001E)
 
-    @property
-    def left_stalled(self) -> bool:
-        return bool(self.stall_bumpers & 0x0001)
-
-    @property
-    def right_stalled(self) -> bool:
-        return bool(self.stall_bumpers & 0x0100)
-
-    @property
-    def front_bumpers(self) -> int:
-        """Bits 9-15: front bumper segments (ARIA: high byte)."""
-        return (self.stall_bumpers >> 9) & 0x7F
-
-    @property
-    def rear_bumpers(self) -> int:
-        """Bits 1-7: rear bumper segments (ARIA: low byte)."""
-        return (self.stall_bumpers >> 1) & 0x7F
 
 
 # CONFIG fields in wire order (§5.2): (name, kind) with kind "str" or a struct format.
