@@ -12,7 +12,6 @@ Parsers that read network input are not ``.compile()``d (STYLE habit 4).
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable
 from typing import Any
 
 import construct as cs
@@ -366,5 +365,3 @@ def encode_robot_packet_construct(packet: RobotPacket) -> bytes:
     """Frame body built with the construct definitions only."""
     return bytes((robot_packet_type(packet),)) + _encode_construct_payload(packet)
 
-
-Decoder = Callable[[bytes], RobotPacket]

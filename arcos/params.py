@@ -71,14 +71,6 @@ class RobotParams:
     rot_vel_max_default: float  # rad/s, CONFIG RotVelMax (session value)
     watchdog_s: float  # s, CONFIG Watchdog
 
-    @property
-    def mm_per_unit(self) -> float:
-        return self.dist_conv
-
-    def unit_of_heading(self, rad: float) -> int:
-        """Heading in robot angle units (2π/4096 rad), truncated like MobileSim."""
-        return int(rad / self.angle_conv)
-
 
 _COMMON: dict[str, object] = dict(
     robot_class="Pioneer",

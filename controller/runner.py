@@ -21,7 +21,6 @@ import contextlib
 import functools
 import json
 import math
-import os
 import sys
 import tempfile
 import time
@@ -218,6 +217,3 @@ def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetr
                          f"{out_dir}{' ' * 10}\n")
     return metrics
 
-
-def cpu_count() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

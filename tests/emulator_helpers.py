@@ -7,7 +7,6 @@ import contextlib
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
 
-from arcos.clock import Clock
 from arcos.codec import decode_robot_packet
 from arcos.commands import CommandPacket
 from arcos.constants import Command
@@ -42,27 +41,6 @@ async def sim_wait(world: World, dt: float, timeout: float = TIMEOUT) -> None:
     """Wait until ``dt`` seconds of simulated time have passed in ``world``."""
     t_end = world.t + dt
     await until(lambda: world.t >= t_end - 1e-9, timeout, f"simulated t >= {t_end:.2f}")
-
-
-class LenientClock:
-    """The server's (scaled) clock for a client, with OS-level timeouts of at least the same number of *wall*
-    seconds: keep-alive and cycles run on simulated time, while a loaded machine cannot make a 2 s wait for
-    the first SIP expire after 0.2 wall seconds at speed 10."""
-
-    def __init__(self, inner: Clock) -> None:
-        self.inner = inner
-
-    def now(self) -> float:
-        return self.inner.now()
-
-    async def sleep_until(self, t: float) -> None:
-        await self.inner.sleep_until(t)
-
-    async def sleep(self, dt: float) -> None:
-        await self.inner.sleep(dt)
-
-    def to_wall(self, dt: float) -> float:
-        return max(dt, self.inner.to_wall(dt))
 
 
 @dataclass
