@@ -8,8 +8,13 @@ fitness (``CycleFitness``) is computed from the current obstacle points: its par
 ``ParticleSwarm`` is a global-best PSO with Clerc's constriction coefficients written in inertia form
 (w = 0.7298, c1 = c2 = 1.49618), velocity clamping, positions clipped to the bounds, and a warm start: the
 previous cycle's best is seeded as particle 0, so the returned fitness is never worse than the warm start's
-fitness in the current cycle. All work is vectorized over particles and obstacle points; the only Python
-loop is over iterations. Buffers are allocated once in the constructor.
+fitness in the current cycle. On a ``CycleFitness`` the whole run is one compiled call
+(``controller.kernel.swarm_run``, the random numbers drawn first, in the order the Python loop draws them);
+any other fitness callable runs in the Python loop, vectorized over particles, with buffers allocated once in
+the constructor. Both give the same result for the same generator state.
+
+Importing this module compiles the kernels, or loads them from numba's cache (``kernel.warm_up``), so a
+controller does that before it connects and never inside a control cycle.
 """
 
 from __future__ import annotations
@@ -21,14 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import (
-    FieldSettings,
-    direction_floor,
-    escape_force,
-    field_control,
-    field_force,
-    obstacle_geometry,
-)
+from controller import kernel
+from controller.field import FieldSettings, field_control, field_force, obstacle_geometry
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -48,19 +47,8 @@ Fitness = Callable[[FloatArray], FloatArray]
 
 PARAM_NAMES: tuple[str, ...] = ("k_r", "k_v", "k_f", "Q", "k_dmin")
 
-_absolute, _add, _arctan2, _copysign, _cos = np.absolute, np.add, np.arctan2, np.copysign, np.cos
-_divide, _exp, _greater, _matmul, _maximum = np.divide, np.exp, np.greater, np.matmul, np.maximum
-
-
-def _c(value: float) -> FloatArray:
-    """A 0-d array: cheaper than a Python float as a ufunc operand."""
-    return np.array(value, dtype=np.float64)
-
-
-_ONE, _ZERO, _EPS = _c(1.0), _c(0.0), _c(1e-3)
-_less, _minimum, _multiply, _not_equal = np.less, np.minimum, np.multiply, np.not_equal
-_sin, _sqrt, _subtract = np.sin, np.sqrt, np.subtract
-_max_reduce, _add_reduce, _putmask, _np_copyto = np.maximum.reduce, np.add.reduce, np.putmask, np.copyto
+_add, _less, _maximum, _minimum, _multiply = np.add, np.less, np.maximum, np.minimum, np.multiply
+_subtract, _np_copyto = np.subtract, np.copyto
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,63 +160,19 @@ def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) ->
     return out
 
 
-class _Buffers:
-    """Work arrays of ``CycleFitness`` for one swarm size P, laid out (point, particle) so that per-particle
-    rows broadcast without reshaping; allocated on the first call with that P."""
-
-    __slots__ = (
-        "a", "ae", "bb", "coef", "d", "dist", "dk", "er", "err", "f", "fx", "fy", "gain", "half", "hs", "jmid", "lim",
-        "mag", "mask", "mid", "mr", "msk", "num", "omk", "p", "path", "pt", "rows", "sh", "snh", "v", "w", "work",
-        "z", "zd", "zm",
-    )
-
-    def __init__(self, p: int, m: int, k: int) -> None:
-        self.p = p
-        # rows 0..m−1: |F_rep,j|; rows m..m+4: X transposed (k_r, k_v, k_f, Q, k_dmin); U_T @ work is F_total
-        self.work = np.empty((m + 5, p))
-        self.mag = self.work[:m]
-        self.pt = self.work[m:]
-        self.rows = tuple(self.pt)
-        self.a, self.ae, self.bb, self.coef, self.dist, self.err, self.gain = (np.empty(p) for _ in range(7))
-        self.lim, self.mr, self.num, self.omk, self.path, self.v, self.w = (np.empty(p) for _ in range(7))
-        self.er = np.empty(p)
-        self.hs = np.empty((2, p))  # α/2 and nα/2, then their sines
-        self.half, self.snh = self.hs[0], self.hs[1]
-        self.sh = np.empty(p)
-        self.msk = np.empty(p, dtype=bool)
-        self.d = np.empty((m, p))
-        self.mask = np.empty((m, p), dtype=bool)
-        self.f = np.empty((2, p))
-        self.fx, self.fy = self.f[0], self.f[1]
-        self.z = np.empty(p, dtype=np.complex128)
-        self.zm = np.empty(p, dtype=np.complex128)
-        self.zd = np.empty((k, p), dtype=np.complex128)
-        self.dk = np.empty((k, p))
-        self.jmid = np.zeros(p, dtype=np.complex128)
-        self.mid = self.jmid.imag
-
-
 class CycleFitness:
     """The fitness of eq. 18 for one control cycle: the robot state and obstacle points are fixed.
 
-    ``controls(X)`` gives the field's (v, ω, max |F_rep|) for parameter vectors X (P, 5); calling the object
-    gives the fitness (P,).
-
-    Calling the object is the hot path of the swarm (one call per iteration), so it is a fused version of
-    ``controls`` + ``predict_position`` + eqs. 16-18: everything that does not depend on the particle is done
-    once here (the m-nearest selection, the floor of eq. 13, the attraction's direction), the work arrays are
-    reused, eq. 13 is evaluated as 1 / D_max (fewer (M, P) operations), and the force is expressed in the
-    robot's frame (x ahead, y to the left), where ``∠F_total − θ_t`` is ``atan2`` of the force directly (no
-    wrap). The predicted position, the goal and the nearest points are complex numbers x + jy, so eq. 4's sum
-    and eqs. 16-17 are a few complex operations. The results equal the plain composition (``reference``) up to
-    rounding (relative
-    differences of a few 1e-14 at most; tests/test_pso.py compares them).
+    ``controls(X)`` gives the field's (v, ω, max |F_rep|, escape side) for parameter vectors X (P, 5);
+    ``reference(X)`` is the fitness (P,) as the plain numpy composition of ``controls``, ``predict_position``
+    and eqs. 16-18, the readable statement of the equations. Calling the object gives the same fitness from
+    the compiled kernel (``controller.kernel``), equal to ``reference`` up to rounding (tests/test_pso.py);
+    ``ParticleSwarm.optimize`` runs the whole swarm on it in one compiled call. ``kernel_inputs`` packs the
+    cycle's state for the kernel once, on first use.
     """
 
-    __slots__ = (
-        "_buf", "_consts", "_cos_col", "_geometry", "_goal", "_goal_c", "_heading", "_inv_floor", "_nearest",
-        "_nearest_c", "_neg_dj", "_phi1", "_phi2", "_settings", "_state", "_steps", "_u_t", "escape_side",
-    )
+    __slots__ = ("_escape_side", "_geometry", "_goal", "_inputs", "_nearest", "_phi1", "_phi2", "_settings",
+                 "_state", "_steps")
 
     def __init__(
         self,
@@ -246,52 +190,40 @@ class CycleFitness:
         horizon_steps: int = 1,
         escape_side: float | None = None,
     ) -> None:
-        self.escape_side = escape_side
+        self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
         self._goal = goal
         self._settings = settings
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        n = points.shape[0]
-        if n > m_nearest:
+        if points.shape[0] > m_nearest:
             idx = np.argpartition(g.centre, m_nearest - 1)[:m_nearest]
             self._nearest: FloatArray = points[idx]
         else:
             self._nearest = points
-        # per-cycle, particle-independent parts of the fused evaluation (robot frame: rotate by −θ_t)
-        s = settings
-        c, sn = math.cos(theta_t), math.sin(theta_t)
-        # scalars as 0-d arrays: a ufunc converts a Python float on every call
-        k_rot = None if s.rot_decel is None else _c(2.0 * s.rot_decel)
-        self._consts = (
-            _c(max(abs(v_r), s.v_floor)), _c(s.v_max), _c(s.e_r_max), _c(s.r_r), _c(s.f_max), _c(s.dt), _c(s.w_max),
-            k_rot, _c(s.v_max * s.dt), _c(0.5 * s.dt), _c(0.5 * s.dt * (horizon_steps - 1)), _c(float(horizon_steps)),
-            _c(theta_t), _c(phi1), _c(phi2), s.heading_slowdown,
-        )
-        # eq. 13's floor as a ceiling of 1 / D_max
-        self._inv_floor: FloatArray | float | None = None
-        with np.errstate(divide="ignore"):
-            if s.d_max_floor_side != s.d_max_floor:
-                self._inv_floor = 1.0 / direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)[:, None]
-            elif s.d_max_floor > 0.0:
-                self._inv_floor = _c(1.0 / s.d_max_floor)
-        dx, dy = goal[0] - x, goal[1] - y
-        dist = math.hypot(dx, dy)
-        ax, ay = (dx / dist, dy / dist) if dist > 0.0 else (0.0, 0.0)
-        u_t = np.zeros((2, n + 5))  # eq. 10's units, then the attraction's direction in the Q column
-        u_t[0, :n] = g.units[:, 0] * c + g.units[:, 1] * sn
-        u_t[1, :n] = g.units[:, 1] * c - g.units[:, 0] * sn
-        u_t[:, n + 3] = (ax * c + ay * sn + 0.0, ay * c - ax * sn + 0.0)
-        self._u_t = u_t
-        self._cos_col = g.cos_theta[:, None].copy()
-        self._neg_dj = -g.d_j[:, None]
-        # eq. 4's prediction and eqs. 16-17 stay in the world frame, as complex numbers x + jy
-        # relative to the robot's position p: the prediction gives p' − p
-        self._goal_c = np.array(complex(goal[0] - x, goal[1] - y))
-        self._nearest_c = ((self._nearest[:, 0] - x) + 1j * (self._nearest[:, 1] - y))[:, None]
-        self._heading = np.array(complex(c, sn))
-        self._buf: _Buffers | None = None
+        self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
+
+    @property
+    def escape_side(self) -> float | None:
+        """The local-minimum escape (``field.escape_force``): None off, 0 choose per particle, ±1 latched."""
+        return self._escape_side
+
+    @escape_side.setter
+    def escape_side(self, side: float | None) -> None:
+        self._escape_side = side
+        if self._inputs is not None:
+            kernel.set_escape(self._inputs[0], side)
+
+    def kernel_inputs(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(consts, points, nearest)`` of ``controller.kernel`` for this cycle, built on the first call."""
+        if self._inputs is None:
+            x, y, theta_t, v_r = self._state
+            self._inputs = kernel.pack(
+                x, y, theta_t, v_r, self._goal, self._geometry, self._nearest, self._settings,
+                phi1=self._phi1, phi2=self._phi2, horizon_steps=self._steps, escape_side=self._escape_side,
+            )
+        return self._inputs
 
     @property
     def nearest_edge_distance(self) -> float:
@@ -322,100 +254,12 @@ class CycleFitness:
         return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
-        # ufuncs with a positional out (cheaper than out= or in-place operators at these sizes); np.minimum and
-        # np.maximum take out= (a positional out is deprecated there and warns)
-        m = self._geometry.count
-        if m == 0:
-            return self.reference(params)
-        params = np.asarray(params, dtype=np.float64)
-        p = params.shape[0]
-        b = self._buf
-        if b is None or b.p != p:
-            b = self._buf = _Buffers(p, m, self._nearest.shape[0])
-        (
-            speed, v_max, e_r_max, r_r, f_max, dt, w_max, k_rot, v_max_dt, half_dt, mid_dt, n_c, theta, phi1, phi2,
-            slowdown,
-        ) = self._consts
-        _np_copyto(b.pt, params.T)
-        k_r, k_v, k_f, _q, k_dmin = b.rows
-        # eq. 14: E_r = min(v_r / (v_max k_v), e_r_max)
-        er = _multiply(k_v, v_max, b.er)
-        _divide(speed, er, er)
-        _minimum(er, e_r_max, out=er)
-        # eq. 13 as 1 / D_max = 1/num − (E_r/num) cos θ, num = k_r E_r R_r; its floor caps 1 / D_max
-        num = _multiply(k_r, er, b.num)
-        _multiply(num, r_r, num)
-        a = _divide(_ONE, num, b.a)
-        bb = _multiply(er, a, b.bb)
-        inv = _multiply(self._cos_col, bb, b.d)  # (M, P)
-        _subtract(a, inv, inv)
-        if self._inv_floor is not None:
-            _minimum(inv, self._inv_floor, out=inv)
-        # eqs. 11-12: t = (D_max − D_j) / D_max = ratio · (1 − k_dmin);
-        # |F_rep| = k_f · max(ratio, 0), F_max where ratio > 1 (t > 1 − k_dmin)
-        t = _multiply(self._neg_dj, inv, inv)
-        _add(t, _ONE, t)
-        omk = _subtract(_ONE, k_dmin, b.omk)
-        coef = _divide(k_f, omk, b.coef)
-        mag = b.mag
-        _maximum(t, _ZERO, out=mag)
-        _multiply(mag, coef, mag)
-        _putmask(mag, _greater(t, omk, b.mask), f_max)
-        max_rep = _max_reduce(mag, axis=0, out=b.mr)
-        # eq. 5 in the robot frame: one product gives Σ_j |F_rep,j| u_j + Q · goal direction
-        f, fx, fy = b.f, b.fx, b.fy
-        if self.escape_side is None:
-            _matmul(self._u_t, b.work, f)
-        else:
-            u = self._u_t
-            f_tot, _sides = escape_force(np.multiply.outer(_q, u[:, m + 3]), (u[:, :m] @ mag).T, self.escape_side)
-            _np_copyto(f, f_tot.T)
-        _add(fx, _ZERO, fx)  # −0 → +0: a zero force gives atan2(0, +0) = 0, as heading_error does
-        # eq. 6: the heading error and ω = sign(err) · min(|err| / Δt, w_max, sqrt(2 α |err|))
-        err = _arctan2(fy, fx, b.err)
-        ae = _absolute(err, b.ae)
-        w = _divide(ae, dt, b.w)
-        if k_rot is not None:
-            lim = _multiply(ae, k_rot, b.lim)
-            _sqrt(lim, lim)
-            _minimum(lim, w_max, out=lim)
-            _minimum(w, lim, out=w)
-        else:
-            _minimum(w, w_max, out=w)
-        _copysign(w, err, w)
-        # eq. 7 and the heading slowdown, times Δt: the step of eq. 4
-        v = _divide(max_rep, k_f, b.v)
-        _add(v, _ONE, v)
-        _divide(v_max_dt, v, v)
-        if slowdown:
-            cos_err = _cos(err, b.lim)
-            _maximum(cos_err, _ZERO, out=cos_err)
-            _multiply(v, cos_err, v)
-        # eq. 4, n steps: p' − p = v Δt · sin(nα/2)/sin(α/2) · e^{j(θ_t + (n−1)α/2)}, α = ωΔt, as x + jy
-        z = b.z
-        n = self._steps
-        if n == 1:
-            _multiply(v, self._heading, z)
-        else:
-            # j(θ_t + (n−1)α/2) in a complex buffer whose real part stays 0
-            mid = _multiply(w, mid_dt, b.mid)
-            _add(mid, theta, mid)
-            half = _multiply(w, half_dt, b.half)
-            _multiply(half, n_c, b.snh)
-            _sin(b.hs, b.hs)  # in place: sin(α/2), sin(nα/2)
-            gain = b.gain
-            gain.fill(float(n))
-            _divide(b.snh, b.half, gain, where=_not_equal(b.half, _ZERO, b.msk))
-            _exp(b.jmid, z)
-            _multiply(v, gain, v)
-            _multiply(z, v, z)
-        # eqs. 16-18
-        path = _absolute(_subtract(z, self._goal_c, b.zm), b.path)
-        _multiply(path, phi1, path)
-        d = _absolute(_subtract(z, self._nearest_c, b.zd), b.dk)
-        _maximum(d, _EPS, out=d)
-        _divide(phi2, d, d)
-        out: FloatArray = _add(path, _add_reduce(d, axis=0, out=b.dist))
+        """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.kernel``)."""
+        p = np.ascontiguousarray(params, dtype=np.float64)
+        if not p.flags.writeable:  # numba compiles read-only arrays as another type
+            p = p.copy()
+        c, pts, near = self.kernel_inputs()
+        out: FloatArray = kernel.fitness_many(p, c, pts, near)
         return out
 
 
@@ -428,6 +272,8 @@ class ParticleSwarm:
         self._rng = rng
         self._lo, self._hi = bounds.arrays()
         self._vmax = settings.v_clamp * (self._hi - self._lo)
+        self._coef = (float(settings.w), float(settings.c1), float(settings.c2))
+        self._draws = kernel.swarm_draws(settings.particles, settings.iterations)
         n = settings.particles
         self._x = np.empty((n, 5))
         self._v = np.empty((n, 5))
@@ -445,8 +291,31 @@ class ParticleSwarm:
         self._lo_full = np.broadcast_to(self._lo, (n, 5)).copy()
         self._hi_full = np.broadcast_to(self._hi, (n, 5)).copy()
 
-    def optimize(self, fitness_fn: Fitness, warm_start: FloatArray | None = None) -> PsoResult:
-        """Minimize ``fitness_fn`` (maps (P, 5) to (P,)); ``warm_start`` (5,) is seeded as particle 0."""
+    def optimize(
+        self, fitness_fn: Fitness, warm_start: FloatArray | None = None, *, compiled: bool = True
+    ) -> PsoResult:
+        """Minimize ``fitness_fn`` (maps (P, 5) to (P,)); ``warm_start`` (5,) is seeded as particle 0.
+
+        A ``CycleFitness`` runs in one compiled call unless ``compiled`` is False; any other callable, and
+        ``compiled=False``, run the Python loop (``_optimize_loop``). Both draw the same random numbers.
+        """
+        if compiled and isinstance(fitness_fn, CycleFitness):
+            return self._optimize_compiled(fitness_fn, warm_start)
+        return self._optimize_loop(fitness_fn, warm_start)
+
+    def _optimize_compiled(self, fit: CycleFitness, warm_start: FloatArray | None) -> PsoResult:
+        s = self.settings
+        c, pts, near = fit.kernel_inputs()
+        rand = self._rng.random(self._draws)  # one call: the same stream as the loop's successive calls
+        warm = self._lo if warm_start is None else np.array(warm_start, dtype=np.float64).reshape(5)
+        w, c1, c2 = self._coef
+        best, best_f = kernel.swarm_run(
+            c, pts, near, self._lo, self._hi, self._vmax, w, c1, c2, rand, warm, warm_start is not None,
+            s.particles, s.iterations,
+        )
+        return PsoResult(best=best, fitness=float(best_f), evaluations=s.particles * s.iterations)
+
+    def _optimize_loop(self, fitness_fn: Fitness, warm_start: FloatArray | None) -> PsoResult:
         s, rng = self.settings, self._rng
         lo, hi, vmax = self._lo, self._hi, self._vmax
         x, v, pbest, pbest_f, r = self._x, self._v, self._pbest, self._pbest_f, self._r
@@ -494,3 +363,6 @@ class ParticleSwarm:
         return PsoResult(
             best=pbest[g].copy(), fitness=float(pbest_f[g]), evaluations=s.particles * s.iterations
         )
+
+
+kernel.warm_up()

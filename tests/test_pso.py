@@ -151,25 +151,65 @@ def _reference_optimize(
     return pbest[g], float(pbest_f[g])
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_fused_fitness_matches_the_plain_composition(seed: int) -> None:
-    # CycleFitness.__call__ is a fused, buffer-reusing version of controls + predict_position + eqs. 16-18
+def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
+    """A random cycle: 0-40 points around a random pose, speeds including negative and 0, every escape mode,
+    horizons 1 and 20, floors equal and different, rot_decel None and set, the goal sometimes at the robot."""
+    m = int(rng.integers(0, 41))
+    x0, y0 = (float(c) for c in rng.uniform(-3, 3, 2))
+    ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.05, 3.0, m)
+    pts = np.stack((r * np.cos(ang) + x0, r * np.sin(ang) + y0), axis=1).reshape(-1, 2)
+    settings_ = (
+        FieldSettings(),
+        FieldSettings(d_max_floor_side=0.6, rot_decel=None, heading_slowdown=False),
+        FieldSettings(d_max_floor=0.0, d_max_floor_side=0.0),
+        FieldSettings(d_max_floor=0.5, d_max_floor_side=0.1, rot_decel=3.0),
+        FieldSettings(d_max_floor=0.0, d_max_floor_side=0.4, rot_decel=None),
+    )[int(rng.integers(0, 5))]
+    goal = (x0, y0) if case % 23 == 0 else (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)))
+    v_r = (0.0, float(rng.uniform(-0.4, 0.4)), -0.05)[case % 3]
+    return CycleFitness(
+        x0, y0, float(rng.uniform(-4, 4)), v_r, goal, pts, settings_, m_nearest=int(rng.integers(1, 8)),
+        horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
+    )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_kernel_fitness_matches_the_reference(seed: int) -> None:
+    # CycleFitness.__call__ (controller.kernel, compiled) against the plain numpy composition of
+    # controls + predict_position + eqs. 16-18, on 1000 random cycles per seed
     rng = np.random.default_rng(seed)
     lo, hi = DEFAULT_BOUNDS.arrays()
-    for case in range(24):
-        m = int(rng.integers(0, 20)) if case else 0
-        ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.3, 3.0, m)
-        pts = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1).reshape(-1, 2) + 0.5
-        side = (None, 0.0, 1.0, -1.0)[case % 4]
-        settings_ = (FieldSettings(), FieldSettings(d_max_floor_side=0.6, rot_decel=None, heading_slowdown=False),
-                     FieldSettings(d_max_floor=0.0, d_max_floor_side=0.0))[case % 3]
-        goal = (0.5, 0.5) if case == 5 else (float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)))
-        fit = CycleFitness(0.5, 0.5, float(rng.uniform(-4, 4)), float(rng.uniform(-0.4, 0.4)), goal, pts,
-                           settings_, m_nearest=int(rng.integers(1, 8)), horizon_steps=(1, 20, 5)[case % 3],
-                           escape_side=side)
-        for p in (1, 16, 7):
-            x = rng.uniform(lo, hi, (p, 5))
-            np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-12, atol=1e-12)
+    for case in range(1000):
+        fit = _random_fitness(rng, case)
+        p = (1, 16, 7)[case % 3]
+        x = rng.uniform(lo, hi, (p, 5))
+        np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9, atol=0.0)
+
+
+def test_kernel_fitness_takes_any_layout_and_a_changed_escape_side() -> None:
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    rng = np.random.default_rng(5)
+    fit = _random_fitness(rng, 1)
+    x = np.repeat(rng.uniform(lo, hi, (16, 5)), 2, axis=1)[:, ::2]  # not contiguous
+    x.setflags(write=False)
+    np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9)
+    for side in (None, 0.0, -1.0, 1.0):
+        fit.escape_side = side
+        np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9)
+
+
+def test_warm_up_compiled_the_types_of_the_real_calls() -> None:
+    # controller.pso compiles the kernels at import (kernel.warm_up); the planner's calls use those types,
+    # so no control cycle compiles a new specialization
+    from controller import kernel
+    from controller.planner import Dcf2Planner, Dvsf2Planner
+
+    pts = np.array([[1.0, 0.2], [0.5, -0.8]])
+    for planner in (Dcf2Planner((2.0, 1.0)), Dvsf2Planner((2.0, 1.0))):
+        planner.step(0.0, 0.0, 0.1, 0.2, pts)
+        planner.step(0.0, 0.0, 0.1, 0.2, np.zeros((0, 2)))
+    assert len(kernel.fitness_many.signatures) == 1
+    assert len(kernel.swarm_run.signatures) == 1
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -190,3 +230,27 @@ def test_swarm_matches_the_reference_loop(seed: int) -> None:
     np.testing.assert_array_equal(res.best, best)
     assert res.fitness == best_f
     assert rng_a.random() == rng_b.random()
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 100_000), particles=st.integers(1, 24), iters=st.integers(1, 10),
+       warm=st.booleans())
+def test_compiled_swarm_matches_the_python_loop(seed: int, particles: int, iters: int, warm: bool) -> None:
+    # the whole run in one compiled call (kernel.swarm_run) against the Python loop on the same fitness: the
+    # same random numbers (one rng.random call against the loop's successive calls) and the same updates
+    rng = np.random.default_rng(seed)
+    fit = _random_fitness(rng, seed)
+    lo, hi = DEFAULT_BOUNDS.arrays()
+    start = rng.uniform(lo - 0.5, hi + 0.5) if warm else None  # outside the box too: clipped into particle 0
+    s = PsoSettings(particles=particles, iterations=iters)
+    rng_a, rng_b = np.random.default_rng(seed), np.random.default_rng(seed)
+    a = ParticleSwarm(DEFAULT_BOUNDS, s, rng_a).optimize(fit, start)
+    b = ParticleSwarm(DEFAULT_BOUNDS, s, rng_b).optimize(fit, start, compiled=False)
+    np.testing.assert_array_equal(a.best, b.best)
+    assert a.fitness == b.fitness
+    assert a.evaluations == b.evaluations == particles * iters
+    assert rng_a.random() == rng_b.random()
+    assert DEFAULT_BOUNDS.contains(a.best)
+    assert a.fitness == float(fit(a.best[None, :])[0])
+    if start is not None:
+        assert a.fitness <= float(fit(np.clip(start, lo, hi)[None, :])[0])
