@@ -1,6 +1,8 @@
 """Planner benchmark: cycle compute time, a particles × iterations sweep, and pyswarms as a reference.
 
-Pinned to one core. Prints one JSON object on the last line.
+Also the kernels' compile time in a fresh process with an empty numba cache, the cached load in the next
+process, and one fitness evaluation of 16 particles (compiled and the numpy reference). Pinned to one core.
+Prints one JSON object on the last line.
 """
 
 from __future__ import annotations
@@ -8,6 +10,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from typing import Any
 
@@ -74,6 +79,51 @@ def _fitness(config: PlannerConfig) -> CycleFitness:
     )
 
 
+_COMPILE_PROBE = """
+import json, time
+t0 = time.perf_counter()
+import numba
+t1 = time.perf_counter()
+from controller import kernel
+t2 = time.perf_counter()
+kernel.warm_up()
+t3 = time.perf_counter()
+print(json.dumps({"numba_import_s": t1 - t0, "decorate_s": t2 - t1, "warm_up_s": t3 - t2}))
+"""
+
+
+def _compile_times() -> dict[str, float]:
+    """``kernel.warm_up`` in a new process with an empty numba cache (the first process's compile), then in a
+    second one with that cache (the load every later process pays), and numba's own import time."""
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory(prefix="dcf2-numba-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for key in ("compile_s", "cached_load_s"):
+            run = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], env=env, capture_output=True, text=True,
+                                 check=True)
+            probe = json.loads(run.stdout.strip().splitlines()[-1])
+            out[key] = probe["warm_up_s"]
+            out["numba_import_s"] = probe["numba_import_s"]
+    return out
+
+
+def _fitness_us(config: PlannerConfig, reps: int = 20000, repeats: int = 7) -> dict[str, float]:
+    """µs per fitness evaluation of 16 particles: the compiled ``CycleFitness`` and its numpy ``reference``."""
+    fit = _fitness(config)
+    lo, hi = config.bounds.arrays()
+    x = np.random.default_rng(3).uniform(lo, hi, (16, 5))
+    out = {}
+    for name, fn, n in (("fitness_us", fit, reps), ("reference_fitness_us", fit.reference, reps // 10)):
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn(x)
+            best = min(best, (time.perf_counter() - t0) / n)
+        out[name] = best * 1e6
+    return out
+
+
 def _ours(config: PlannerConfig, particles: int, iters: int, reps: int, repeats: int = 7) -> float:
     """Seconds per ``optimize``: the best of ``repeats`` runs of ``reps`` cycles (as ``timeit`` advises: the
     minimum is the least disturbed by other work on the machine)."""
@@ -118,6 +168,7 @@ def main() -> int:
         os.sched_setaffinity(0, {cpu})
         pinned = cpu
     config = PlannerConfig()
+    compile_times = _compile_times()
     _cycle_times(config, 200)  # warm-up
     default = _pct(_cycle_times(config, 3000))
     _loop_cycle_times(config, 200)
@@ -128,7 +179,8 @@ def main() -> int:
             cfg = PlannerConfig(pso=PsoSettings(particles=particles, iterations=iters))
             sweep.append({"particles": particles, "iterations": iters, **_pct(_cycle_times(cfg, 500))})
     p, it = config.pso.particles, config.pso.iterations
-    ours = _ours(config, p, it, 100)
+    ours = _ours(config, p, it, 500)
+    fitness_us = _fitness_us(config)
     ref = _pyswarms(config, p, it, 10)
     result: dict[str, Any] = {
         "benchmark": "planner",
@@ -138,6 +190,8 @@ def main() -> int:
         "meets_budget": default["p99_ms"] <= 2.0 and loop["p99_ms"] <= 2.0,
         "loop_cycle": {"memory": "16 readings per SIP, rays, one mover", **loop},
         "sweep": sweep,
+        "kernel": compile_times,
+        **fitness_us,
         "pso_only_ms": ours * 1e3,
     }
     if ref is None:
