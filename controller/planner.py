@@ -88,9 +88,12 @@ class PlannerConfig:
     evade_rate: float = 0.10  # m/s, only a point approaching at least this fast is evaded
     evade_yield: float = 0.05  # m/s, ... and faster than the robot itself closes on it, by this much
     evade_release: float = 0.10  # m, hysteresis: while evading, the danger radius grows by this much
-    heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
-    evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
     evade_hold: float = 0.6  # s, evasion (and its direction) is held this long after the last trigger
+    evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
+    arrival_width: float = 0.02  # m, ObstacleMemory: an older ray this close to a new point ...
+    arrival_margin: float = 0.1  # m, ... and passing this far beyond it saw its place free (an arrival)
+    arrival_confirm: float = 0.0  # s, an arrival counts after another within 0.3 m this recently (0: at once)
+    heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
         positive = {
@@ -155,29 +158,43 @@ class ObstacleMemory:
     moving obstacle is updated instead of smeared. At most ``capacity`` points; the oldest slot is reused.
     """
 
-    __slots__ = ("_count", "_next", "_rays", "_t", "_xy", "capacity", "horizon", "thin")
+    __slots__ = (
+        "_arrival_scan", "_arrivals", "_count", "_next", "_rays", "_t", "_xy", "arrival_confirm", "arrival_margin",
+        "arrival_width", "capacity", "horizon", "thin",
+    )
 
-    def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512) -> None:
+    def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, arrival_width: float = 0.02,
+                 arrival_margin: float = 0.1, arrival_confirm: float = 0.0) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
             raise ValueError("horizon must be positive, thin non-negative, capacity at least 1")
+        if arrival_width <= 0.0 or arrival_margin < 0.0 or arrival_confirm < 0.0:
+            raise ValueError("arrival_width must be positive, arrival_margin and arrival_confirm non-negative")
         self.horizon = horizon
         self.thin = thin
         self.capacity = capacity
+        self.arrival_width = arrival_width
+        self.arrival_margin = arrival_margin
+        self.arrival_confirm = arrival_confirm
         self._xy = np.zeros((capacity, 2))
         self._t = np.full(capacity, -np.inf)
         self._next = 0
         self._count = 0
         self._rays: list[tuple[float, FloatArray, FloatArray]] = []  # (t, origins (K, 2), ends (K, 2))
+        self._arrivals: list[tuple[float, FloatArray]] = []  # (scan time, arrival points (K, 2)), for ``confirm``
+        self._arrival_scan = -math.inf
 
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
-        return cls(config.memory_s, config.memory_thin, config.memory_capacity)
+        return cls(config.memory_s, config.memory_thin, config.memory_capacity, arrival_width=config.arrival_width,
+                   arrival_margin=config.arrival_margin, arrival_confirm=config.arrival_confirm)
 
     def clear(self) -> None:
         self._t.fill(-np.inf)
         self._next = 0
         self._count = 0
         self._rays.clear()
+        self._arrivals.clear()
+        self._arrival_scan = -math.inf
 
     def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
                  margin: float = 0.08) -> None:
@@ -245,7 +262,7 @@ class ObstacleMemory:
 
     def points_and_motion(
         self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
-        min_free_age: float = 0.15, arrival: float = 0.15,
+        min_free_age: float = 0.15, arrival: float = 0.15, confirm_radius: float = 0.3,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0).
 
@@ -259,8 +276,15 @@ class ObstacleMemory:
         With rays (``add_rays``) the test is stricter, because with one ray per transducer the echoes off a
         static object wander over its surface as the robot moves and turns, and the nearest of them can look
         like an approach: a new point counts only if a ray at least ``min_free_age`` s older passed through
-        its place (the place was free, so what is there now came in). Such a point approaches at least at
-        ``arrival`` m/s, at the measured rate when that is faster.
+        its place (within ``arrival_width`` of it and on for more than ``arrival_margin`` beyond it: the place
+        was free, so what is there now came in), and, with ``arrival_confirm`` > 0, only once an arrival of an
+        earlier scan at most that long ago lies within ``confirm_radius`` (``_confirmed``). Such a point
+        approaches at least at ``arrival`` m/s, at the measured rate when that is faster.
+
+        A ray grazing a static wall at an angle α passes within ``arrival_width`` of a wall point more than
+        ``arrival_margin`` before its end when tan α < width / margin, so the ratio sets the false arrivals off
+        static surfaces and the margin delays a mover coming straight along a ray (bench/perception.py measures
+        both; docs/planner.md gives the figures).
         """
         keep = (self._t >= t - self.horizon) & (self._t <= t)
         pts: FloatArray = self._xy[keep]
@@ -281,7 +305,9 @@ class ObstacleMemory:
                 return pts, approach, vel
             o = np.concatenate([r[1] for r in older])
             e = np.concatenate([r[2] for r in older])
-            new = new[_through(pts[new], o, e, 0.02, 0.1)]
+            new = new[_through(pts[new], o, e, self.arrival_width, self.arrival_margin)]
+            if self.arrival_confirm > 0.0:
+                new = self._confirmed(new, pts, t_new, self.arrival_confirm, confirm_radius)
             if new.size == 0:
                 return pts, approach, vel
         d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
@@ -300,6 +326,25 @@ class ObstacleMemory:
         est = np.where(linked[:, None], disp, arrival * towards)
         vel[new] = np.where((approach[new] > 0.0)[:, None], est, 0.0)
         return pts, approach, vel
+
+    def _confirmed(
+        self, new: NDArray[np.intp], pts: FloatArray, t_new: float, confirm: float, radius: float
+    ) -> NDArray[np.intp]:
+        """The arrivals ``new`` (indices into ``pts``) of the scan at ``t_new`` that an arrival of an earlier scan,
+        at most ``confirm`` s older, lies within ``radius`` m of. A mover arrives scan after scan where it
+        goes; a static surface that a grazing ray seemed to see through does so once here and there."""
+        self._arrivals = [a for a in self._arrivals if a[0] >= t_new - confirm]
+        earlier = [a[1] for a in self._arrivals if a[0] < t_new]
+        keep: NDArray[np.bool_] = np.zeros(new.size, dtype=bool)
+        if earlier and new.size:
+            h = np.concatenate(earlier)
+            d2 = (pts[new, None, 0] - h[:, 0]) ** 2 + (pts[new, None, 1] - h[:, 1]) ** 2
+            keep = np.asarray((d2 < radius * radius).any(axis=1), dtype=bool)
+        if t_new > self._arrival_scan and new.size:
+            self._arrivals.append((t_new, pts[new].copy()))
+            self._arrival_scan = t_new
+        out: NDArray[np.intp] = new[keep]
+        return out
 
     def __len__(self) -> int:
         return int(np.count_nonzero(np.isfinite(self._t)))
@@ -630,10 +675,11 @@ class _FieldPlanner:
                 pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
         else:
             rate = None
+        side = self._side
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
             phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
-            escape_side=self._side if cfg.escape else None,
+            escape_side=side if cfg.escape else None,
         )
         params, fitness_value, evaluations = self._choose(fit)
         v_arr, w_arr, _, side_arr = fit.controls(params[None, :])

@@ -372,6 +372,37 @@ def test_points_and_motion_gives_the_velocity_of_a_mover() -> None:
     np.testing.assert_allclose(np.delete(vel, i, axis=0), 0.0)
 
 
+def _scan(mem: ObstacleMemory, t: float, hits: list[tuple[float, float]], free: list[tuple[float, float]]) -> None:
+    """One scan from a robot at the origin: echoes ``hits`` and the ends of rays that saw nothing, ``free``."""
+    ends = np.array(hits + free, dtype=np.float64).reshape(-1, 2)
+    if hits:
+        mem.add(t, np.array(hits, dtype=np.float64))
+    mem.add_rays(t, np.zeros_like(ends), ends)
+
+
+def test_an_arrival_counts_once_an_earlier_one_confirms_it() -> None:
+    mem = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04, arrival_confirm=0.35)  # confirm radius 0.3 m
+    # two rays along y = 0 and y = 0.2 x saw free space to 3 m; a static echo off (0, 2)
+    _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0), (3.0, 0.6)])
+    _scan(mem, 0.3, [(1.5, 0.02)], [(3.0, 0.6)])  # something came into the first ray's free space
+    pts, approach, _ = mem.points_and_motion(0.3, 0.0, 0.0)
+    assert approach.tolist() == [0.0, 0.0]  # a single arrival: not yet
+    _scan(mem, 0.4, [(1.4, 0.01), (1.5, 0.3)], [])  # next scan: arrivals again, within 0.3 m of the first
+    pts, approach, _ = mem.points_and_motion(0.4, 0.0, 0.0)
+    rate = dict(zip(map(tuple, pts.tolist()), approach.tolist(), strict=True))
+    assert rate[(1.5, 0.3)] > 0.0  # on the second ray's free space, confirmed by the arrival at (1.5, 0.02)
+    # the same arrival seen at a later control cycle of the same scan does not confirm itself
+    lone = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04, arrival_confirm=0.35)
+    _scan(lone, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+    _scan(lone, 0.3, [(1.5, 0.0)], [])
+    for t in (0.3, 0.34, 0.38):
+        assert lone.points_and_motion(t, 0.0, 0.0)[1].tolist() == [0.0, 0.0]
+    once = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04)  # the same scan without confirmation
+    _scan(once, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+    _scan(once, 0.3, [(1.5, 0.0)], [])
+    assert once.points_and_motion(0.3, 0.0, 0.0)[1].max() > 0.0
+
+
 def test_obstacle_memory_capacity_ring() -> None:
     mem = ObstacleMemory(horizon=10.0, thin=0.0, capacity=16)
     for i in range(10):

@@ -1,0 +1,219 @@
+"""How well the controller sees moving obstacles, and what perfect sight would be worth.
+
+Runs scenarios with movers (the paper's fig2b, fig3b, fig5 and fig6, and ``bench/perception-mix.toml``: a disc,
+a box, a wall and a mover) through the real runner at ``--speed 3``, in-process, and at every control cycle
+scores ``ObstacleMemory.points_and_motion`` against the emulator's ground truth. Each point of the newest
+sonar scan within 1.2 m of its robot is labelled: on a mover or another robot (within 6 cm of its shape), or
+static. A cycle *sees* an approaching object when at least one of its points on an object that comes nearer
+faster than 0.1 m/s is flagged as approaching (rate > 0.1 m/s, the planner's threshold); a cycle has a *false
+alarm* when a static point is flagged. For flagged points on objects it gives the error of the velocity
+estimate's direction.
+
+``--oracle flags`` replaces the memory's rates by the truth (every point on an object that approaches, at its
+true radial rate; the memory's own velocity estimates, radial where it has none); ``--oracle full`` also
+gives the true velocities. The robots are then driven on that perfect perception, which bounds what better
+sensing could gain (docs/planner.md, "Measured variants").
+
+``--width``, ``--margin`` and ``--confirm`` set the arrival test (``PlannerConfig.arrival_width``,
+``arrival_margin``, ``arrival_confirm``); the robots are driven with the same settings. The last output line is
+one JSON object of the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from numpy.typing import NDArray
+
+import controller.drive as drive_module
+import controller.loop as loop_module
+from controller import runner
+from controller.planner import ObstacleMemory, PlannerConfig
+from emulator.geometry import Circle, build_geometry, signed_distance
+from emulator.scenario import Scenario, load_scenario
+from emulator.world import World
+
+FloatArray = NDArray[np.float64]
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ("scenarios/paper-fig2b.toml", "scenarios/paper-fig3b.toml", "scenarios/paper-fig5.toml",
+             "scenarios/paper-fig6.toml", "bench/perception-mix.toml")
+NEAR = 1.2  # m, points farther from their robot are not scored
+ON_OBJECT = 0.06  # m, a point this close to a mover's or another robot's shape lies on it
+APPROACH = 0.1  # m/s, the planner's threshold (PlannerConfig.approach_min)
+
+
+@dataclasses.dataclass
+class Tally:
+    cycles_with_object: int = 0
+    cycles_seen: int = 0
+    cycles_with_static: int = 0
+    false_alarms: int = 0
+    direction_errors: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class Truth:
+    """Ground truth for the points of one control cycle of robot ``robot``, in the world frame."""
+
+    robot: int
+    on_object: NDArray[np.bool_]  # (N,) the point lies on a mover or another robot
+    velocity: FloatArray  # (N, 2) that object's velocity (0 for static points)
+    rate: FloatArray  # (N,) how fast it comes nearer the robot (m/s, may be negative)
+    to_world: tuple[float, float, float]  # the robot's start pose: odometry -> world
+
+
+def _truth(world: World, x: float, y: float, pts: FloatArray) -> Truth:
+    """Which robot has odometry (x, y) (the start pose that maps it nearest a true position), and the truth."""
+    d = world.drive
+    starts = [r.start for r in world.robots]
+    errors = []
+    for i, (sx, sy, sth) in enumerate(starts):
+        wx = sx + math.cos(sth) * x - math.sin(sth) * y
+        wy = sy + math.sin(sth) * x + math.cos(sth) * y
+        errors.append(math.hypot(wx - d.x[i], wy - d.y[i]))
+    i = int(np.argmin(errors))
+    sx, sy, sth = starts[i]
+    c, s = math.cos(sth), math.sin(sth)
+    px, py = sx + c * pts[:, 0] - s * pts[:, 1], sy + s * pts[:, 0] + c * pts[:, 1]
+    t = world.t
+    shapes = [m.shape_at(t) for m in world.movers.movers]
+    p0, p1 = world.movers.positions(t), world.movers.positions(t + 0.05)
+    vels = [tuple((p1[k] - p0[k]) / 0.05) for k in range(len(shapes))]
+    for j in range(len(starts)):
+        if j != i:
+            shapes.append(Circle(float(d.x[j]), float(d.y[j]), float(world.radius[j])))
+            vels.append((float(d.v[j] * math.cos(d.th[j])), float(d.v[j] * math.sin(d.th[j]))))
+    on = np.zeros(len(px), dtype=bool)
+    velocity = np.zeros((len(px), 2))
+    if shapes:
+        dist = signed_distance(px, py, build_geometry(shapes, None, len(shapes)), per_owner=True)
+        owner = dist.argmin(axis=1)
+        on = dist.min(axis=1) < ON_OBJECT
+        velocity[on] = np.array(vels)[owner[on]]
+    ux, uy = d.x[i] - px, d.y[i] - py
+    rate = (velocity[:, 0] * ux + velocity[:, 1] * uy) / np.maximum(np.hypot(ux, uy), 1e-6)
+    return Truth(i, on, velocity, rate, (sx, sy, sth))
+
+
+def _score(tally: Tally, truth: Truth, world: World, pts: FloatArray, rate: FloatArray, vel: FloatArray,
+           new: NDArray[np.bool_]) -> None:
+    sx, sy, sth = truth.to_world
+    c, s = math.cos(sth), math.sin(sth)
+    px, py = sx + c * pts[:, 0] - s * pts[:, 1], sy + s * pts[:, 0] + c * pts[:, 1]
+    d = world.drive
+    near = new & (np.hypot(px - d.x[truth.robot], py - d.y[truth.robot]) < NEAR)
+    flagged = rate > APPROACH
+    coming = near & truth.on_object & (truth.rate > APPROACH)
+    if coming.any():
+        tally.cycles_with_object += 1
+        tally.cycles_seen += bool((flagged & coming).any())
+    for j in np.flatnonzero(flagged & coming):
+        ev = (c * vel[j, 0] - s * vel[j, 1], s * vel[j, 0] + c * vel[j, 1])
+        if math.hypot(*ev) > 0.0:
+            err = math.atan2(ev[1], ev[0]) - math.atan2(truth.velocity[j, 1], truth.velocity[j, 0])
+            tally.direction_errors.append(abs(math.degrees((err + math.pi) % (2.0 * math.pi) - math.pi)))
+    static = near & ~truth.on_object
+    if static.any():
+        tally.cycles_with_static += 1
+        tally.false_alarms += bool((flagged & static).any())
+
+
+def _oracle(mode: str, truth: Truth, pts: FloatArray, rate: FloatArray, vel: FloatArray,
+            x: float, y: float) -> tuple[FloatArray, FloatArray]:
+    """The true rates (and with ``full`` velocities, in the robot's odometry frame) in place of the memory's."""
+    coming = truth.on_object & (truth.rate > APPROACH)
+    true_rate = np.where(coming, truth.rate, 0.0)
+    c, s = math.cos(truth.to_world[2]), math.sin(truth.to_world[2])
+    if mode == "full":
+        v = truth.velocity
+        odo = np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+    else:
+        radial = np.stack((x - pts[:, 0], y - pts[:, 1]), axis=1)
+        radial *= (true_rate / np.maximum(np.hypot(radial[:, 0], radial[:, 1]), 1e-6))[:, None]
+        has = (rate > 0.0) & (np.hypot(vel[:, 0], vel[:, 1]) > 0.0)
+        odo = np.where(has[:, None], vel, radial)
+    return true_rate, np.where(coming[:, None], odo, 0.0)
+
+
+def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, oracle: str) -> bool:
+    worlds: list[World] = []
+    original_from = World.from_scenario
+    original_make = loop_module.make_planner
+
+    def capture(sc: Scenario, rng: np.random.Generator) -> World:
+        w = original_from(sc, rng)
+        worlds.append(w)
+        return w
+
+    class ScoredMemory(ObstacleMemory):
+        def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
+            pts, rate, vel = super().points_and_motion(t, x, y, **kw)
+            if not worlds or pts.shape[0] == 0:
+                return pts, rate, vel
+            keep = (self._t >= t - self.horizon) & (self._t <= t)
+            ts = self._t[keep]
+            truth = _truth(worlds[0], x, y, pts)
+            _score(tally, truth, worlds[0], pts, rate, vel, ts >= ts.max() - 0.05)
+            if oracle != "off":
+                rate, vel = _oracle(oracle, truth, pts, rate, vel, x, y)
+            return pts, rate, vel
+
+    def make(kind: str, goal: tuple[float, float], cfg: PlannerConfig | None = None, seed: int = 0) -> Any:
+        return original_make(kind, goal, config, seed)
+
+    opts = runner.RunOptions(speed=3.0, seed=seed, progress=False)
+    with mock.patch.object(World, "from_scenario", staticmethod(capture)), \
+            mock.patch.object(loop_module, "ObstacleMemory", ScoredMemory), \
+            mock.patch.object(drive_module, "make_planner", make):
+        metrics, _rec = asyncio.run(runner.run_scenario(scenario, opts))
+    return bool(metrics.success)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description="moving-obstacle perception against the emulator's ground truth")
+    base = PlannerConfig()
+    ap.add_argument("--width", type=float, default=base.arrival_width)
+    ap.add_argument("--margin", type=float, default=base.arrival_margin)
+    ap.add_argument("--confirm", type=float, default=base.arrival_confirm)
+    ap.add_argument("--oracle", choices=("off", "flags", "full"), default="off")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    a = ap.parse_args()
+    config = dataclasses.replace(base, arrival_width=a.width, arrival_margin=a.margin, arrival_confirm=a.confirm)
+    tally = Tally()
+    runs = []
+    for path in SCENARIOS:
+        sc = load_scenario(ROOT / path)
+        for seed in a.seeds:
+            runs.append({"scenario": sc.name, "seed": seed, "success": _run(sc, seed, config, tally, a.oracle)})
+            print(json.dumps(runs[-1]), flush=True)
+    errs = sorted(tally.direction_errors)
+    result = {
+        "benchmark": "perception", "oracle": a.oracle,
+        "arrival_width_m": a.width, "arrival_margin_m": a.margin, "arrival_confirm_s": a.confirm,
+        "cycles_with_approaching_object": tally.cycles_with_object,
+        "object_seen_pct": round(100.0 * tally.cycles_seen / max(tally.cycles_with_object, 1), 1),
+        "cycles_with_static_points": tally.cycles_with_static,
+        "static_false_alarm_pct": round(100.0 * tally.false_alarms / max(tally.cycles_with_static, 1), 1),
+        "velocity_direction_error_deg_p50": round(errs[len(errs) // 2], 1) if errs else None,
+        "velocity_direction_error_deg_p90": round(errs[int(len(errs) * 0.9)], 1) if errs else None,
+        "runs": len(runs), "successes": sum(r["success"] for r in runs),
+    }
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
