@@ -23,8 +23,10 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest -q
 
+# the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
+# 2 (a bad scenario file) or anything else is an error
 demo: $(STAMP)
-	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --speed 5
+	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --speed 5 || test $$? -eq 1
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'

@@ -71,11 +71,13 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
 
 
 # The scenarios that were not 5/5 on the measurement of scenarios/README.md, with the measured rate.
-FLAKY = {
-    "paper-fig2b": "4/5 (one contact with the mover)",
-    "paper-fig4b": "4/5 (one time-out, no contact)",
-    "paper-fig5": "5/5 and 4/5 in two harness runs (a mover the robot closes on at its own speed)",
-    "paper-fig6": "4/5 (one time-out, no contact)",
+FLAKY = {  # measured on 12 December: successes of the harness runs, seeds 0-9 (some seeds twice)
+    "paper-fig2b": "9/10 (one contact with the mover)",
+    "paper-fig3b": "8/10 (two contacts with a mover)",
+    "paper-fig4a": "9/10 (one time-out, no contact)",
+    "paper-fig4b": "13/15 (time-outs, one contact)",
+    "paper-fig5": "9/15 (contacts with the mover)",
+    "paper-fig6": "9/13 (contacts with the mover)",
 }
 
 
@@ -116,7 +118,7 @@ def test_there_are_eight_paper_scenarios() -> None:
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason=f"{FLAKY[n]} on the harness, seeds 0-4 at --speed 3 (scenarios/README.md)",
+    reason=f"{FLAKY[n]} on the harness at --speed 3 (docs/planner.md, Measured variants)",
     strict=False)) if n in FLAKY else n for n in PAPER])
 def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
     r = runs[name]
