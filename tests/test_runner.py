@@ -32,6 +32,10 @@ from emulator.scenario import load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
 
+# The module's runs (the ``runs`` fixture: 11 runs two at a time, and a retry of each failed paper scenario)
+# take minutes of wall time on this 2-core machine, and their setup counts against the first test's timeout.
+pytestmark = pytest.mark.timeout(600)
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 PAPER = sorted(p.stem for p in SCENARIOS.glob("paper-*.toml"))
@@ -101,10 +105,11 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     # Runs are not bit-for-bit repeatable (the 40 ms cycle's phase against the SIPs varies, and a loaded
     # machine makes controllers lag): a paper scenario that fails gets ONE more run, and the test judges
     # that second run. A scenario that fails twice in a row fails the test.
-    for name in PAPER:
-        if done[name].rc != 0:
-            s_, o_, x_ = jobs[name]
-            done[name] = _run(s_, o_.with_name(o_.name + "-retry"), *x_)
+    failed = [name for name in PAPER if done[name].rc != 0]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        retries = {n: pool.submit(_run, jobs[n][0], jobs[n][1].with_name(jobs[n][1].name + "-retry"), *jobs[n][2])
+                   for n in failed}
+        done.update({n: f.result() for n, f in retries.items()})
     return done
 
 
