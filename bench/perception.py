@@ -188,10 +188,12 @@ def main() -> int:
     ap.add_argument("--width", type=float, default=base.arrival_width)
     ap.add_argument("--margin", type=float, default=base.arrival_margin)
     ap.add_argument("--confirm", type=float, default=base.arrival_confirm)
+    ap.add_argument("--grid", type=float, default=base.free_grid_s, help="free_grid_s (s), 0: no grid")
     ap.add_argument("--oracle", choices=("off", "flags", "full"), default="off")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     a = ap.parse_args()
-    config = dataclasses.replace(base, arrival_width=a.width, arrival_margin=a.margin, arrival_confirm=a.confirm)
+    config = dataclasses.replace(base, arrival_width=a.width, arrival_margin=a.margin, arrival_confirm=a.confirm,
+                                 free_grid_s=a.grid)
     tally = Tally()
     runs = []
     for path in SCENARIOS:
@@ -203,6 +205,7 @@ def main() -> int:
     result = {
         "benchmark": "perception", "oracle": a.oracle,
         "arrival_width_m": a.width, "arrival_margin_m": a.margin, "arrival_confirm_s": a.confirm,
+        "free_grid_s": a.grid,
         "cycles_with_approaching_object": tally.cycles_with_object,
         "object_seen_pct": round(100.0 * tally.cycles_seen / max(tally.cycles_with_object, 1), 1),
         "cycles_with_static_points": tally.cycles_with_static,

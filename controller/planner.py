@@ -42,6 +42,9 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 Params = tuple[float, float, float, float, float]
 
+GRID_CELL = 0.05  # m, the free-space grid's cell (ObstacleMemory, free_grid_s)
+GRID_HALF = 15.0  # m, the grid covers ±GRID_HALF of the odometry origin
+
 
 @dataclass(frozen=True, slots=True)
 class PlannerConfig:
@@ -93,6 +96,7 @@ class PlannerConfig:
     arrival_width: float = 0.02  # m, ObstacleMemory: an older ray this close to a new point ...
     arrival_margin: float = 0.1  # m, ... and passing this far beyond it saw its place free (an arrival)
     arrival_confirm: float = 0.0  # s, an arrival counts after another within 0.3 m this recently (0: at once)
+    free_grid_s: float = 0.0  # s, a hit in a 5 cm cell a ray saw free this recently arrived too (0: no grid)
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
@@ -159,12 +163,12 @@ class ObstacleMemory:
     """
 
     __slots__ = (
-        "_arrival_scan", "_arrivals", "_count", "_next", "_rays", "_t", "_xy", "arrival_confirm", "arrival_margin",
-        "arrival_width", "capacity", "horizon", "thin",
+        "_arrival_scan", "_arrivals", "_count", "_free_t", "_grid_arrival", "_hit_t", "_next", "_rays", "_t", "_xy",
+        "arrival_confirm", "arrival_margin", "arrival_width", "capacity", "free_grid_s", "horizon", "thin",
     )
 
     def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, arrival_width: float = 0.02,
-                 arrival_margin: float = 0.1, arrival_confirm: float = 0.0) -> None:
+                 arrival_margin: float = 0.1, arrival_confirm: float = 0.0, free_grid_s: float = 0.0) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
             raise ValueError("horizon must be positive, thin non-negative, capacity at least 1")
         if arrival_width <= 0.0 or arrival_margin < 0.0 or arrival_confirm < 0.0:
@@ -175,6 +179,13 @@ class ObstacleMemory:
         self.arrival_width = arrival_width
         self.arrival_margin = arrival_margin
         self.arrival_confirm = arrival_confirm
+        self.free_grid_s = free_grid_s
+        # the free-space grid (free_grid_s > 0): per 5 cm cell of the odometry frame within ±GRID_HALF m, the
+        # last time a ray passed through it and the last time a hit landed in it
+        n = 2 * int(GRID_HALF / GRID_CELL)
+        self._free_t = np.full((n, n), -np.inf) if free_grid_s > 0.0 else np.zeros((0, 0))
+        self._hit_t = np.full((n, n), -np.inf) if free_grid_s > 0.0 else np.zeros((0, 0))
+        self._grid_arrival = np.zeros(capacity, dtype=bool)
         self._xy = np.zeros((capacity, 2))
         self._t = np.full(capacity, -np.inf)
         self._next = 0
@@ -186,7 +197,8 @@ class ObstacleMemory:
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
         return cls(config.memory_s, config.memory_thin, config.memory_capacity, arrival_width=config.arrival_width,
-                   arrival_margin=config.arrival_margin, arrival_confirm=config.arrival_confirm)
+                   arrival_margin=config.arrival_margin, arrival_confirm=config.arrival_confirm,
+                   free_grid_s=config.free_grid_s)
 
     def clear(self) -> None:
         self._t.fill(-np.inf)
@@ -195,6 +207,9 @@ class ObstacleMemory:
         self._rays.clear()
         self._arrivals.clear()
         self._arrival_scan = -math.inf
+        self._free_t.fill(-np.inf)
+        self._hit_t.fill(-np.inf)
+        self._grid_arrival.fill(False)
 
     def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
                  margin: float = 0.08) -> None:
@@ -211,6 +226,8 @@ class ObstacleMemory:
         self._rays = [r for r in self._rays if r[0] >= t - self.horizon]
         if o.shape[0] == 0:
             return
+        if self.free_grid_s > 0.0:
+            self._grid_rays(t, o, e)
         self._rays.append((t, o, e))
         live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
         if live.size:
@@ -222,6 +239,7 @@ class ObstacleMemory:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             return
+        flags = self._grid_classify(t, pts) if self.free_grid_s > 0.0 else np.zeros(pts.shape[0], dtype=bool)
         if self.thin > 0.0 and self._count:
             live = self._t >= t - self.horizon
             d2 = (pts[:, None, 0] - self._xy[:, 0]) ** 2 + (pts[:, None, 1] - self._xy[:, 1]) ** 2
@@ -231,18 +249,50 @@ class ObstacleMemory:
             if close.any():
                 self._xy[j[close]] = pts[close]
                 self._t[j[close]] = t
+                self._grid_arrival[j[close]] = flags[close]
                 pts = pts[~close]
+                flags = flags[~close]
         k = pts.shape[0]
         if k == 0:
             return
         if k > self.capacity:
             pts = pts[-self.capacity :]
+            flags = flags[-self.capacity :]
             k = self.capacity
         slots = (self._next + np.arange(k)) % self.capacity
         self._xy[slots] = pts
         self._t[slots] = t
+        self._grid_arrival[slots] = flags
         self._next = int((self._next + k) % self.capacity)
         self._count = min(self._count + k, self.capacity)
+
+    def _cells(self, pts: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+        n = self._free_t.shape[0]
+        ij = np.floor((pts + GRID_HALF) / GRID_CELL).astype(np.intp)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < n) & (ij[:, 1] >= 0) & (ij[:, 1] < n)
+        return np.where(ok, ij[:, 0], 0), np.where(ok, ij[:, 1], 0), ok
+
+    def _grid_classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
+        """Hits landing in a cell that a ray saw free within ``free_grid_s`` s (and at least 0.1 s ago) and that
+        was not hit since: something came in. Then the cells' hit times become ``t``."""
+        i, j, ok = self._cells(pts)
+        free, hit = self._free_t[i, j], self._hit_t[i, j]
+        out: NDArray[np.bool_] = ok & (free > hit) & (free >= t - self.free_grid_s) & (free <= t - 0.1)
+        self._hit_t[i[ok], j[ok]] = t
+        return out
+
+    def _grid_rays(self, t: float, origins: FloatArray, ends: FloatArray) -> None:
+        """Mark the cells along each ray, up to ``arrival_margin`` before its end, free at ``t``."""
+        u = ends - origins
+        length = np.hypot(u[:, 0], u[:, 1]) - self.arrival_margin
+        steps = np.arange(0.0, float(max(length.max(), 0.0)) + 1e-9, 0.5 * GRID_CELL)
+        if steps.size == 0:
+            return
+        frac = steps[None, :] / np.maximum(length + self.arrival_margin, 1e-9)[:, None]
+        inside = steps[None, :] < length[:, None]
+        pts = (origins[:, None, :] + frac[:, :, None] * u[:, None, :])[inside]
+        i, j, ok = self._cells(pts)
+        self._free_t[i[ok], j[ok]] = t
 
     def points(self, t: float) -> FloatArray:
         """The points seen within the last ``horizon`` seconds before ``t``: (M, 2)."""
@@ -301,11 +351,14 @@ class ObstacleMemory:
         if self._rays:
             # only points where an older ray saw free space are new arrivals (a mover), not a static surface
             older = [r for r in self._rays if r[0] <= t_new - min_free_age]
-            if not older:
-                return pts, approach, vel
-            o = np.concatenate([r[1] for r in older])
-            e = np.concatenate([r[2] for r in older])
-            new = new[_through(pts[new], o, e, self.arrival_width, self.arrival_margin)]
+            seen_free = np.zeros(new.size, dtype=bool)
+            if older:
+                o = np.concatenate([r[1] for r in older])
+                e = np.concatenate([r[2] for r in older])
+                seen_free = _through(pts[new], o, e, self.arrival_width, self.arrival_margin)
+            if self.free_grid_s > 0.0:
+                seen_free |= self._grid_arrival[keep][new]
+            new = new[seen_free]
             if self.arrival_confirm > 0.0:
                 new = self._confirmed(new, pts, t_new, self.arrival_confirm, confirm_radius)
             if new.size == 0:

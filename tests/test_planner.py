@@ -403,6 +403,20 @@ def test_an_arrival_counts_once_an_earlier_one_confirms_it() -> None:
     assert once.points_and_motion(0.3, 0.0, 0.0)[1].max() > 0.0
 
 
+def test_the_free_space_grid_remembers_free_space_longer_than_the_rays() -> None:
+    # t = 0: a ray along +x saw free space to 3 m, and a static echo off (0, 2)
+    for mem, flagged in ((ObstacleMemory(free_grid_s=2.0), True), (ObstacleMemory(), False)):
+        _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+        _scan(mem, 0.5, [(-1.0, 2.0)], [])  # another static echo (still remembered at t = 1)
+        # t = 1.0: an echo at (1.5, 0.01): the t = 0 ray (forgotten after 0.6 s) saw that cell free; and (0, 2)
+        # again, a cell the grid knows as hit, not free
+        _scan(mem, 1.0, [(1.5, 0.01), (0.0, 2.0)], [])
+        pts, approach, _ = mem.points_and_motion(1.0, 0.0, 0.0)
+        rate = dict(zip(map(tuple, pts.tolist()), approach.tolist(), strict=True))
+        assert (rate[(1.5, 0.01)] > 0.0) is flagged
+        assert rate[(0.0, 2.0)] == 0.0 and rate[(-1.0, 2.0)] == 0.0
+
+
 def test_obstacle_memory_capacity_ring() -> None:
     mem = ObstacleMemory(horizon=10.0, thin=0.0, capacity=16)
     for i in range(10):
