@@ -40,7 +40,7 @@ from controller.field import FieldSettings, ObstacleGeometry, direction_floor
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["N_CONSTS", "fitness_many", "pack", "set_escape", "swarm_draws", "swarm_run", "warm_up"]
+__all__ = ["N_CONSTS", "fitness_many", "pack", "swarm_draws", "swarm_run", "warm_up"]
 
 FloatArray = NDArray[np.float64]
 F = TypeVar("F", bound=Callable[..., Any])
@@ -90,7 +90,9 @@ def pack(
     if dist != 0.0:
         c[ATT_X], c[ATT_Y] = dx / dist, dy / dist
     c[PHI1], c[PHI2], c[STEPS] = phi1, phi2, float(horizon_steps)
-    set_escape(c, escape_side)
+    # the escape of field.escape_force: None off, 0 chooses per particle, otherwise the sign is the latched side
+    c[ESCAPE] = 0.0 if escape_side is None else 1.0
+    c[SIDE] = 0.0 if escape_side is None else float(np.sign(escape_side))
     c[AWAY] = _ESCAPE_AWAY
     g = geometry
     pts = np.empty((g.count, 5))
@@ -102,13 +104,6 @@ def pack(
         pts[:, FLOOR] = s.d_max_floor
     near = np.ascontiguousarray(nearest, dtype=np.float64).reshape(-1, 2)
     return c, pts, near
-
-
-def set_escape(consts: FloatArray, escape_side: float | None) -> None:
-    """Write the escape of ``field.escape_force`` into ``consts``: None disables it, 0 chooses per particle,
-    otherwise the sign of ``escape_side`` is the latched side."""
-    consts[ESCAPE] = 0.0 if escape_side is None else 1.0
-    consts[SIDE] = 0.0 if escape_side is None else float(np.sign(escape_side))
 
 
 @_jit

@@ -209,12 +209,6 @@ class CycleFitness:
         """The local-minimum escape (``field.escape_force``): None off, 0 choose per particle, ±1 latched."""
         return self._escape_side
 
-    @escape_side.setter
-    def escape_side(self, side: float | None) -> None:
-        self._escape_side = side
-        if self._inputs is not None:
-            kernel.set_escape(self._inputs[0], side)
-
     def kernel_inputs(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(consts, points, nearest)`` of ``controller.kernel`` for this cycle, built on the first call."""
         if self._inputs is None:

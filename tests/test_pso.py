@@ -186,15 +186,13 @@ def test_kernel_fitness_matches_the_reference(seed: int) -> None:
         np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9, atol=0.0)
 
 
-def test_kernel_fitness_takes_any_layout_and_a_changed_escape_side() -> None:
+def test_kernel_fitness_takes_any_layout_and_every_escape_side() -> None:
     lo, hi = DEFAULT_BOUNDS.arrays()
     rng = np.random.default_rng(5)
-    fit = _random_fitness(rng, 1)
     x = np.repeat(rng.uniform(lo, hi, (16, 5)), 2, axis=1)[:, ::2]  # not contiguous
     x.setflags(write=False)
-    np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9)
-    for side in (None, 0.0, -1.0, 1.0):
-        fit.escape_side = side
+    for case in range(4):  # _random_fitness's escape side: None, 0, +1, -1
+        fit = _random_fitness(rng, case)
         np.testing.assert_allclose(fit(x), fit.reference(x), rtol=1e-9)
 
 
