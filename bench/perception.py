@@ -69,6 +69,7 @@ class Truth:
     """Ground truth for the points of one control cycle of robot ``robot``, in the world frame."""
 
     robot: int
+    xy: FloatArray  # (N, 2) the points in the world frame
     on_object: NDArray[np.bool_]  # (N,) the point lies on a mover or another robot
     velocity: FloatArray  # (N, 2) that object's velocity (0 for static points)
     rate: FloatArray  # (N,) how fast it comes nearer the robot (m/s, may be negative)
@@ -105,15 +106,14 @@ def _truth(world: World, x: float, y: float, pts: FloatArray) -> Truth:
         velocity[on] = np.array(vels)[owner[on]]
     ux, uy = d.x[i] - px, d.y[i] - py
     rate = (velocity[:, 0] * ux + velocity[:, 1] * uy) / np.maximum(np.hypot(ux, uy), 1e-6)
-    return Truth(i, on, velocity, rate, (sx, sy, sth))
+    return Truth(i, np.stack((px, py), axis=1), on, velocity, rate, (sx, sy, sth))
 
 
-def _score(tally: Tally, truth: Truth, world: World, pts: FloatArray, rate: FloatArray, vel: FloatArray,
+def _score(tally: Tally, truth: Truth, world: World, rate: FloatArray, vel: FloatArray,
            new: NDArray[np.bool_]) -> None:
-    sx, sy, sth = truth.to_world
-    c, s = math.cos(sth), math.sin(sth)
-    px, py = sx + c * pts[:, 0] - s * pts[:, 1], sy + s * pts[:, 0] + c * pts[:, 1]
+    c, s = math.cos(truth.to_world[2]), math.sin(truth.to_world[2])
     d = world.drive
+    px, py = truth.xy[:, 0], truth.xy[:, 1]
     near = new & (np.hypot(px - d.x[truth.robot], py - d.y[truth.robot]) < NEAR)
     flagged = rate > APPROACH
     coming = near & truth.on_object & (truth.rate > APPROACH)
@@ -166,7 +166,7 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
             keep = (self._t >= t - self.horizon) & (self._t <= t)
             ts = self._t[keep]
             truth = _truth(worlds[0], x, y, pts)
-            _score(tally, truth, worlds[0], pts, rate, vel, ts >= ts.max() - 0.05)
+            _score(tally, truth, worlds[0], rate, vel, ts >= ts.max() - 0.05)
             if oracle != "off":
                 rate, vel = _oracle(oracle, truth, pts, rate, vel, x, y)
             return pts, rate, vel

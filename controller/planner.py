@@ -284,12 +284,11 @@ class ObstacleMemory:
     def _grid_rays(self, t: float, origins: FloatArray, ends: FloatArray) -> None:
         """Mark the cells along each ray, up to ``arrival_margin`` before its end, free at ``t``."""
         u = ends - origins
-        length = np.hypot(u[:, 0], u[:, 1]) - self.arrival_margin
-        steps = np.arange(0.0, float(max(length.max(), 0.0)) + 1e-9, 0.5 * GRID_CELL)
-        if steps.size == 0:
-            return
-        frac = steps[None, :] / np.maximum(length + self.arrival_margin, 1e-9)[:, None]
-        inside = steps[None, :] < length[:, None]
+        full = np.hypot(u[:, 0], u[:, 1])
+        free = full - self.arrival_margin
+        steps = np.arange(0.0, float(max(free.max(), 0.0)) + 1e-9, 0.5 * GRID_CELL)
+        frac = steps[None, :] / np.maximum(full, 1e-9)[:, None]
+        inside = steps[None, :] < free[:, None]
         pts = (origins[:, None, :] + frac[:, :, None] * u[:, None, :])[inside]
         i, j, ok = self._cells(pts)
         self._free_t[i[ok], j[ok]] = t
