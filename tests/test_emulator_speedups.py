@@ -4,6 +4,7 @@ the inside pre-test, the per-robot broad phase (against checking every robot in 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -103,20 +104,16 @@ class _CheckEverySubstep(World):
         super()._substep(dt)
 
 
-def test_broad_phase_changes_nothing() -> None:
-    rng = np.random.default_rng(11)
-    shapes = _shapes(rng, 30, size=5.0)
-    movers = [Mover("m1", Circle(0.0, 0.0, 0.3), ((-4.0, 0.0), (4.0, 0.0)), 0.8),
-              Mover("m2", Circle(0.0, 0.0, 0.25), ((0.0, -4.0), (0.0, 4.0)), 0.6, "loop")]
-    robots = [RobotSpec(f"r{k}", start=(float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)),
-                                        float(rng.uniform(-math.pi, math.pi)))) for k in range(12)]
-    kw = {"obstacles": [(f"o{k}", s) for k, s in enumerate(shapes)], "movers": movers}
-    a = World(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
-    b = _CheckEverySubstep(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
-    for step in range(60):
+def _drive_both(robots: list[RobotSpec], kw: dict[str, Any], rng: np.random.Generator, steps: int,
+                v_range: tuple[float, float], w_range: tuple[float, float]) -> World:
+    """Step a World and a _CheckEverySubstep twin with the same random commands (renewed every second) and
+    assert after every 0.1 s step that poses, stall flags, contacts and clearances agree; returns the World."""
+    a = World(robots, np.random.default_rng(0), **kw)
+    b = _CheckEverySubstep(robots, np.random.default_rng(0), **kw)
+    for step in range(steps):
         if step % 10 == 0:
             for i in range(len(robots)):
-                v, w_ = float(rng.uniform(-0.3, 1.2)), float(rng.uniform(-0.8, 0.8))
+                v, w_ = float(rng.uniform(*v_range)), float(rng.uniform(*w_range))
                 for world in (a, b):
                     world.drive.set_vel(i, v)
                     world.drive.set_rot_vel(i, w_)
@@ -128,6 +125,18 @@ def test_broad_phase_changes_nothing() -> None:
         assert np.allclose(a.clearances(), b.clearances(), rtol=0.0, atol=1e-12), step
     assert [(e.t, e.robot_name, e.other_name) for e in a.contact_events] == \
         [(e.t, e.robot_name, e.other_name) for e in b.contact_events]
+    return a
+
+
+def test_broad_phase_changes_nothing() -> None:
+    rng = np.random.default_rng(11)
+    shapes = _shapes(rng, 30, size=5.0)
+    movers = [Mover("m1", Circle(0.0, 0.0, 0.3), ((-4.0, 0.0), (4.0, 0.0)), 0.8),
+              Mover("m2", Circle(0.0, 0.0, 0.25), ((0.0, -4.0), (0.0, 4.0)), 0.6, "loop")]
+    robots = [RobotSpec(f"r{k}", start=(float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)),
+                                        float(rng.uniform(-math.pi, math.pi)))) for k in range(12)]
+    kw = {"obstacles": [(f"o{k}", s) for k, s in enumerate(shapes)], "movers": movers}
+    a = _drive_both(robots, kw, rng, 60, (-0.3, 1.2), (-0.8, 0.8))
     assert len(a.contact_events) > 5
 
 
@@ -143,22 +152,5 @@ def test_skipped_columns_change_nothing_when_pressed() -> None:
               (1.5, -0.3, 3.1)]
     robots = [RobotSpec(f"r{k}", start=s) for k, s in enumerate(starts)]
     kw = {"obstacles": walls, "movers": movers}
-    a = World(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
-    b = _CheckEverySubstep(robots, np.random.default_rng(0), **kw)  # type: ignore[arg-type]
-    rng = np.random.default_rng(2)
-    for step in range(80):
-        if step % 10 == 0:
-            for i in range(len(robots)):
-                v, w_ = float(rng.uniform(0.2, 0.7)), float(rng.uniform(-0.3, 0.3))
-                for world in (a, b):
-                    world.drive.set_vel(i, v)
-                    world.drive.set_rot_vel(i, w_)
-        a.step(0.1)
-        b.step(0.1)
-        assert np.allclose(a.poses(), b.poses(), rtol=0.0, atol=1e-12), step
-        assert np.array_equal(a.stalled_flags(), b.stalled_flags()), step
-        assert a.contact_counts() == b.contact_counts(), step
-        assert np.allclose(a.clearances(), b.clearances(), rtol=0.0, atol=1e-12), step
-    assert [(e.t, e.robot_name, e.other_name) for e in a.contact_events] == \
-        [(e.t, e.robot_name, e.other_name) for e in b.contact_events]
+    a = _drive_both(robots, kw, np.random.default_rng(2), 80, (0.2, 0.7), (-0.3, 0.3))
     assert sum(a.contact_counts()) >= 4
