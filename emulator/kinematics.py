@@ -259,6 +259,26 @@ class Drive:
 
     # -- physics ----------------------------------------------------------------------------------------
 
+    def _ramp(self, x0: FloatArray, target: FloatArray, accel: FloatArray, decel: FloatArray, estop_decel: float,
+              any_est: bool, dt: float, profile: npt.NDArray[np.bool_] | None, remaining: FloatArray | None,
+              active: npt.NDArray[np.bool_] | None, cap: FloatArray) -> FloatArray:
+        """One velocity (translational or rotational) moved towards ``target`` by at most its acceleration
+        (speeding up) or deceleration (slowing down or reversing; ESTOP's for e-stopped robots) times ``dt``;
+        where a MOVE or HEAD ``profile`` runs, never past the ``remaining`` distance or angle in this step;
+        then the hard ``cap``."""
+        speeding = (np.abs(target) > np.abs(x0)) & (x0 * target >= 0.0)
+        a = np.where(speeding, accel, decel)
+        if any_est:
+            a = np.where(self.estopped, estop_decel, a)
+        adv = a * dt
+        x = x0 + _clip(target - x0, -adv, adv)
+        if profile is not None and remaining is not None:
+            m = profile & (x * remaining > 0.0)
+            if active is not None:
+                m &= active
+            x = np.where(m, np.sign(x) * np.minimum(np.abs(x), np.abs(remaining) / dt), x)
+        return _clip(x, -cap, cap)
+
     def step(self, dt: float) -> tuple[FloatArray, FloatArray]:
         """Advance the velocities by ``dt`` and turn the robots; return the translations (dx, dy) of eq. 4.
 
@@ -301,36 +321,14 @@ class Drive:
             v = v0.copy()
             v_step = v0
         else:
-            speeding_v = (np.abs(vt) > np.abs(v0)) & (v0 * vt >= 0.0)
-            a_v = np.where(speeding_v, self.trans_accel, self.trans_decel)
-            if any_est:
-                a_v = np.where(self.estopped, ESTOP_TRANS_DECEL, a_v)
-            adv = a_v * dt
-            v = v0 + _clip(vt - v0, -adv, adv)
-            # MOVE: never overshoot the end in the last step
-            if move is not None:
-                mv = move & (v * left > 0.0)
-                if active is not None:
-                    mv &= active
-                v = np.where(mv, np.sign(v) * np.minimum(np.abs(v), np.abs(left) / dt), v)
-            v = _clip(v, -self.v_cap, self.v_cap)  # hard cap
+            v = self._ramp(v0, vt, self.trans_accel, self.trans_decel, ESTOP_TRANS_DECEL, any_est, dt,
+                           move, left, active, self.v_cap)
             v_step = v.copy()
         if head is None and not any_est and bool((wt == w0).all()):
             w = w0.copy()
         else:
-            speeding_w = (np.abs(wt) > np.abs(w0)) & (w0 * wt >= 0.0)
-            a_w = np.where(speeding_w, self.rot_accel, self.rot_decel)
-            if any_est:
-                a_w = np.where(self.estopped, ESTOP_ROT_DECEL, a_w)
-            adw = a_w * dt
-            w = w0 + _clip(wt - w0, -adw, adw)
-            # HEAD: never overshoot the end in the last step
-            if head is not None and err is not None:
-                hd = head & (w * err > 0.0)
-                if active is not None:
-                    hd &= active
-                w = np.where(hd, np.sign(w) * np.minimum(np.abs(w), np.abs(err) / dt), w)
-            w = _clip(w, -self.w_cap, self.w_cap)  # hard cap
+            w = self._ramp(w0, wt, self.rot_accel, self.rot_decel, ESTOP_ROT_DECEL, any_est, dt,
+                           head, err, active, self.w_cap)
 
         self.move_left = left - v * dt
         if move is not None:
