@@ -14,9 +14,9 @@ true radial rate; the memory's own velocity estimates, radial where it has none)
 gives the true velocities. The robots are then driven on that perfect perception, which bounds what better
 sensing could gain (docs/planner.md, "Measured variants").
 
-``--width``, ``--margin`` and ``--confirm`` set the arrival test (``PlannerConfig.arrival_width``,
-``arrival_margin``, ``arrival_confirm``); the robots are driven with the same settings. The last output line is
-one JSON object of the figures.
+``--support``, ``--support-age``, ``--history``, ``--free`` and ``--confirm`` set the moving-hit test
+(``PlannerConfig.static_support``, ``static_age``, ``static_history``, ``free_space_s``, ``moving_confirm_s``);
+the robots are driven with the same settings. The last output line is one JSON object of the figures.
 """
 
 from __future__ import annotations
@@ -185,15 +185,16 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
 def main() -> int:
     ap = argparse.ArgumentParser(description="moving-obstacle perception against the emulator's ground truth")
     base = PlannerConfig()
-    ap.add_argument("--width", type=float, default=base.arrival_width)
-    ap.add_argument("--margin", type=float, default=base.arrival_margin)
-    ap.add_argument("--confirm", type=float, default=base.arrival_confirm)
-    ap.add_argument("--grid", type=float, default=base.free_grid_s, help="free_grid_s (s), 0: no grid")
+    ap.add_argument("--support", type=float, default=base.static_support, help="static_support (m)")
+    ap.add_argument("--support-age", type=float, default=base.static_age, help="static_age (s)")
+    ap.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
+    ap.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
+    ap.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
     ap.add_argument("--oracle", choices=("off", "flags", "full"), default="off")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     a = ap.parse_args()
-    config = dataclasses.replace(base, arrival_width=a.width, arrival_margin=a.margin, arrival_confirm=a.confirm,
-                                 free_grid_s=a.grid)
+    config = dataclasses.replace(base, static_support=a.support, static_age=a.support_age,
+                                 static_history=a.history, free_space_s=a.free, moving_confirm_s=a.confirm)
     tally = Tally()
     runs = []
     for path in SCENARIOS:
@@ -204,8 +205,8 @@ def main() -> int:
     errs = sorted(tally.direction_errors)
     result = {
         "benchmark": "perception", "oracle": a.oracle,
-        "arrival_width_m": a.width, "arrival_margin_m": a.margin, "arrival_confirm_s": a.confirm,
-        "free_grid_s": a.grid,
+        "static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
+        "free_space_s": a.free, "moving_confirm_s": a.confirm,
         "cycles_with_approaching_object": tally.cycles_with_object,
         "object_seen_pct": round(100.0 * tally.cycles_seen / max(tally.cycles_with_object, 1), 1),
         "cycles_with_static_points": tally.cycles_with_static,

@@ -42,8 +42,12 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 Params = tuple[float, float, float, float, float]
 
-GRID_CELL = 0.05  # m, the free-space grid's cell (ObstacleMemory, free_grid_s)
+GRID_CELL = 0.05  # m, the free-space grid's cell (ObstacleMemory)
 GRID_HALF = 15.0  # m, the grid covers ±GRID_HALF of the odometry origin
+MOVING_LINK = 0.3  # m, a moving hit this close to one of an earlier scan is the same object (ObstacleMemory)
+MOVING_CHAIN_S = 0.5  # s, ... when that one is at most this old
+TRACK_RADIUS = 0.5  # m, a moving hit's velocity is fitted to the moving hits this close ...
+TRACK_WINDOW_S = 1.5  # s, ... of the last this many seconds
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,10 +97,12 @@ class PlannerConfig:
     evade_release: float = 0.10  # m, hysteresis: while evading, the danger radius grows by this much
     evade_hold: float = 0.6  # s, evasion (and its direction) is held this long after the last trigger
     evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
-    arrival_width: float = 0.02  # m, ObstacleMemory: an older ray this close to a new point ...
-    arrival_margin: float = 0.1  # m, ... and passing this far beyond it saw its place free (an arrival)
-    arrival_confirm: float = 0.0  # s, an arrival counts after another within 0.3 m this recently (0: at once)
-    free_grid_s: float = 0.0  # s, a hit in a 5 cm cell a ray saw free this recently arrived too (0: no grid)
+    free_space_s: float = 2.0  # s, ObstacleMemory: a hit in a cell a ray saw free this recently can be moving ...
+    free_margin: float = 0.1  # m, ... (a ray's cells count free up to this short of its end)
+    static_support: float = 0.05  # m, ... unless an earlier hit lies this close ...
+    static_age: float = 0.5  # s, ... and is at least this old ...
+    static_history: float = 2.0  # s, ... and at most this old
+    moving_confirm_s: float = 0.3  # s, a moving hit counts once one of an earlier scan this recent confirms it
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
@@ -152,7 +158,7 @@ class PlannerOutput:
 
 
 class ObstacleMemory:
-    """Recent sonar endpoints in the odometry frame, with timestamps.
+    """Recent sonar endpoints in the odometry frame, with timestamps, and which of them are on something moving.
 
     The caller adds only real hits (a reading at the sonar's maximum range is no obstacle). A point is kept
     for ``horizon`` seconds (default 0.6 s: a real Pioneer fires each transducer once every 8 × 40 ms =
@@ -160,56 +166,73 @@ class ObstacleMemory:
     most 0.3 m). A new point closer than ``thin`` to a remembered point replaces it (position and time):
     repeated echoes off the same spot are not summed again and again in eq. 5, and a sliding echo off a
     moving obstacle is updated instead of smeared. At most ``capacity`` points; the oldest slot is reused.
+
+    Not in the paper (docs/planner.md, "moving hits"): with rays (``add_rays``) every hit is classified when it
+    is added, as *moving* or static. Odometry is exact over seconds and a static surface stays where it is in
+    the odometry frame, so a static hit has *support*: an earlier hit within ``support`` m, between
+    ``support_age`` and ``support_history`` s old (a mover at 0.3 m/s has moved 15 cm in 0.5 s). A hit without
+    support is moving when a ray saw its place free (a 5 cm cell crossed, more than ``free_margin`` before
+    the ray's end, between 0.1 and ``free_s`` s ago) or when it lies within ``MOVING_LINK`` m of a moving hit
+    of the last ``MOVING_CHAIN_S`` s (the same object, scan after scan). It counts (``points_and_motion``) once
+    confirmed: a moving hit of an earlier scan, at most ``confirm_s`` s older, lies within ``MOVING_LINK`` m
+    (0: at once). A static surface seen past by a grazing ray looks moving once here and there, a mover scan
+    after scan.
     """
 
     __slots__ = (
-        "_arrival_scan", "_arrivals", "_count", "_free_t", "_grid_arrival", "_hit_t", "_next", "_rays", "_t", "_xy",
-        "arrival_confirm", "arrival_margin", "arrival_width", "capacity", "free_grid_s", "horizon", "thin",
+        "_count", "_free_t", "_has_rays", "_hist_moving", "_hist_t", "_hist_xy", "_moving", "_next", "_rays",
+        "_t", "_xy", "capacity", "confirm_s", "free_margin", "free_s", "horizon", "support", "support_age",
+        "support_history", "thin",
     )
 
-    def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, arrival_width: float = 0.02,
-                 arrival_margin: float = 0.1, arrival_confirm: float = 0.0, free_grid_s: float = 0.0) -> None:
+    def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, free_s: float = 2.0,
+                 free_margin: float = 0.1, support: float = 0.05, support_age: float = 0.5,
+                 support_history: float = 2.0, confirm_s: float = 0.3) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
             raise ValueError("horizon must be positive, thin non-negative, capacity at least 1")
-        if arrival_width <= 0.0 or arrival_margin < 0.0 or arrival_confirm < 0.0:
-            raise ValueError("arrival_width must be positive, arrival_margin and arrival_confirm non-negative")
+        if free_s <= 0.1 or free_margin < 0.0 or support < 0.0 or confirm_s < 0.0:
+            raise ValueError("free_s must exceed 0.1 s; free_margin, support and confirm_s must be non-negative")
+        if not 0.0 < support_age < support_history:
+            raise ValueError("support_age must be positive and below support_history")
         self.horizon = horizon
         self.thin = thin
         self.capacity = capacity
-        self.arrival_width = arrival_width
-        self.arrival_margin = arrival_margin
-        self.arrival_confirm = arrival_confirm
-        self.free_grid_s = free_grid_s
-        # the free-space grid (free_grid_s > 0): per 5 cm cell of the odometry frame within ±GRID_HALF m, the
-        # last time a ray passed through it and the last time a hit landed in it
+        self.free_s = free_s
+        self.free_margin = free_margin
+        self.support = support
+        self.support_age = support_age
+        self.support_history = support_history
+        self.confirm_s = confirm_s
         n = 2 * int(GRID_HALF / GRID_CELL)
-        self._free_t = np.full((n, n), -np.inf) if free_grid_s > 0.0 else np.zeros((0, 0))
-        self._hit_t = np.full((n, n), -np.inf) if free_grid_s > 0.0 else np.zeros((0, 0))
-        self._grid_arrival = np.zeros(capacity, dtype=bool)
+        self._free_t = np.full((n, n), -np.inf)  # per 5 cm cell within ±GRID_HALF m: last time a ray crossed it
+        self._moving = np.zeros(capacity, dtype=bool)  # per slot: the point is a (confirmed) moving hit
         self._xy = np.zeros((capacity, 2))
         self._t = np.full(capacity, -np.inf)
         self._next = 0
         self._count = 0
         self._rays: list[tuple[float, FloatArray, FloatArray]] = []  # (t, origins (K, 2), ends (K, 2))
-        self._arrivals: list[tuple[float, FloatArray]] = []  # (scan time, arrival points (K, 2)), for ``confirm``
-        self._arrival_scan = -math.inf
+        self._has_rays = False
+        self._hist_t = np.zeros(0)  # every hit of the last support_history s: time, position, moving (raw)
+        self._hist_xy = np.zeros((0, 2))
+        self._hist_moving = np.zeros(0, dtype=bool)
 
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
-        return cls(config.memory_s, config.memory_thin, config.memory_capacity, arrival_width=config.arrival_width,
-                   arrival_margin=config.arrival_margin, arrival_confirm=config.arrival_confirm,
-                   free_grid_s=config.free_grid_s)
+        return cls(config.memory_s, config.memory_thin, config.memory_capacity, free_s=config.free_space_s,
+                   free_margin=config.free_margin, support=config.static_support, support_age=config.static_age,
+                   support_history=config.static_history, confirm_s=config.moving_confirm_s)
 
     def clear(self) -> None:
         self._t.fill(-np.inf)
         self._next = 0
         self._count = 0
         self._rays.clear()
-        self._arrivals.clear()
-        self._arrival_scan = -math.inf
+        self._has_rays = False
         self._free_t.fill(-np.inf)
-        self._hit_t.fill(-np.inf)
-        self._grid_arrival.fill(False)
+        self._moving.fill(False)
+        self._hist_t = np.zeros(0)
+        self._hist_xy = np.zeros((0, 2))
+        self._hist_moving = np.zeros(0, dtype=bool)
 
     def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
                  margin: float = 0.08) -> None:
@@ -218,16 +241,16 @@ class ObstacleMemory:
 
         Not in the paper (docs/planner.md, "free space"). A remembered point that one of these rays passes
         through (within ``width`` of the ray, more than ``margin`` before its end) is no longer there: it is
-        forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The rays
-        are kept for ``horizon`` s for ``points_and_approach``.
+        forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The cells
+        the rays cross are marked free for the moving-hit test.
         """
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
         e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
         self._rays = [r for r in self._rays if r[0] >= t - self.horizon]
         if o.shape[0] == 0:
             return
-        if self.free_grid_s > 0.0:
-            self._grid_rays(t, o, e)
+        self._has_rays = True
+        self._mark_free(t, o, e)
         self._rays.append((t, o, e))
         live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
         if live.size:
@@ -239,7 +262,7 @@ class ObstacleMemory:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             return
-        flags = self._grid_classify(t, pts) if self.free_grid_s > 0.0 else np.zeros(pts.shape[0], dtype=bool)
+        flags = self._classify(t, pts)
         if self.thin > 0.0 and self._count:
             live = self._t >= t - self.horizon
             d2 = (pts[:, None, 0] - self._xy[:, 0]) ** 2 + (pts[:, None, 1] - self._xy[:, 1]) ** 2
@@ -249,7 +272,7 @@ class ObstacleMemory:
             if close.any():
                 self._xy[j[close]] = pts[close]
                 self._t[j[close]] = t
-                self._grid_arrival[j[close]] = flags[close]
+                self._moving[j[close]] = flags[close]
                 pts = pts[~close]
                 flags = flags[~close]
         k = pts.shape[0]
@@ -262,9 +285,29 @@ class ObstacleMemory:
         slots = (self._next + np.arange(k)) % self.capacity
         self._xy[slots] = pts
         self._t[slots] = t
-        self._grid_arrival[slots] = flags
+        self._moving[slots] = flags
         self._next = int((self._next + k) % self.capacity)
         self._count = min(self._count + k, self.capacity)
+
+    def _classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
+        """Which hits of a scan at ``t`` are moving (and confirmed); the scan joins the hit history."""
+        n = pts.shape[0]
+        recent = self._hist_t >= t - self.support_history
+        self._hist_t, self._hist_xy = self._hist_t[recent], self._hist_xy[recent]
+        self._hist_moving = self._hist_moving[recent]
+        age = t - self._hist_t
+        d2 = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
+        supported = ((d2 < self.support * self.support) & (age >= self.support_age)).any(axis=1)
+        i, j, inside = self._cells(pts)
+        free = self._free_t[i, j]
+        seen_free = inside & (free >= t - self.free_s) & (free <= t - 0.1)
+        linked = (d2 < MOVING_LINK * MOVING_LINK) & self._hist_moving & (age > 0.0)
+        moving: NDArray[np.bool_] = ~supported & (seen_free | (linked & (age <= MOVING_CHAIN_S)).any(axis=1))
+        counted = moving & (linked & (age <= self.confirm_s)).any(axis=1) if self.confirm_s > 0.0 else moving
+        self._hist_t = np.concatenate((self._hist_t, np.full(n, t)))
+        self._hist_xy = np.concatenate((self._hist_xy, pts))
+        self._hist_moving = np.concatenate((self._hist_moving, moving))
+        return counted if self._has_rays else np.zeros(n, dtype=bool)
 
     def _cells(self, pts: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
         n = self._free_t.shape[0]
@@ -272,20 +315,11 @@ class ObstacleMemory:
         ok = (ij[:, 0] >= 0) & (ij[:, 0] < n) & (ij[:, 1] >= 0) & (ij[:, 1] < n)
         return np.where(ok, ij[:, 0], 0), np.where(ok, ij[:, 1], 0), ok
 
-    def _grid_classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
-        """Hits landing in a cell that a ray saw free within ``free_grid_s`` s (and at least 0.1 s ago) and that
-        was not hit since: something came in. Then the cells' hit times become ``t``."""
-        i, j, ok = self._cells(pts)
-        free, hit = self._free_t[i, j], self._hit_t[i, j]
-        out: NDArray[np.bool_] = ok & (free > hit) & (free >= t - self.free_grid_s) & (free <= t - 0.1)
-        self._hit_t[i[ok], j[ok]] = t
-        return out
-
-    def _grid_rays(self, t: float, origins: FloatArray, ends: FloatArray) -> None:
-        """Mark the cells along each ray, up to ``arrival_margin`` before its end, free at ``t``."""
+    def _mark_free(self, t: float, origins: FloatArray, ends: FloatArray) -> None:
+        """Mark the cells along each ray, up to ``free_margin`` before its end, free at ``t``."""
         u = ends - origins
         full = np.hypot(u[:, 0], u[:, 1])
-        free = full - self.arrival_margin
+        free = full - self.free_margin
         steps = np.arange(0.0, float(max(free.max(), 0.0)) + 1e-9, 0.5 * GRID_CELL)
         frac = steps[None, :] / np.maximum(full, 1e-9)[:, None]
         inside = steps[None, :] < free[:, None]
@@ -301,101 +335,89 @@ class ObstacleMemory:
 
     def points_and_approach(
         self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
-        min_free_age: float = 0.15, arrival: float = 0.15,
+        arrival: float = 0.15,
     ) -> tuple[FloatArray, FloatArray]:
         """``points_and_motion`` without the velocities."""
-        pts, approach, _vel = self.points_and_motion(
-            t, x, y, link=link, min_age=min_age, newest=newest, min_free_age=min_free_age, arrival=arrival
-        )
+        pts, approach, _vel = self.points_and_motion(t, x, y, link=link, min_age=min_age, newest=newest,
+                                                     arrival=arrival)
         return pts, approach
 
     def points_and_motion(
         self, t: float, x: float, y: float, *, link: float = 0.4, min_age: float = 0.25, newest: float = 0.05,
-        min_free_age: float = 0.15, arrival: float = 0.15, confirm_radius: float = 0.3,
+        arrival: float = 0.15,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0).
+        """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0), and
+        its velocity estimate (M, 2) (0 where the approach is 0).
 
         Not in the paper (docs/planner.md, "approaching points"). Distances are taken from the robot's
         *current* position, so a static point is as far in an old scan as in the newest one and the robot's own
         motion cancels out. For each point of the newest scan (within ``newest`` s of the latest time), the
         remembered points at least ``min_age`` s older and within ``link`` m of it (the same object, most
         likely) are found; if the nearest of them to the robot is farther than the new point, the object came
-        nearer: approach = (d_old − d_new) / (age difference). Older points and points with no such partner get 0.
+        nearer: approach = (d_old − d_new) / (age difference), and the velocity is the displacement from the
+        nearest of them over its age. Older points and points with no such partner get 0.
 
-        With rays (``add_rays``) the test is stricter, because with one ray per transducer the echoes off a
-        static object wander over its surface as the robot moves and turns, and the nearest of them can look
-        like an approach: a new point counts only if a ray at least ``min_free_age`` s older passed through
-        its place (within ``arrival_width`` of it and on for more than ``arrival_margin`` beyond it: the place
-        was free, so what is there now came in), and, with ``arrival_confirm`` > 0, only once an arrival of an
-        earlier scan at most that long ago lies within ``confirm_radius`` (``_confirmed``). Such a point
-        approaches at least at ``arrival`` m/s, at the measured rate when that is faster.
-
-        A ray grazing a static wall at an angle α passes within ``arrival_width`` of a wall point more than
-        ``arrival_margin`` before its end when tan α < width / margin, so the ratio sets the false arrivals off
-        static surfaces and the margin delays a mover coming straight along a ray (bench/perception.py measures
-        both; docs/planner.md gives the figures).
+        With rays (``add_rays``) only the newest scan's moving hits (the class docstring) count, and each
+        approaches at least at ``arrival`` m/s (towards the robot when no older partner gives a velocity).
         """
         keep = (self._t >= t - self.horizon) & (self._t <= t)
         pts: FloatArray = self._xy[keep]
         ts = self._t[keep]
         approach = np.zeros(pts.shape[0])
         vel = np.zeros((pts.shape[0], 2))
-        if pts.shape[0] < 2:
+        if pts.shape[0] == 0:
             return pts, approach, vel
         t_new = float(ts.max())
-        new = np.flatnonzero(ts >= t_new - newest)
+        newest_scan = ts >= t_new - newest
+        new = np.flatnonzero(newest_scan & self._moving[keep]) if self._has_rays else np.flatnonzero(newest_scan)
         old = np.flatnonzero(ts <= t_new - min_age)
-        if new.size == 0 or old.size == 0:
+        if new.size == 0 or (old.size == 0 and not self._has_rays):
             return pts, approach, vel
-        if self._rays:
-            # only points where an older ray saw free space are new arrivals (a mover), not a static surface
-            older = [r for r in self._rays if r[0] <= t_new - min_free_age]
-            seen_free = np.zeros(new.size, dtype=bool)
-            if older:
-                o = np.concatenate([r[1] for r in older])
-                e = np.concatenate([r[2] for r in older])
-                seen_free = _through(pts[new], o, e, self.arrival_width, self.arrival_margin)
-            if self.free_grid_s > 0.0:
-                seen_free |= self._grid_arrival[keep][new]
-            new = new[seen_free]
-            if self.arrival_confirm > 0.0:
-                new = self._confirmed(new, pts, t_new, self.arrival_confirm, confirm_radius)
-            if new.size == 0:
-                return pts, approach, vel
+        floor = arrival if self._has_rays else 0.0
         d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
-        sep2 = (pts[new, None, 0] - pts[old, 0]) ** 2 + (pts[new, None, 1] - pts[old, 1]) ** 2
-        d_old = np.where(sep2 < link * link, d[old][None, :], np.inf)
-        j = np.argmin(d_old, axis=1)
-        best = d_old[np.arange(new.size), j]
-        linked = np.isfinite(best)
-        dt_old = t_new - ts[old][j]
-        rate = np.where(linked, (best - d[new]) / np.maximum(dt_old, 1e-3), arrival)
-        approach[new] = np.maximum(rate, arrival if self._rays else 0.0)
-        near = np.argmin(np.where(sep2 < link * link, sep2, np.inf), axis=1)  # the old point nearest to each new
-        dt_near = np.maximum(t_new - ts[old][near], 1e-3)
-        disp = (pts[new] - pts[old][near]) / dt_near[:, None]
         towards = np.stack((x - pts[new, 0], y - pts[new, 1]), axis=1) / np.maximum(d[new], 1e-6)[:, None]
-        est = np.where(linked[:, None], disp, arrival * towards)
+        rate = np.full(new.size, floor)
+        est = floor * towards
+        if old.size:
+            sep2 = (pts[new, None, 0] - pts[old, 0]) ** 2 + (pts[new, None, 1] - pts[old, 1]) ** 2
+            partner = sep2 < link * link
+            d_old = np.where(partner, d[old][None, :], np.inf)
+            j = np.argmin(d_old, axis=1)
+            best = d_old[np.arange(new.size), j]
+            linked = np.isfinite(best)
+            rate = np.where(linked, (best - d[new]) / np.maximum(t_new - ts[old][j], 1e-3), floor)
+            near = np.argmin(np.where(partner, sep2, np.inf), axis=1)  # the old point nearest to each new
+            disp = (pts[new] - pts[old][near]) / np.maximum(t_new - ts[old][near], 1e-3)[:, None]
+            est = np.where(linked[:, None], disp, est)
+        if self._has_rays:
+            est = self._track_velocity(pts[new], t_new, est)
+        approach[new] = np.maximum(rate, floor)
         vel[new] = np.where((approach[new] > 0.0)[:, None], est, 0.0)
         return pts, approach, vel
 
-    def _confirmed(
-        self, new: NDArray[np.intp], pts: FloatArray, t_new: float, confirm: float, radius: float
-    ) -> NDArray[np.intp]:
-        """The arrivals ``new`` (indices into ``pts``) of the scan at ``t_new`` that an arrival of an earlier scan,
-        at most ``confirm`` s older, lies within ``radius`` m of. A mover arrives scan after scan where it
-        goes; a static surface that a grazing ray seemed to see through does so once here and there."""
-        self._arrivals = [a for a in self._arrivals if a[0] >= t_new - confirm]
-        earlier = [a[1] for a in self._arrivals if a[0] < t_new]
-        keep: NDArray[np.bool_] = np.zeros(new.size, dtype=bool)
-        if earlier and new.size:
-            h = np.concatenate(earlier)
-            d2 = (pts[new, None, 0] - h[:, 0]) ** 2 + (pts[new, None, 1] - h[:, 1]) ** 2
-            keep = np.asarray((d2 < radius * radius).any(axis=1), dtype=bool)
-        if t_new > self._arrival_scan and new.size:
-            self._arrivals.append((t_new, pts[new].copy()))
-            self._arrival_scan = t_new
-        out: NDArray[np.intp] = new[keep]
+    def _track_velocity(self, pts: FloatArray, t_new: float, fallback: FloatArray) -> FloatArray:
+        """The velocity of each moving hit ``pts`` (K, 2): the least-squares line through the moving hits of the
+        last ``TRACK_WINDOW_S`` s within ``TRACK_RADIUS`` m of it, position against time (x and y apart), where
+        at least 4 such hits span 0.2 s; ``fallback`` elsewhere. Hits off different parts of a mover's surface
+        scatter about its path, and a fit over a second and a half of them finds its direction far better than
+        the displacement from one older point (docs/planner.md, "moving hits")."""
+        age = t_new - self._hist_t
+        near = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
+        sel = (near < TRACK_RADIUS * TRACK_RADIUS) & self._hist_moving & (age <= TRACK_WINDOW_S)
+        n = sel.sum(axis=1)
+        if not (n >= 4).any():
+            return fallback
+        w = sel.astype(np.float64)
+        cnt = np.maximum(n, 1)
+        t_mean = (w * self._hist_t).sum(axis=1) / cnt
+        dt = np.where(sel, self._hist_t[None, :] - t_mean[:, None], 0.0)
+        var = (dt * dt).sum(axis=1)
+        span = np.where(sel, self._hist_t, -np.inf).max(axis=1) - np.where(sel, self._hist_t, np.inf).min(axis=1)
+        ok = (n >= 4) & (span >= 0.2)
+        out = fallback.copy()
+        if ok.any():
+            dx = dt[ok] @ self._hist_xy  # Σ (t - t̄) · p; Σ (t - t̄) = 0, so the mean position drops out
+            out[ok] = dx / var[ok][:, None]
         return out
 
     def __len__(self) -> int:

@@ -246,23 +246,16 @@ def test_free_space_forgets_a_point_a_ray_passes_through() -> None:
     assert mem.points(0.2).tolist() == [[0.0, 1.0]]
 
 
-def test_approach_of_a_mover_and_of_a_static_point() -> None:
-    # robot at the origin. t = 0: a ray along +x saw free space to 3 m; an echo off an object at (1.5, 0.1)
-    mem = ObstacleMemory()
-    mem.add_rays(0.0, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[3.0, 0.0], [1.5, 0.1]]))
-    mem.add(0.0, np.array([[1.5, 0.1]]))
-    # t = 0.3: the object is at (1.2, 0.0), on the old free ray; (0.0, 2.0) is static (no ray saw past it)
-    mem.add(0.3, np.array([[1.2, 0.0], [0.0, 2.0]]))
-    pts, approach = mem.points_and_approach(0.3, 0.0, 0.0)
+def test_approach_without_rays_is_the_distance_change_of_linked_points() -> None:
+    # the paper's plain memory (no rays): a new point nearer the robot than a linked older one approaches
+    plain = ObstacleMemory()
+    plain.add(0.0, np.array([[1.5, 0.1], [0.0, 2.0]]))
+    plain.add(0.3, np.array([[1.2, 0.0], [0.0, 2.01]]))  # (0, 2.01) replaces (0, 2) (thinning): no partner
+    pts, approach = plain.points_and_approach(0.3, 0.0, 0.0)
     rate = {tuple(p): a for p, a in zip(pts.tolist(), approach.tolist(), strict=True)}
     # d_old = hypot(1.5, 0.1) = 1.5033, d_new = 1.2: (1.5033 - 1.2) / 0.3 = 1.011 m/s
     assert rate[(1.2, 0.0)] == pytest.approx((math.hypot(1.5, 0.1) - 1.2) / 0.3)
-    assert rate[(0.0, 2.0)] == 0.0 and rate[(1.5, 0.1)] == 0.0  # static, and an older point
-    # without rays (the paper's plain memory) nothing is flagged unless a linked older point was farther
-    plain = ObstacleMemory()
-    plain.add(0.0, np.array([[0.0, 2.0]]))
-    plain.add(0.3, np.array([[0.0, 2.0]]))
-    assert plain.points_and_approach(0.3, 0.0, 0.0)[1].tolist() == [0.0]
+    assert rate[(0.0, 2.01)] == 0.0 and rate[(1.5, 0.1)] == 0.0  # no older partner, and an older point
 
 
 def test_predict_points_moves_towards_the_robot_but_not_into_it() -> None:
@@ -361,10 +354,10 @@ def test_sweep_points_repeats_an_approaching_point_along_its_velocity() -> None:
 
 
 def test_points_and_motion_gives_the_velocity_of_a_mover() -> None:
-    mem = ObstacleMemory()
+    mem = ObstacleMemory(confirm_s=0.0)
     mem.add_rays(0.0, np.array([[0.0, 0.0]]), np.array([[3.0, 0.0]]))
     mem.add(0.0, np.array([[1.2, -0.3]]))
-    mem.add(0.3, np.array([[1.2, 0.0]]))  # on the old free ray: came in, 0.3 m in 0.3 s along +y
+    mem.add(0.3, np.array([[1.2, 0.0]]))  # where the old ray saw free space: came in, 0.3 m in 0.3 s along +y
     pts, approach, vel = mem.points_and_motion(0.3, 0.0, 0.0)
     i = pts.tolist().index([1.2, 0.0])
     assert approach[i] > 0.0
@@ -380,41 +373,88 @@ def _scan(mem: ObstacleMemory, t: float, hits: list[tuple[float, float]], free: 
     mem.add_rays(t, np.zeros_like(ends), ends)
 
 
-def test_an_arrival_counts_once_an_earlier_one_confirms_it() -> None:
-    mem = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04, arrival_confirm=0.35)  # confirm radius 0.3 m
-    # two rays along y = 0 and y = 0.2 x saw free space to 3 m; a static echo off (0, 2)
-    _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0), (3.0, 0.6)])
-    _scan(mem, 0.3, [(1.5, 0.02)], [(3.0, 0.6)])  # something came into the first ray's free space
-    pts, approach, _ = mem.points_and_motion(0.3, 0.0, 0.0)
-    assert approach.tolist() == [0.0, 0.0]  # a single arrival: not yet
-    _scan(mem, 0.4, [(1.4, 0.01), (1.5, 0.3)], [])  # next scan: arrivals again, within 0.3 m of the first
-    pts, approach, _ = mem.points_and_motion(0.4, 0.0, 0.0)
-    rate = dict(zip(map(tuple, pts.tolist()), approach.tolist(), strict=True))
-    assert rate[(1.5, 0.3)] > 0.0  # on the second ray's free space, confirmed by the arrival at (1.5, 0.02)
-    # the same arrival seen at a later control cycle of the same scan does not confirm itself
-    lone = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04, arrival_confirm=0.35)
-    _scan(lone, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
-    _scan(lone, 0.3, [(1.5, 0.0)], [])
-    for t in (0.3, 0.34, 0.38):
-        assert lone.points_and_motion(t, 0.0, 0.0)[1].tolist() == [0.0, 0.0]
-    once = ObstacleMemory(arrival_width=0.03, arrival_margin=0.04)  # the same scan without confirmation
+def _rates(mem: ObstacleMemory, t: float) -> dict[tuple[float, float], float]:
+    pts, approach, _ = mem.points_and_motion(t, 0.0, 0.0)
+    return dict(zip(map(tuple, pts.tolist()), approach.tolist(), strict=True))
+
+
+def test_a_hit_where_a_ray_saw_free_space_moves_once_a_later_scan_confirms_it() -> None:
+    mem = ObstacleMemory()  # confirmation within 0.3 s and 0.3 m
+    # t = 0: a ray along +x saw free space to 3 m; a static echo off (0, 2)
+    _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+    _scan(mem, 0.3, [(1.5, 0.01)], [])  # something came into the ray's free space: moving, not yet confirmed
+    assert _rates(mem, 0.3) == {(0.0, 2.0): 0.0, (1.5, 0.01): 0.0}
+    # next scan: 5 cm nearer, in a cell no ray saw free, but within 0.3 m of the moving hit 0.1 s older
+    _scan(mem, 0.4, [(1.45, 0.01)], [])
+    pts, approach, vel = mem.points_and_motion(0.4, 0.0, 0.0)
+    i = pts.tolist().index([1.45, 0.01])
+    # no partner at least 0.25 s older within 0.4 m: the floor rate 0.15 m/s, straight at the robot
+    assert approach[i] == pytest.approx(0.15)
+    np.testing.assert_allclose(vel[i], -0.15 * np.array([1.45, 0.01]) / math.hypot(1.45, 0.01))
+    assert approach[pts.tolist().index([0.0, 2.0])] == 0.0
+    # the same scan without confirmation counts at once
+    once = ObstacleMemory(confirm_s=0.0)
     _scan(once, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
-    _scan(once, 0.3, [(1.5, 0.0)], [])
-    assert once.points_and_motion(0.3, 0.0, 0.0)[1].max() > 0.0
+    _scan(once, 0.3, [(1.5, 0.01)], [])
+    assert _rates(once, 0.3)[(1.5, 0.01)] == pytest.approx(0.15)
+
+
+def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
+    # t = 0: an echo off (1.5, 0); t = 0.6: a ray along +x to 3 m (a ray grazing the surface); t = 0.8: an echo
+    # 1 cm from the first, in a cell the ray saw free. The 0.8 s older hit 1 cm away supports it: static.
+    for first, moving in (((1.5, 0.0),), False), (((0.0, 2.0),), True):
+        mem = ObstacleMemory(confirm_s=0.0)
+        _scan(mem, 0.0, list(first), [])
+        _scan(mem, 0.6, [], [(3.0, 0.0)])
+        _scan(mem, 0.8, [(1.51, 0.0)], [])
+        assert (_rates(mem, 0.8)[(1.51, 0.0)] > 0.0) is moving
+    # support must be 0.5-2 s old: too young (0.3 s) or too old (2.2 s) supports nothing
+    for t_first in (0.5, -1.4):
+        mem = ObstacleMemory(confirm_s=0.0)
+        _scan(mem, t_first, [(1.5, 0.0)], [])
+        _scan(mem, 0.6, [], [(3.0, 0.0)])
+        _scan(mem, 0.8, [(1.51, 0.0)], [])
+        assert _rates(mem, 0.8)[(1.51, 0.0)] > 0.0
 
 
 def test_the_free_space_grid_remembers_free_space_longer_than_the_rays() -> None:
-    # t = 0: a ray along +x saw free space to 3 m, and a static echo off (0, 2)
-    for mem, flagged in ((ObstacleMemory(free_grid_s=2.0), True), (ObstacleMemory(), False)):
+    # t = 0: a ray along +x saw free space to 3 m; t = 1.0: an echo at (1.5, 0.01). The ray itself is forgotten
+    # after 0.6 s, its cells are free for free_s (2 s by default)
+    for mem, moving in ((ObstacleMemory(confirm_s=0.0), True), (ObstacleMemory(confirm_s=0.0, free_s=0.8), False)):
         _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
-        _scan(mem, 0.5, [(-1.0, 2.0)], [])  # another static echo (still remembered at t = 1)
-        # t = 1.0: an echo at (1.5, 0.01): the t = 0 ray (forgotten after 0.6 s) saw that cell free; and (0, 2)
-        # again, a cell the grid knows as hit, not free
         _scan(mem, 1.0, [(1.5, 0.01), (0.0, 2.0)], [])
-        pts, approach, _ = mem.points_and_motion(1.0, 0.0, 0.0)
-        rate = dict(zip(map(tuple, pts.tolist()), approach.tolist(), strict=True))
-        assert (rate[(1.5, 0.01)] > 0.0) is flagged
-        assert rate[(0.0, 2.0)] == 0.0 and rate[(-1.0, 2.0)] == 0.0
+        rate = _rates(mem, 1.0)
+        assert (rate[(1.5, 0.01)] > 0.0) is moving
+        assert rate[(0.0, 2.0)] == 0.0  # never seen free
+
+
+def test_a_movers_velocity_is_fitted_over_its_scattered_hits() -> None:
+    # a mover coming at the robot along y = 0.01 at 0.3 m/s; its echoes land 3 cm either side of its path in
+    # turn (different parts of its surface). t = 0: a ray along its path saw free space to 3 m.
+    mem = ObstacleMemory()
+    mem.add_rays(0.0, np.array([[0.0, 0.01]]), np.array([[3.0, 0.01]]))
+    for k in range(1, 11):
+        t = 0.1 * k
+        hit = (2.0 - 0.3 * t, 0.01 + (0.03 if k % 2 else -0.03))
+        _scan(mem, t, [hit], [])
+    pts, approach, vel = mem.points_and_motion(1.0, 0.0, 0.0)
+    i = pts.tolist().index([2.0 - 0.3, 0.01 - 0.03])
+    assert approach[i] > 0.1
+    # the least-squares line through the 10 hits: (-0.3, -0.018), 3.5° off; one older point 0.3 s back on the
+    # other side would give (-0.3, +0.2), 34° off
+    tk = 0.1 * np.arange(1, 11)
+    yk = 0.01 + np.where(np.arange(1, 11) % 2 == 1, 0.03, -0.03)
+    vy = float(((tk - tk.mean()) * (yk - yk.mean())).sum() / ((tk - tk.mean()) ** 2).sum())
+    np.testing.assert_allclose(vel[i], [-0.3, vy], atol=1e-9)
+    assert abs(vy) < 0.02
+
+
+def test_a_hit_in_a_cell_seen_free_only_just_now_is_not_moving() -> None:
+    # the ray of 0.05 s ago (less than 0.1 s) does not count: a scan's own rays end at its echoes
+    mem = ObstacleMemory(confirm_s=0.0)
+    _scan(mem, 0.0, [], [(3.0, 0.0)])
+    _scan(mem, 0.05, [(1.5, 0.01)], [])
+    assert _rates(mem, 0.05)[(1.5, 0.01)] == 0.0
 
 
 def test_obstacle_memory_capacity_ring() -> None:
