@@ -74,14 +74,13 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
     return Run(p.returncode, out, p.stderr)
 
 
-# The scenarios that were not 5/5 on the measurement of scenarios/README.md, with the measured rate.
-FLAKY = {  # measured on 12 December: successes of the harness runs, seeds 0-9 (some seeds twice)
-    "paper-fig2b": "9/10 (one contact with the mover)",
-    "paper-fig3b": "8/10 (two contacts with a mover)",
-    "paper-fig4a": "9/10 (one time-out, no contact)",
-    "paper-fig4b": "13/15 (time-outs, one contact)",
-    "paper-fig5": "9/15 (contacts with the mover)",
-    "paper-fig6": "9/13 (contacts with the mover)",
+# The scenarios that were not 20/20 on the measurement of scenarios/README.md, with the measured rate.
+FLAKY = {  # measured on 12 December (evening): successes of the harness runs, seeds 0-19
+    "paper-fig2b": "19/20 (one time-out)",
+    "paper-fig3a": "18/20 (one contact with a mover, one time-out)",
+    "paper-fig3b": "18/20 (two contacts with the box)",
+    "paper-fig4b": "16/20 (time-outs, no contact)",
+    "paper-fig5": "16/20 (contacts with the mover)",
 }
 
 
@@ -118,7 +117,7 @@ def test_there_are_eight_paper_scenarios() -> None:
                      "paper-fig5", "paper-fig6"]
 
 
-# Not 5/5 on the measurement (scenarios/README.md, "Which succeed", planner v5): non-strict xfail with the
+# Not 20/20 on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the
 # measured rate and the kind of failure.
 
 
