@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 PAPER = sorted(p.stem for p in SCENARIOS.glob("paper-*.toml"))
 FAST = 10.0
-# The paper scenarios run at the speed of the measurements in scenarios/README.md ("Which succeed": seeds 0-4
+# The paper scenarios run at the speed of the measurements in scenarios/README.md ("Which succeed": seeds 0-19
 # through the real protocol, two at a time): at --speed 10 a cycle's compute (about 1 ms, several under load)
 # is 10 simulated ms or more, a quarter of the 40 ms period, and fig5 failed often; at 3 it is a few ms.
 PAPER_SPEED = 3.0

@@ -1,0 +1,203 @@
+"""Score sonar-memory settings offline, on recorded sonar streams with their ground truth.
+
+``bench/perception.py`` scores the memory closed loop, where every change of the settings also changes how the
+robots drive, so two settings never see the same data. This bench separates the two:
+
+- ``record OUT.pkl [--seeds ...]`` runs the scenarios of ``bench/perception.py`` (plus, with ``--static``, the
+  static-obstacle ones fig4a and fig4b, for false alarms) through the real runner at ``--speed 3`` with the
+  default planner and saves, per controller, every ``ObstacleMemory`` call in order (each scan's hits, each
+  scan's rays, each control cycle's pose) and, for the newest scan at every cycle, the emulator's ground
+  truth: which hits lie on a mover or the other robot, and how fast that object comes at the robot.
+- ``score PKL ... [--support ...]`` replays the recorded calls into a memory with the given settings and scores
+  every control cycle as ``bench/perception.py`` does (a cycle with an object coming at the robot faster than
+  0.1 m/s within 1.2 m *sees* it when one of its newest points is flagged; a cycle with static points within
+  1.2 m has a *false alarm* when one of them is flagged), plus the velocity estimate's direction error.
+  A setting takes a few minutes on a 28-run recording, and every setting sees the same data.
+
+The last output line of ``score`` is one JSON object of the figures (docs/planner.md, "12 December, evening").
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import pickle
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from numpy.typing import NDArray
+
+import controller.loop as loop_module
+from bench.perception import APPROACH, NEAR, SCENARIOS, _truth
+from controller import runner
+from controller.planner import ObstacleMemory, PlannerConfig
+from emulator.scenario import Scenario, load_scenario
+from emulator.world import World
+
+FloatArray = NDArray[np.float64]
+ROOT = Path(__file__).resolve().parents[1]
+STATIC_SCENARIOS = ("scenarios/paper-fig4a.toml", "scenarios/paper-fig4b.toml")
+
+# One recorded call: ("add", t, hits), ("rays", t, origins, ends) or ("cycle", t, x, y, truth), where truth is
+# None or (hits of the newest scan (K, 2), on an object (K,), its velocity in the odometry frame (K, 2), its
+# approach rate (K,)).
+Event = tuple[Any, ...]
+
+
+def _record_run(scenario: Scenario, seed: int) -> tuple[bool, list[list[Event]]]:
+    worlds: list[World] = []
+    streams: list[list[Event]] = []
+    original_from = World.from_scenario
+
+    def capture(sc: Scenario, rng: np.random.Generator) -> World:
+        w = original_from(sc, rng)
+        worlds.append(w)
+        return w
+
+    class RecordingMemory(ObstacleMemory):
+        __slots__ = ("_events", "_newest")
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self._events: list[Event] = []
+            self._newest: FloatArray | None = None
+            streams.append(self._events)
+
+        def add(self, t: float, points: FloatArray) -> None:
+            pts = np.array(points, dtype=np.float64).reshape(-1, 2)
+            if pts.shape[0]:
+                self._events.append(("add", t, pts))
+                self._newest = pts
+            super().add(t, points)
+
+        def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, **kw: Any) -> None:
+            self._events.append(("rays", t, np.array(origins, dtype=np.float64), np.array(ends, dtype=np.float64)))
+            super().add_rays(t, origins, ends, **kw)
+
+        def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
+            out = super().points_and_motion(t, x, y, **kw)
+            truth = None
+            if worlds and self._newest is not None:
+                tr = _truth(worlds[0], x, y, self._newest)
+                c, s = math.cos(tr.to_world[2]), math.sin(tr.to_world[2])
+                v = tr.velocity
+                odo = np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+                truth = (self._newest, tr.on_object.copy(), odo, tr.rate.copy())
+            self._events.append(("cycle", t, x, y, truth))
+            return out
+
+    opts = runner.RunOptions(speed=3.0, seed=seed, progress=False)
+    with mock.patch.object(World, "from_scenario", staticmethod(capture)), \
+            mock.patch.object(loop_module, "ObstacleMemory", RecordingMemory):
+        metrics, _rec = asyncio.run(runner.run_scenario(scenario, opts))
+    return bool(metrics.success), streams
+
+
+@dataclass
+class Score:
+    object_cycles: int = 0
+    seen: int = 0
+    static_cycles: int = 0
+    false_alarms: int = 0
+    direction_errors: list[float] = field(default_factory=list)
+
+
+def _score_stream(events: list[Event], config: PlannerConfig, score: Score) -> None:
+    memory = ObstacleMemory.from_config(config)
+    for ev in events:
+        if ev[0] == "add":
+            memory.add(ev[1], ev[2])
+        elif ev[0] == "rays":
+            memory.add_rays(ev[1], ev[2], ev[3])
+        else:
+            _kind, t, x, y, truth = ev
+            pts, rate, vel = memory.points_and_motion(t, x, y)
+            if truth is None or pts.shape[0] == 0:
+                continue
+            hits, on, velocity, true_rate = truth
+            d2 = ((hits[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
+            j = d2.argmin(axis=1)
+            kept = d2[np.arange(hits.shape[0]), j] < 1e-12  # the hit is still in the memory (not thinned away)
+            flagged = kept & (rate[j] > APPROACH)
+            near = np.hypot(hits[:, 0] - x, hits[:, 1] - y) < NEAR
+            coming = near & on & (true_rate > APPROACH)
+            static = near & ~on
+            if coming.any():
+                score.object_cycles += 1
+                score.seen += bool((flagged & coming).any())
+            if static.any():
+                score.static_cycles += 1
+                score.false_alarms += bool((flagged & static).any())
+            for k in np.flatnonzero(flagged & coming):
+                est, true = vel[j[k]], velocity[k]
+                if math.hypot(true[0], true[1]) > 0.05:
+                    err = math.atan2(est[1], est[0]) - math.atan2(true[1], true[0])
+                    score.direction_errors.append(abs(math.degrees((err + math.pi) % (2.0 * math.pi) - math.pi)))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description="record sonar streams, or score memory settings on recorded ones")
+    sub = ap.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser("record", help="run the perception scenarios and save their sonar streams and truth")
+    rec.add_argument("out", type=Path)
+    rec.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    rec.add_argument("--static", action="store_true", help="also fig4a and fig4b (static obstacles)")
+    sc = sub.add_parser("score", help="replay recorded streams into a memory with these settings")
+    sc.add_argument("recordings", type=Path, nargs="+")
+    base = PlannerConfig()
+    sc.add_argument("--support", type=float, default=base.static_support, help="static_support (m)")
+    sc.add_argument("--support-age", type=float, default=base.static_age, help="static_age (s)")
+    sc.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
+    sc.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
+    sc.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
+    a = ap.parse_args()
+    if a.command == "record":
+        runs = []
+        for path in SCENARIOS + (STATIC_SCENARIOS if a.static else ()):
+            scenario = load_scenario(ROOT / path)
+            for seed in a.seeds:
+                success, streams = _record_run(scenario, seed)
+                runs.append({"scenario": scenario.name, "seed": seed, "success": success, "streams": streams})
+                print(json.dumps({"scenario": scenario.name, "seed": seed, "success": success}), flush=True)
+        with a.out.open("wb") as f:
+            pickle.dump(runs, f)
+        print(json.dumps({"benchmark": "perception_replay", "recorded_runs": len(runs), "file": str(a.out)}))
+        return 0
+    config = PlannerConfig(static_support=a.support, static_age=a.support_age, static_history=a.history,
+                           free_space_s=a.free, moving_confirm_s=a.confirm)
+    score = Score()
+    n_runs = 0
+    for path in a.recordings:
+        with path.open("rb") as f:
+            recorded = pickle.load(f)  # our own recordings only: pickle runs code from the file
+        for run in recorded:
+            n_runs += 1
+            for events in run["streams"]:
+                _score_stream(events, config, score)
+    errs = sorted(score.direction_errors)
+    print(json.dumps({
+        "benchmark": "perception_replay", "runs": n_runs,
+        "static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
+        "free_space_s": a.free, "moving_confirm_s": a.confirm,
+        "cycles_with_approaching_object": score.object_cycles,
+        "object_seen_pct": round(100.0 * score.seen / max(score.object_cycles, 1), 1),
+        "cycles_with_static_points": score.static_cycles,
+        "static_false_alarm_pct": round(100.0 * score.false_alarms / max(score.static_cycles, 1), 1),
+        "velocity_direction_error_deg_p50": round(errs[len(errs) // 2], 1) if errs else None,
+        "velocity_direction_error_deg_p90": round(errs[int(len(errs) * 0.9)], 1) if errs else None,
+    }))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
