@@ -180,9 +180,9 @@ class ObstacleMemory:
     """
 
     __slots__ = (
-        "_count", "_free_t", "_has_rays", "_hist_moving", "_hist_t", "_hist_xy", "_moving", "_next", "_rays",
-        "_t", "_xy", "capacity", "confirm_s", "free_margin", "free_s", "horizon", "support", "support_age",
-        "support_history", "thin",
+        "_count", "_fit", "_free_t", "_has_rays", "_hist_moving", "_hist_t", "_hist_xy", "_moving", "_next",
+        "_scans", "_t", "_xy", "capacity", "confirm_s", "free_margin", "free_s", "horizon", "support",
+        "support_age", "support_history", "thin",
     )
 
     def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, free_s: float = 2.0,
@@ -210,11 +210,13 @@ class ObstacleMemory:
         self._t = np.full(capacity, -np.inf)
         self._next = 0
         self._count = 0
-        self._rays: list[tuple[float, FloatArray, FloatArray]] = []  # (t, origins (K, 2), ends (K, 2))
         self._has_rays = False
         self._hist_t = np.zeros(0)  # every hit of the last support_history s: time, position, moving (raw)
         self._hist_xy = np.zeros((0, 2))
         self._hist_moving = np.zeros(0, dtype=bool)
+        self._scans = 0  # scans classified so far: the hit history's version
+        # the last velocity fit (``_track_velocity``): (history version, scan time, points) -> (velocities, fitted)
+        self._fit: tuple[tuple[int, float, bytes], FloatArray, NDArray[np.bool_]] | None = None
 
     @classmethod
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
@@ -226,8 +228,9 @@ class ObstacleMemory:
         self._t.fill(-np.inf)
         self._next = 0
         self._count = 0
-        self._rays.clear()
         self._has_rays = False
+        self._scans += 1
+        self._fit = None
         self._free_t.fill(-np.inf)
         self._moving.fill(False)
         self._hist_t = np.zeros(0)
@@ -246,12 +249,10 @@ class ObstacleMemory:
         """
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
         e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
-        self._rays = [r for r in self._rays if r[0] >= t - self.horizon]
         if o.shape[0] == 0:
             return
         self._has_rays = True
         self._mark_free(t, o, e)
-        self._rays.append((t, o, e))
         live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
         if live.size:
             crossed = _through(self._xy[live], o, e, width, margin)
@@ -307,6 +308,7 @@ class ObstacleMemory:
         self._hist_t = np.concatenate((self._hist_t, np.full(n, t)))
         self._hist_xy = np.concatenate((self._hist_xy, pts))
         self._hist_moving = np.concatenate((self._hist_moving, moving))
+        self._scans += 1
         return counted if self._has_rays else np.zeros(n, dtype=bool)
 
     def _cells(self, pts: FloatArray) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
@@ -400,25 +402,29 @@ class ObstacleMemory:
         last ``TRACK_WINDOW_S`` s within ``TRACK_RADIUS`` m of it, position against time (x and y apart), where
         at least 4 such hits span 0.2 s; ``fallback`` elsewhere. Hits off different parts of a mover's surface
         scatter about its path, and a fit over a second and a half of them finds its direction far better than
-        the displacement from one older point (docs/planner.md, "moving hits")."""
+        the displacement from one older point (docs/planner.md, "moving hits"). The fit changes only with a new
+        scan (every 100 ms), so the control cycles between two scans reuse it."""
+        key = (self._scans, t_new, pts.tobytes())
+        if self._fit is None or self._fit[0] != key:
+            self._fit = (key, *self._fit_lines(pts, t_new))
+        _key, vel, ok = self._fit
+        return np.where(ok[:, None], vel, fallback)
+
+    def _fit_lines(self, pts: FloatArray, t_new: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """``_track_velocity``'s fits (K, 2) and where there was one (K,)."""
+        out = np.zeros((pts.shape[0], 2))
         age = t_new - self._hist_t
         near = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
         sel = (near < TRACK_RADIUS * TRACK_RADIUS) & self._hist_moving & (age <= TRACK_WINDOW_S)
         n = sel.sum(axis=1)
-        if not (n >= 4).any():
-            return fallback
-        w = sel.astype(np.float64)
-        cnt = np.maximum(n, 1)
-        t_mean = (w * self._hist_t).sum(axis=1) / cnt
+        t_mean = (sel * self._hist_t).sum(axis=1) / np.maximum(n, 1)
         dt = np.where(sel, self._hist_t[None, :] - t_mean[:, None], 0.0)
-        var = (dt * dt).sum(axis=1)
         span = np.where(sel, self._hist_t, -np.inf).max(axis=1) - np.where(sel, self._hist_t, np.inf).min(axis=1)
-        ok = (n >= 4) & (span >= 0.2)
-        out = fallback.copy()
+        ok: NDArray[np.bool_] = (n >= 4) & (span >= 0.2)
         if ok.any():
-            dx = dt[ok] @ self._hist_xy  # Σ (t - t̄) · p; Σ (t - t̄) = 0, so the mean position drops out
-            out[ok] = dx / var[ok][:, None]
-        return out
+            var = (dt[ok] * dt[ok]).sum(axis=1)
+            out[ok] = (dt[ok] @ self._hist_xy) / var[:, None]  # Σ (t − t̄) p; Σ (t − t̄) = 0: the mean drops out
+        return out, ok
 
     def __len__(self) -> int:
         return int(np.count_nonzero(np.isfinite(self._t)))
@@ -749,11 +755,10 @@ class _FieldPlanner:
                 pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
         else:
             rate = None
-        side = self._side
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
             phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
-            escape_side=side if cfg.escape else None,
+            escape_side=self._side if cfg.escape else None,
         )
         params, fitness_value, evaluations = self._choose(fit)
         v_arr, w_arr, _, side_arr = fit.controls(params[None, :])

@@ -417,9 +417,9 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
         assert _rates(mem, 0.8)[(1.51, 0.0)] > 0.0
 
 
-def test_the_free_space_grid_remembers_free_space_longer_than_the_rays() -> None:
-    # t = 0: a ray along +x saw free space to 3 m; t = 1.0: an echo at (1.5, 0.01). The ray itself is forgotten
-    # after 0.6 s, its cells are free for free_s (2 s by default)
+def test_the_free_space_grid_remembers_free_space_for_free_s() -> None:
+    # t = 0: a ray along +x saw free space to 3 m; t = 1.0: an echo at (1.5, 0.01). The ray's cells stay free for
+    # free_s (2 s by default), longer than the 0.6 s the points are remembered
     for mem, moving in ((ObstacleMemory(confirm_s=0.0), True), (ObstacleMemory(confirm_s=0.0, free_s=0.8), False)):
         _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
         _scan(mem, 1.0, [(1.5, 0.01), (0.0, 2.0)], [])
