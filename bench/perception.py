@@ -27,6 +27,7 @@ import dataclasses
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -63,6 +64,32 @@ class Tally:
     false_alarms: int = 0
     direction_errors: list[float] = dataclasses.field(default_factory=list)
 
+    def count(self, flagged: NDArray[np.bool_], coming: NDArray[np.bool_], static: NDArray[np.bool_],
+              estimate: FloatArray, true: FloatArray) -> None:
+        """One control cycle: per newest point, flagged as approaching, on an object coming at the robot, static,
+        and the estimated and true velocities (N, 2) in one frame."""
+        if coming.any():
+            self.cycles_with_object += 1
+            self.cycles_seen += bool((flagged & coming).any())
+        for j in np.flatnonzero(flagged & coming):
+            if math.hypot(estimate[j, 0], estimate[j, 1]) > 0.0:
+                err = math.atan2(estimate[j, 1], estimate[j, 0]) - math.atan2(true[j, 1], true[j, 0])
+                self.direction_errors.append(abs(math.degrees((err + math.pi) % (2.0 * math.pi) - math.pi)))
+        if static.any():
+            self.cycles_with_static += 1
+            self.false_alarms += bool((flagged & static).any())
+
+    def figures(self) -> dict[str, Any]:
+        errs = sorted(self.direction_errors)
+        return {
+            "cycles_with_approaching_object": self.cycles_with_object,
+            "object_seen_pct": round(100.0 * self.cycles_seen / max(self.cycles_with_object, 1), 1),
+            "cycles_with_static_points": self.cycles_with_static,
+            "static_false_alarm_pct": round(100.0 * self.false_alarms / max(self.cycles_with_static, 1), 1),
+            "velocity_direction_error_deg_p50": round(errs[len(errs) // 2], 1) if errs else None,
+            "velocity_direction_error_deg_p90": round(errs[int(len(errs) * 0.9)], 1) if errs else None,
+        }
+
 
 @dataclasses.dataclass
 class Truth:
@@ -74,6 +101,13 @@ class Truth:
     velocity: FloatArray  # (N, 2) that object's velocity (0 for static points)
     rate: FloatArray  # (N,) how fast it comes nearer the robot (m/s, may be negative)
     to_world: tuple[float, float, float]  # the robot's start pose: odometry -> world
+
+    def odometry_velocity(self) -> FloatArray:
+        """``velocity`` in the robot's odometry frame."""
+        c, s = math.cos(self.to_world[2]), math.sin(self.to_world[2])
+        v = self.velocity
+        out: FloatArray = np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+        return out
 
 
 def _truth(world: World, x: float, y: float, pts: FloatArray) -> Truth:
@@ -115,20 +149,9 @@ def _score(tally: Tally, truth: Truth, world: World, rate: FloatArray, vel: Floa
     d = world.drive
     px, py = truth.xy[:, 0], truth.xy[:, 1]
     near = new & (np.hypot(px - d.x[truth.robot], py - d.y[truth.robot]) < NEAR)
-    flagged = rate > APPROACH
-    coming = near & truth.on_object & (truth.rate > APPROACH)
-    if coming.any():
-        tally.cycles_with_object += 1
-        tally.cycles_seen += bool((flagged & coming).any())
-    for j in np.flatnonzero(flagged & coming):
-        ev = (c * vel[j, 0] - s * vel[j, 1], s * vel[j, 0] + c * vel[j, 1])
-        if math.hypot(*ev) > 0.0:
-            err = math.atan2(ev[1], ev[0]) - math.atan2(truth.velocity[j, 1], truth.velocity[j, 0])
-            tally.direction_errors.append(abs(math.degrees((err + math.pi) % (2.0 * math.pi) - math.pi)))
-    static = near & ~truth.on_object
-    if static.any():
-        tally.cycles_with_static += 1
-        tally.false_alarms += bool((flagged & static).any())
+    estimate = np.stack((c * vel[:, 0] - s * vel[:, 1], s * vel[:, 0] + c * vel[:, 1]), axis=1)  # world frame
+    tally.count(rate > APPROACH, near & truth.on_object & (truth.rate > APPROACH), near & ~truth.on_object,
+                estimate, truth.velocity)
 
 
 def _oracle(mode: str, truth: Truth, pts: FloatArray, rate: FloatArray, vel: FloatArray,
@@ -136,10 +159,8 @@ def _oracle(mode: str, truth: Truth, pts: FloatArray, rate: FloatArray, vel: Flo
     """The true rates (and with ``full`` velocities, in the robot's odometry frame) in place of the memory's."""
     coming = truth.on_object & (truth.rate > APPROACH)
     true_rate = np.where(coming, truth.rate, 0.0)
-    c, s = math.cos(truth.to_world[2]), math.sin(truth.to_world[2])
     if mode == "full":
-        v = truth.velocity
-        odo = np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
+        odo = truth.odometry_velocity()
     else:
         radial = np.stack((x - pts[:, 0], y - pts[:, 1]), axis=1)
         radial *= (true_rate / np.maximum(np.hypot(radial[:, 0], radial[:, 1]), 1e-6))[:, None]
@@ -148,7 +169,11 @@ def _oracle(mode: str, truth: Truth, pts: FloatArray, rate: FloatArray, vel: Flo
     return true_rate, np.where(coming[:, None], odo, 0.0)
 
 
-def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, oracle: str) -> bool:
+def run_observed(scenario: Scenario, seed: int, memory: Callable[[list[World]], type[ObstacleMemory]],
+                 config: PlannerConfig | None = None) -> bool:
+    """Run ``scenario`` through the real runner at ``--speed 3``, in-process, with every controller's memory of
+    the class ``memory(worlds)`` returns (``worlds`` holds the emulator's world once the run has built it) and,
+    given ``config``, planners with those settings. True when the run succeeded."""
     worlds: list[World] = []
     original_from = World.from_scenario
     original_make = loop_module.make_planner
@@ -158,43 +183,64 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
         worlds.append(w)
         return w
 
-    class ScoredMemory(ObstacleMemory):
-        def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
-            pts, rate, vel = super().points_and_motion(t, x, y, **kw)
-            if not worlds or pts.shape[0] == 0:
-                return pts, rate, vel
-            keep = (self._t >= t - self.horizon) & (self._t <= t)
-            ts = self._t[keep]
-            truth = _truth(worlds[0], x, y, pts)
-            _score(tally, truth, worlds[0], rate, vel, ts >= ts.max() - 0.05)
-            if oracle != "off":
-                rate, vel = _oracle(oracle, truth, pts, rate, vel, x, y)
-            return pts, rate, vel
-
     def make(kind: str, goal: tuple[float, float], cfg: PlannerConfig | None = None, seed: int = 0) -> Any:
-        return original_make(kind, goal, config, seed)
+        return original_make(kind, goal, config if config is not None else cfg, seed)
 
     opts = runner.RunOptions(speed=3.0, seed=seed, progress=False)
     with mock.patch.object(World, "from_scenario", staticmethod(capture)), \
-            mock.patch.object(loop_module, "ObstacleMemory", ScoredMemory), \
+            mock.patch.object(loop_module, "ObstacleMemory", memory(worlds)), \
             mock.patch.object(drive_module, "make_planner", make):
         metrics, _rec = asyncio.run(runner.run_scenario(scenario, opts))
     return bool(metrics.success)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description="moving-obstacle perception against the emulator's ground truth")
+def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, oracle: str) -> bool:
+    def scored(worlds: list[World]) -> type[ObstacleMemory]:
+        class ScoredMemory(ObstacleMemory):
+            def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
+                pts, rate, vel = super().points_and_motion(t, x, y, **kw)
+                if not worlds or pts.shape[0] == 0:
+                    return pts, rate, vel
+                keep = (self._t >= t - self.horizon) & (self._t <= t)
+                ts = self._t[keep]
+                truth = _truth(worlds[0], x, y, pts)
+                _score(tally, truth, worlds[0], rate, vel, ts >= ts.max() - 0.05)
+                if oracle != "off":
+                    rate, vel = _oracle(oracle, truth, pts, rate, vel, x, y)
+                return pts, rate, vel
+
+        return ScoredMemory
+
+    return run_observed(scenario, seed, scored, config)
+
+
+def add_memory_arguments(ap: argparse.ArgumentParser) -> None:
+    """The moving-hit settings as options (``PlannerConfig`` names in the help, its defaults)."""
     base = PlannerConfig()
     ap.add_argument("--support", type=float, default=base.static_support, help="static_support (m)")
     ap.add_argument("--support-age", type=float, default=base.static_age, help="static_age (s)")
     ap.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
     ap.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
     ap.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
+
+
+def memory_config(a: argparse.Namespace) -> PlannerConfig:
+    return PlannerConfig(static_support=a.support, static_age=a.support_age, static_history=a.history,
+                         free_space_s=a.free, moving_confirm_s=a.confirm)
+
+
+def memory_settings(a: argparse.Namespace) -> dict[str, float]:
+    return {"static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
+            "free_space_s": a.free, "moving_confirm_s": a.confirm}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description="moving-obstacle perception against the emulator's ground truth")
+    add_memory_arguments(ap)
     ap.add_argument("--oracle", choices=("off", "flags", "full"), default="off")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     a = ap.parse_args()
-    config = dataclasses.replace(base, static_support=a.support, static_age=a.support_age,
-                                 static_history=a.history, free_space_s=a.free, moving_confirm_s=a.confirm)
+    config = memory_config(a)
     tally = Tally()
     runs = []
     for path in SCENARIOS:
@@ -202,17 +248,8 @@ def main() -> int:
         for seed in a.seeds:
             runs.append({"scenario": sc.name, "seed": seed, "success": _run(sc, seed, config, tally, a.oracle)})
             print(json.dumps(runs[-1]), flush=True)
-    errs = sorted(tally.direction_errors)
     result = {
-        "benchmark": "perception", "oracle": a.oracle,
-        "static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
-        "free_space_s": a.free, "moving_confirm_s": a.confirm,
-        "cycles_with_approaching_object": tally.cycles_with_object,
-        "object_seen_pct": round(100.0 * tally.cycles_seen / max(tally.cycles_with_object, 1), 1),
-        "cycles_with_static_points": tally.cycles_with_static,
-        "static_false_alarm_pct": round(100.0 * tally.false_alarms / max(tally.cycles_with_static, 1), 1),
-        "velocity_direction_error_deg_p50": round(errs[len(errs) // 2], 1) if errs else None,
-        "velocity_direction_error_deg_p90": round(errs[int(len(errs) * 0.9)], 1) if errs else None,
+        "benchmark": "perception", "oracle": a.oracle, **memory_settings(a), **tally.figures(),
         "runs": len(runs), "successes": sum(r["success"] for r in runs),
     }
     print(json.dumps(result))

@@ -20,15 +20,11 @@ The last output line of ``score`` is one JSON object of the figures (docs/planne
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
-import math
 import pickle
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
@@ -37,9 +33,17 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 import numpy as np
 from numpy.typing import NDArray
 
-import controller.loop as loop_module
-from bench.perception import APPROACH, NEAR, SCENARIOS, _truth
-from controller import runner
+from bench.perception import (
+    APPROACH,
+    NEAR,
+    SCENARIOS,
+    Tally,
+    _truth,
+    add_memory_arguments,
+    memory_config,
+    memory_settings,
+    run_observed,
+)
 from controller.planner import ObstacleMemory, PlannerConfig
 from emulator.scenario import Scenario, load_scenario
 from emulator.world import World
@@ -55,64 +59,45 @@ Event = tuple[Any, ...]
 
 
 def _record_run(scenario: Scenario, seed: int) -> tuple[bool, list[list[Event]]]:
-    worlds: list[World] = []
     streams: list[list[Event]] = []
-    original_from = World.from_scenario
 
-    def capture(sc: Scenario, rng: np.random.Generator) -> World:
-        w = original_from(sc, rng)
-        worlds.append(w)
-        return w
+    def recording(worlds: list[World]) -> type[ObstacleMemory]:
+        class RecordingMemory(ObstacleMemory):
+            __slots__ = ("_events", "_newest")
 
-    class RecordingMemory(ObstacleMemory):
-        __slots__ = ("_events", "_newest")
+            def __init__(self, *args: Any, **kwargs: Any) -> None:
+                super().__init__(*args, **kwargs)
+                self._events: list[Event] = []
+                self._newest: FloatArray | None = None
+                streams.append(self._events)
 
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            self._events: list[Event] = []
-            self._newest: FloatArray | None = None
-            streams.append(self._events)
+            def add(self, t: float, points: FloatArray) -> None:
+                pts = np.array(points, dtype=np.float64).reshape(-1, 2)
+                if pts.shape[0]:
+                    self._events.append(("add", t, pts))
+                    self._newest = pts
+                super().add(t, points)
 
-        def add(self, t: float, points: FloatArray) -> None:
-            pts = np.array(points, dtype=np.float64).reshape(-1, 2)
-            if pts.shape[0]:
-                self._events.append(("add", t, pts))
-                self._newest = pts
-            super().add(t, points)
+            def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, **kw: Any) -> None:
+                self._events.append(("rays", t, np.array(origins, dtype=np.float64),
+                                     np.array(ends, dtype=np.float64)))
+                super().add_rays(t, origins, ends, **kw)
 
-        def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, **kw: Any) -> None:
-            self._events.append(("rays", t, np.array(origins, dtype=np.float64), np.array(ends, dtype=np.float64)))
-            super().add_rays(t, origins, ends, **kw)
+            def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
+                out = super().points_and_motion(t, x, y, **kw)
+                truth = None
+                if worlds and self._newest is not None:
+                    tr = _truth(worlds[0], x, y, self._newest)
+                    truth = (self._newest, tr.on_object.copy(), tr.odometry_velocity(), tr.rate.copy())
+                self._events.append(("cycle", t, x, y, truth))
+                return out
 
-        def points_and_motion(self, t: float, x: float, y: float, **kw: Any) -> Any:
-            out = super().points_and_motion(t, x, y, **kw)
-            truth = None
-            if worlds and self._newest is not None:
-                tr = _truth(worlds[0], x, y, self._newest)
-                c, s = math.cos(tr.to_world[2]), math.sin(tr.to_world[2])
-                v = tr.velocity
-                odo = np.stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]), axis=1)
-                truth = (self._newest, tr.on_object.copy(), odo, tr.rate.copy())
-            self._events.append(("cycle", t, x, y, truth))
-            return out
+        return RecordingMemory
 
-    opts = runner.RunOptions(speed=3.0, seed=seed, progress=False)
-    with mock.patch.object(World, "from_scenario", staticmethod(capture)), \
-            mock.patch.object(loop_module, "ObstacleMemory", RecordingMemory):
-        metrics, _rec = asyncio.run(runner.run_scenario(scenario, opts))
-    return bool(metrics.success), streams
+    return run_observed(scenario, seed, recording), streams
 
 
-@dataclass
-class Score:
-    object_cycles: int = 0
-    seen: int = 0
-    static_cycles: int = 0
-    false_alarms: int = 0
-    direction_errors: list[float] = field(default_factory=list)
-
-
-def _score_stream(events: list[Event], config: PlannerConfig, score: Score) -> None:
+def _score_stream(events: list[Event], config: PlannerConfig, tally: Tally) -> None:
     memory = ObstacleMemory.from_config(config)
     for ev in events:
         if ev[0] == "add":
@@ -128,21 +113,8 @@ def _score_stream(events: list[Event], config: PlannerConfig, score: Score) -> N
             d2 = ((hits[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
             j = d2.argmin(axis=1)
             kept = d2[np.arange(hits.shape[0]), j] < 1e-12  # the hit is still in the memory (not thinned away)
-            flagged = kept & (rate[j] > APPROACH)
             near = np.hypot(hits[:, 0] - x, hits[:, 1] - y) < NEAR
-            coming = near & on & (true_rate > APPROACH)
-            static = near & ~on
-            if coming.any():
-                score.object_cycles += 1
-                score.seen += bool((flagged & coming).any())
-            if static.any():
-                score.static_cycles += 1
-                score.false_alarms += bool((flagged & static).any())
-            for k in np.flatnonzero(flagged & coming):
-                est, true = vel[j[k]], velocity[k]
-                if math.hypot(true[0], true[1]) > 0.05:
-                    err = math.atan2(est[1], est[0]) - math.atan2(true[1], true[0])
-                    score.direction_errors.append(abs(math.degrees((err + math.pi) % (2.0 * math.pi) - math.pi)))
+            tally.count(kept & (rate[j] > APPROACH), near & on & (true_rate > APPROACH), near & ~on, vel[j], velocity)
 
 
 def main() -> int:
@@ -154,12 +126,7 @@ def main() -> int:
     rec.add_argument("--static", action="store_true", help="also fig4a and fig4b (static obstacles)")
     sc = sub.add_parser("score", help="replay recorded streams into a memory with these settings")
     sc.add_argument("recordings", type=Path, nargs="+")
-    base = PlannerConfig()
-    sc.add_argument("--support", type=float, default=base.static_support, help="static_support (m)")
-    sc.add_argument("--support-age", type=float, default=base.static_age, help="static_age (s)")
-    sc.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
-    sc.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
-    sc.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
+    add_memory_arguments(sc)
     a = ap.parse_args()
     if a.command == "record":
         runs = []
@@ -173,9 +140,8 @@ def main() -> int:
             pickle.dump(runs, f)
         print(json.dumps({"benchmark": "perception_replay", "recorded_runs": len(runs), "file": str(a.out)}))
         return 0
-    config = PlannerConfig(static_support=a.support, static_age=a.support_age, static_history=a.history,
-                           free_space_s=a.free, moving_confirm_s=a.confirm)
-    score = Score()
+    config = memory_config(a)
+    tally = Tally()
     n_runs = 0
     for path in a.recordings:
         with path.open("rb") as f:
@@ -183,19 +149,8 @@ def main() -> int:
         for run in recorded:
             n_runs += 1
             for events in run["streams"]:
-                _score_stream(events, config, score)
-    errs = sorted(score.direction_errors)
-    print(json.dumps({
-        "benchmark": "perception_replay", "runs": n_runs,
-        "static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
-        "free_space_s": a.free, "moving_confirm_s": a.confirm,
-        "cycles_with_approaching_object": score.object_cycles,
-        "object_seen_pct": round(100.0 * score.seen / max(score.object_cycles, 1), 1),
-        "cycles_with_static_points": score.static_cycles,
-        "static_false_alarm_pct": round(100.0 * score.false_alarms / max(score.static_cycles, 1), 1),
-        "velocity_direction_error_deg_p50": round(errs[len(errs) // 2], 1) if errs else None,
-        "velocity_direction_error_deg_p90": round(errs[int(len(errs) * 0.9)], 1) if errs else None,
-    }))
+                _score_stream(events, config, tally)
+    print(json.dumps({"benchmark": "perception_replay", "runs": n_runs, **memory_settings(a), **tally.figures()}))
     return 0
 
 
