@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.avoid import AvoidSettings, check_command, radial_at_least
 from controller.field import FieldSettings, angular_velocity, wrap_angle
 from controller.pso import DEFAULT_BOUNDS, CycleFitness, ParticleSwarm, PsoBounds, PsoSettings
 
@@ -103,6 +104,10 @@ class PlannerConfig:
     static_age: float = 0.5  # s, ... and is at least this old ...
     static_history: float = 2.0  # s, ... and at most this old
     moving_confirm_s: float = 0.3  # s, a moving hit counts once one of an earlier scan this recent confirms it
+    avoid: bool = False  # the mover check (controller.avoid) on the final command
+    avoid_horizon: float = 2.0  # s, its rollout length
+    avoid_margin: float = 0.15  # m, edge distance to a moving point it keeps
+    avoid_rate_min: float = 0.2  # m/s, a point approaching faster comes at least that fast in the check (inf: off)
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
@@ -129,6 +134,14 @@ class PlannerConfig:
             v_max=self.v_max, f_max=self.f_max, r_r=self.robot_radius, dt=self.dt, w_max=self.w_max,
             v_floor=self.v_floor, d_max_floor=self.d_max_floor, d_max_floor_side=self.d_max_floor_side,
             e_r_max=self.e_r_max, rot_decel=self.rot_decel,
+        )
+
+    def avoid_settings(self) -> AvoidSettings:
+        return AvoidSettings(
+            horizon=self.avoid_horizon, margin=self.avoid_margin, v_max=self.v_max, v_reverse=self.v_reverse,
+            w_max=self.w_max, accel=self.trans_decel,
+            rot_accel=self.rot_decel if self.rot_decel is not None else self.w_max / self.cycle,
+            radius=self.robot_radius,
         )
 
 
@@ -639,6 +652,8 @@ class _FieldPlanner:
     def __init__(self, goal: tuple[float, float], config: PlannerConfig | None = None) -> None:
         self.config = config if config is not None else PlannerConfig()
         self._settings = self.config.field_settings()
+        self._avoid = self.config.avoid_settings()
+        self._last_w = 0.0  # the previous cycle's ω command (the mover check's turn rate now)
         self.goal = (float(goal[0]), float(goal[1]))
         self._side = 0.0
         self._idle = 0
@@ -744,8 +759,11 @@ class _FieldPlanner:
         rate = None if approach is None else np.minimum(np.asarray(approach, dtype=np.float64), cfg.approach_max)
         seen = pts
         vel: FloatArray | None = None
+        moving: NDArray[np.bool_] | None = None
+        seen_rate = np.zeros(0)
         if rate is not None and rate.shape[0] == pts.shape[0] and (rate > cfg.approach_min).any():
-            rate = np.where(rate > cfg.approach_min, rate, 0.0)
+            moving = rate > cfg.approach_min
+            rate = seen_rate = np.where(moving, rate, 0.0)
             if velocity is not None and cfg.sweep:
                 pts, rate, vel = sweep_points(
                     x, y, pts, rate, np.asarray(velocity, dtype=np.float64).reshape(-1, 2), cfg.predict_s,
@@ -783,6 +801,21 @@ class _FieldPlanner:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
         if cfg.safety and not evading:
             v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
+        if cfg.avoid and not evading and moving is not None and velocity is not None:
+            movers = seen[moving]
+            mover_vel = np.asarray(velocity, dtype=np.float64).reshape(-1, 2)[moving]
+            speed = np.hypot(mover_vel[:, 0], mover_vel[:, 1])
+            mover_vel = mover_vel * (np.minimum(speed, cfg.approach_max) / np.maximum(speed, 1e-9))[:, None]
+            mover_vel = radial_at_least(x, y, movers, mover_vel, seen_rate[moving], cfg.avoid_rate_min)
+            statics = seen[~moving]
+            checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, statics,
+                                    self._avoid)
+            if checked is not None:
+                v, w = checked
+                evading = True
+                if cfg.safety:  # never towards a point, moving or not, that it cannot stop short of now
+                    v = safe_speed(v, x, y, theta, seen, cfg)
+        self._last_w = w
         p = params.tolist()
         return PlannerOutput(
             v=v, w=w, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,

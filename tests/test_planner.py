@@ -572,3 +572,21 @@ def test_heading_smoothing_low_passes_the_force_direction() -> None:
     w_raw = raw.step(0.0, 0.0, 0.0, 0.2, pts).w
     w_smooth = smooth.step(0.0, 0.0, 0.0, 0.2, pts).w
     assert w_raw < 0.0 and w_raw < w_smooth < 0.0
+
+
+def test_the_mover_check_replaces_a_command_that_lets_a_mover_catch_up() -> None:
+    # driving at 0.35 m/s along +x towards the goal with something 0.5 m behind coming on at 0.35 m/s along the
+    # same line: the field slows the robot down (the swept-path copy behind it pushes less than the goal pulls
+    # at this speed), so the mover would catch up; the check keeps the robot ahead of it
+    pts, rate, vel = np.array([[-0.5, 0.0]]), np.array([0.35]), np.array([[0.35, 0.0]])
+    plain = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=False, evade=False), np.random.default_rng(0))
+    checked = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=True, evade=False), np.random.default_rng(0))
+    before = plain.step(0.0, 0.0, 0.0, 0.35, pts, rate, vel)
+    after = checked.step(0.0, 0.0, 0.0, 0.35, pts, rate, vel)
+    assert not before.evading and before.v < 0.3
+    assert after.evading and after.v >= 0.3
+    # a crossing mover the field already turns away from is left to the field
+    side = np.array([[0.9, 0.8]]), np.array([0.3]), np.array([[0.0, -0.3]])
+    assert not checked.step(0.0, 0.0, 0.0, 0.35, *side).evading
+    # nothing moving: the field's command stands
+    assert not checked.step(0.0, 0.0, 0.0, 0.35, pts, np.zeros(1), np.zeros((1, 2))).evading
