@@ -153,6 +153,7 @@ class PlannerOutput:
     cap and goal approach. ``params``: the X used (eq. 19). ``fitness``: its eq. 18 value (nan once reached).
     ``nearest``: the smallest edge distance D_j (m, inf with no points). ``goal_distance``: centre to goal.
     ``limited``: the safety cap or goal approach lowered v. ``evaluations``: fitness evaluations this cycle.
+    ``evading``: the evasive move or the mover check (``PlannerConfig.avoid``) replaced the field's command.
     """
 
     v: float
@@ -537,6 +538,14 @@ def predict_points(
     return out
 
 
+def capped_velocity(velocity: FloatArray, moving: NDArray[np.bool_], speed_max: float) -> FloatArray:
+    """The velocities (M, 2) with their speed capped at ``speed_max`` (sonar artefacts), 0 where not ``moving``."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    scale = np.where(moving, np.minimum(speed, speed_max), 0.0) / np.maximum(speed, 1e-9)
+    out: FloatArray = velocity * scale[:, None]
+    return out
+
+
 #: Copies per approaching point in ``sweep_points``, evenly spaced over the prediction horizon.
 SWEEP_COPIES = 2
 
@@ -552,9 +561,8 @@ def sweep_points(
     ``predict_points``. Returns the points (M + K, 2), their rates (M + K,) and velocities (M + K, 2), capped
     and zero where the rate is, a copy keeping its source's.
     """
-    speed = np.hypot(velocity[:, 0], velocity[:, 1])
     moving = rate > 0.0
-    all_vel = velocity * (np.where(moving, np.minimum(speed, speed_max), 0.0) / np.maximum(speed, 1e-9))[:, None]
+    all_vel = capped_velocity(velocity, moving, speed_max)
     if not moving.any():
         return points, rate, all_vel
     vel = all_vel[moving]
@@ -673,6 +681,7 @@ class _FieldPlanner:
         self._evade_sign = 0.0
         self._evade_left = 0.0
         self._psi = None
+        self._last_w = 0.0
 
     def _choose(self, fit: CycleFitness) -> tuple[FloatArray, float, int]:
         raise NotImplementedError
@@ -803,9 +812,8 @@ class _FieldPlanner:
             v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
         if cfg.avoid and not evading and moving is not None and velocity is not None:
             movers = seen[moving]
-            mover_vel = np.asarray(velocity, dtype=np.float64).reshape(-1, 2)[moving]
-            speed = np.hypot(mover_vel[:, 0], mover_vel[:, 1])
-            mover_vel = mover_vel * (np.minimum(speed, cfg.approach_max) / np.maximum(speed, 1e-9))[:, None]
+            mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
+                                        cfg.approach_max)[moving]
             mover_vel = radial_at_least(x, y, movers, mover_vel, seen_rate[moving], cfg.avoid_rate_min)
             statics = seen[~moving]
             checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, statics,
