@@ -32,6 +32,7 @@ FloatArray = NDArray[np.float64]
 
 STATIC_PENALTY = 100.0  # per sample in contact with a static point: worse than any mover near miss
 DEVIATION_WEIGHT = 0.02  # penalty per unit of normalized difference from the wanted command
+HOLD_FACTOR = 10.0  # ... and this many times that from the check's own previous choice (check_command)
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,18 +127,28 @@ def compiled_penalty(
 def check_command(
     x: float, y: float, theta: float, v0: float, w0: float, v_want: float, w_want: float,
     movers: FloatArray, mover_vel: FloatArray, statics: FloatArray, s: AvoidSettings,
+    prefer: tuple[float, float] | None = None,
 ) -> tuple[float, float] | None:
     """``None`` when the wanted command (``v_want``, ``w_want``) keeps ``margin`` from every moving point over
-    the horizon (or nothing moves); else the (v, ω) of least penalty plus deviation cost."""
+    the horizon (or nothing moves); else the (v, ω) of least penalty plus deviation cost.
+
+    ``prefer``: the check's own choice of the previous cycle, if it made one. It joins the candidates and the
+    deviation is measured from it, at ``HOLD_FACTOR`` times the weight: the check keeps to a way out unless
+    another is clearly better, instead of flipping between two of nearly equal penalty (a logged fig6 run
+    reversed for two cycles, then turned to dash across in front of the mover, and kept to that)."""
     if movers.shape[0] == 0:
         return None
     if statics.shape[0]:
         near = np.hypot(statics[:, 0] - x, statics[:, 1] - y) < s.reach
         statics = statics[near]
     cand_v, cand_w = _candidates(s, v_want, w_want)
+    ref_v, ref_w, weight = v_want, w_want, DEVIATION_WEIGHT
+    if prefer is not None:
+        ref_v, ref_w, weight = prefer[0], prefer[1], HOLD_FACTOR * DEVIATION_WEIGHT
+        cand_v, cand_w = np.append(cand_v, ref_v), np.append(cand_w, ref_w)
     penalty, static = compiled_penalty(x, y, theta, v0, w0, cand_v, cand_w, movers, mover_vel, statics, s)
     if penalty[0] <= 0.0:
         return None
-    deviation = np.abs(cand_v - v_want) / s.v_max + 0.5 * np.abs(cand_w - w_want) / s.w_max
-    best = int(np.argmin(penalty + static + DEVIATION_WEIGHT * deviation))
+    deviation = np.abs(cand_v - ref_v) / s.v_max + 0.5 * np.abs(cand_w - ref_w) / s.w_max
+    best = int(np.argmin(penalty + static + weight * deviation))
     return float(cand_v[best]), float(cand_w[best])

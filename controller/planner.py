@@ -662,6 +662,7 @@ class _FieldPlanner:
         self._settings = self.config.field_settings()
         self._avoid = self.config.avoid_settings()
         self._last_w = 0.0  # the previous cycle's ω command (the mover check's turn rate now)
+        self._checked: tuple[float, float] | None = None  # the mover check's choice of the previous cycle
         self.goal = (float(goal[0]), float(goal[1]))
         self._side = 0.0
         self._idle = 0
@@ -682,6 +683,7 @@ class _FieldPlanner:
         self._evade_left = 0.0
         self._psi = None
         self._last_w = 0.0
+        self._checked = None
 
     def _choose(self, fit: CycleFitness) -> tuple[FloatArray, float, int]:
         raise NotImplementedError
@@ -810,6 +812,8 @@ class _FieldPlanner:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
         if cfg.safety and not evading:
             v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
+        if not (cfg.avoid and moving is not None and velocity is not None):
+            self._checked = None
         if cfg.avoid and not evading and moving is not None and velocity is not None:
             movers = seen[moving]
             mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
@@ -817,7 +821,8 @@ class _FieldPlanner:
             mover_vel = radial_at_least(x, y, movers, mover_vel, seen_rate[moving], cfg.avoid_rate_min)
             statics = seen[~moving]
             checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, statics,
-                                    self._avoid)
+                                    self._avoid, self._checked)
+            self._checked = checked
             if checked is not None:
                 v, w = checked
                 evading = True

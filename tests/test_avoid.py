@@ -118,3 +118,15 @@ def test_a_measured_approach_overrides_a_lagging_velocity() -> None:
     fast = radial_at_least(0.0, 0.0, pts[:1], np.array([[-0.4, 0.1]]), np.array([0.25]), 0.2)
     np.testing.assert_allclose(fast[0], [-0.4, 0.1])
 
+
+
+def test_the_check_keeps_to_its_previous_way_out_unless_it_fails() -> None:
+    # a stopped robot, a mover 0.6 m behind coming on at 0.3 m/s: on its own the check drives ahead at 0.3 m/s;
+    # told it chose (0.3 m/s, 0.87 rad/s) last cycle, a way out as good, it keeps that; backing into the mover
+    # is no way out, and it is dropped
+    mover, vel = np.array([[-0.6, 0.0]]), np.array([[0.3, 0.0]])
+    assert check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S) == pytest.approx((0.3, 0.0))
+    kept = check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S, prefer=(0.3, 0.87))
+    assert kept == pytest.approx((0.3, 0.87))
+    dropped = check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S, prefer=(-0.25, 0.0))
+    assert dropped is not None and dropped[0] > 0.0
