@@ -812,8 +812,6 @@ class _FieldPlanner:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
         if cfg.safety and not evading:
             v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
-        if not (cfg.avoid and moving is not None and velocity is not None):
-            self._checked = None
         if cfg.avoid and not evading and moving is not None and velocity is not None:
             movers = seen[moving]
             mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
@@ -828,6 +826,8 @@ class _FieldPlanner:
                 evading = True
                 if cfg.safety:  # never towards a point, moving or not, that it cannot stop short of now
                     v = safe_speed(v, x, y, theta, seen, cfg)
+        else:
+            self._checked = None
         self._last_w = w
         p = params.tolist()
         return PlannerOutput(
