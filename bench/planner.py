@@ -69,8 +69,9 @@ def _loop_cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list
 
 
 def _mover_check_ms(reps: int = 500) -> dict[str, float]:
-    """One mover check (controller.avoid): 20 moving points crossing ahead, 150 static points within 1 m;
-    the compiled rollouts and the numpy statement, best of 5 runs of ``reps`` calls each (ms per check)."""
+    """One mover check's rollouts (controller.avoid): 57 commands against 20 moving points crossing ahead and
+    150 static points in the 2 m square round the robot; the compiled rollouts and the numpy statement, best
+    of 5 runs of ``reps`` calls each (ms per check)."""
     rng = np.random.default_rng(0)
     movers = rng.uniform(-1.0, 1.0, (20, 2)) + np.array([1.0, 0.0])
     vel = np.tile([0.0, -0.3], (20, 1))

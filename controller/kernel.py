@@ -320,7 +320,7 @@ def rollout_penalties(
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) both kernels once per process, with the argument types of the real
+    """Compile (or load from the cache) every kernel once per process, with the argument types of the real
     calls; later calls return at once."""
     global _warmed
     if _warmed:

@@ -742,6 +742,26 @@ class _FieldPlanner:
             return None
         return (cfg.v_max if self._evade_sign > 0.0 else -cfg.v_reverse), 0.0
 
+    def _check(
+        self, x: float, y: float, theta: float, v_measured: float, v: float, w: float, seen: FloatArray,
+        rate: FloatArray, moving: NDArray[np.bool_], velocity: FloatArray,
+    ) -> tuple[float, float] | None:
+        """The mover check (``controller.avoid``) on the command (v, ω): ``None`` when it stands, else the
+        check's command, its v capped so the robot can stop short of every point seen, moving or not. ``seen``
+        (M, 2) with ``rate`` (M,), ``moving`` (M,) and ``velocity`` (M, 2) as ``step`` got them; the choice
+        is remembered for the next cycle's hold (``check_command``'s ``prefer``)."""
+        cfg = self.config
+        movers = seen[moving]
+        mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
+                                    cfg.approach_max)[moving]
+        mover_vel = radial_at_least(x, y, movers, mover_vel, rate[moving], cfg.avoid_rate_min)
+        checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, seen[~moving],
+                                self._avoid, self._checked)
+        self._checked = checked
+        if checked is None or not cfg.safety:
+            return checked
+        return safe_speed(checked[0], x, y, theta, seen, cfg), checked[1]
+
     def step(
         self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
         approach: FloatArray | None = None, velocity: FloatArray | None = None,
@@ -813,19 +833,10 @@ class _FieldPlanner:
         if cfg.safety and not evading:
             v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
         if cfg.avoid and not evading and moving is not None and velocity is not None:
-            movers = seen[moving]
-            mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
-                                        cfg.approach_max)[moving]
-            mover_vel = radial_at_least(x, y, movers, mover_vel, seen_rate[moving], cfg.avoid_rate_min)
-            statics = seen[~moving]
-            checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, statics,
-                                    self._avoid, self._checked)
-            self._checked = checked
+            checked = self._check(x, y, theta, v_measured, v, w, seen, seen_rate, moving, velocity)
             if checked is not None:
                 v, w = checked
                 evading = True
-                if cfg.safety:  # never towards a point, moving or not, that it cannot stop short of now
-                    v = safe_speed(v, x, y, theta, seen, cfg)
         else:
             self._checked = None
         self._last_w = w

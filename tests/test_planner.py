@@ -576,8 +576,8 @@ def test_heading_smoothing_low_passes_the_force_direction() -> None:
 
 def test_the_mover_check_replaces_a_command_that_lets_a_mover_catch_up() -> None:
     # driving at 0.35 m/s along +x towards the goal with something 0.5 m behind coming on at 0.35 m/s along the
-    # same line: the field slows the robot down (the swept-path copy behind it pushes less than the goal pulls
-    # at this speed), so the mover would catch up; the check keeps the robot ahead of it
+    # same line: the field's command slows the robot down, so the mover would catch up; the check keeps the robot
+    # ahead of it
     pts, rate, vel = np.array([[-0.5, 0.0]]), np.array([0.35]), np.array([[0.35, 0.0]])
     plain = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=False, evade=False), np.random.default_rng(0))
     checked = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=True, evade=False), np.random.default_rng(0))
