@@ -114,7 +114,8 @@ class PlannerConfig:
         positive = {
             "v_max": self.v_max, "f_max": self.f_max, "dt": self.dt, "cycle": self.cycle,
             "robot_radius": self.robot_radius, "w_max": self.w_max, "trans_decel": self.trans_decel,
-            "goal_tolerance": self.goal_tolerance, "memory_s": self.memory_s,
+            "goal_tolerance": self.goal_tolerance, "memory_s": self.memory_s, "avoid_horizon": self.avoid_horizon,
+            "avoid_margin": self.avoid_margin,
         }
         for name, value in positive.items():
             if not value > 0.0:

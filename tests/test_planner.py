@@ -471,6 +471,10 @@ def test_config_validation() -> None:
         PlannerConfig(fixed_params=(100.0, 1.5, 10.0, 5.0, 0.3))
     with pytest.raises(ValueError):
         PlannerConfig(v_max=0.0)
+    with pytest.raises(ValueError, match="avoid_horizon"):
+        PlannerConfig(avoid_horizon=0.0)
+    with pytest.raises(ValueError, match="avoid_margin"):
+        PlannerConfig(avoid_margin=-0.1)
 
 
 @pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
