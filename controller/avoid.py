@@ -127,7 +127,7 @@ def compiled_penalty(
 def check_command(
     x: float, y: float, theta: float, v0: float, w0: float, v_want: float, w_want: float,
     movers: FloatArray, mover_vel: FloatArray, statics: FloatArray, s: AvoidSettings,
-    prefer: tuple[float, float] | None = None,
+    prefer: tuple[float, float] | None = None, v_limits: tuple[float, float] | None = None,
 ) -> tuple[float, float] | None:
     """``None`` when the wanted command (``v_want``, ``w_want``) keeps ``margin`` from every moving point over
     the horizon (or nothing moves); else the (v, ω) of least penalty plus deviation cost.
@@ -135,7 +135,12 @@ def check_command(
     ``prefer``: the check's own choice of the previous cycle, if it made one. It joins the candidates and the
     deviation is measured from it, at ``HOLD_FACTOR`` times the weight: the check keeps to a way out unless
     another is clearly better, instead of flipping between two of nearly equal penalty (a logged fig6 run
-    reversed for two cycles, then turned to dash across in front of the mover, and kept to that)."""
+    reversed for two cycles, then turned to dash across in front of the mover, and kept to that).
+
+    ``v_limits``: (lowest, highest) speed the robot may command now (the planner's safety cap backwards and
+    forwards); every candidate's v is clipped to them before its rollout, so the check does not choose a dash
+    that the cap then turns into a stop in the mover's way (logged in fig6: (0.4 m/s, −1.75 rad/s) chosen,
+    0 m/s driven, and the shuttle ran into the robot)."""
     if movers.shape[0] == 0:
         return None
     if statics.shape[0]:
@@ -146,6 +151,8 @@ def check_command(
     if prefer is not None:
         ref_v, ref_w, weight = prefer[0], prefer[1], HOLD_FACTOR * DEVIATION_WEIGHT
         cand_v, cand_w = np.append(cand_v, ref_v), np.append(cand_w, ref_w)
+    if v_limits is not None:
+        cand_v = np.clip(cand_v, v_limits[0], v_limits[1])
     penalty, static = compiled_penalty(x, y, theta, v0, w0, cand_v, cand_w, movers, mover_vel, statics, s)
     if penalty[0] <= 0.0:
         return None

@@ -748,7 +748,8 @@ class _FieldPlanner:
         rate: FloatArray, moving: NDArray[np.bool_], velocity: FloatArray,
     ) -> tuple[float, float] | None:
         """The mover check (``controller.avoid``) on the command (v, ω): ``None`` when it stands, else the
-        check's command, its v capped so the robot can stop short of every point seen, moving or not. ``seen``
+        check's command, its v capped so the robot can stop short of every point seen, moving or not. With the
+        safety cap on, the check rolls its candidates out at the speeds that cap leaves them. ``seen``
         (M, 2) with ``rate`` (M,), ``moving`` (M,) and ``velocity`` (M, 2) as ``step`` got them; the choice
         is remembered for the next cycle's hold (``check_command``'s ``prefer``)."""
         cfg = self.config
@@ -756,8 +757,11 @@ class _FieldPlanner:
         mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
                                     cfg.approach_max)[moving]
         mover_vel = radial_at_least(x, y, movers, mover_vel, rate[moving], cfg.avoid_rate_min)
+        limits = None
+        if cfg.safety:
+            limits = (safe_speed(-cfg.v_reverse, x, y, theta, seen, cfg), safe_speed(cfg.v_max, x, y, theta, seen, cfg))
         checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, seen[~moving],
-                                self._avoid, self._checked)
+                                self._avoid, self._checked, limits)
         self._checked = checked
         if checked is None or not cfg.safety:
             return checked

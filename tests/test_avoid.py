@@ -130,3 +130,19 @@ def test_the_check_keeps_to_its_previous_way_out_unless_it_fails() -> None:
     assert kept == pytest.approx((0.3, 0.87))
     dropped = check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S, prefer=(-0.25, 0.0))
     assert dropped is not None and dropped[0] > 0.0
+
+
+def test_the_way_out_keeps_to_the_speeds_the_safety_cap_allows() -> None:
+    # a stopped robot, a mover's edge 0.9 m to its left and 0.2 m ahead, coming down at 0.3 m/s: free, the
+    # check edges forwards and turns right; when the cap allows no forward speed (something just ahead, as
+    # fig6's robot had) that would end as a stop in the mover's way, so the check backs off instead, clear of
+    # the mover as the free choice is
+    mover, vel = np.array([[0.2, 0.9]]), np.array([[0.0, -0.3]])
+    free = check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S)
+    assert free is not None and free[0] > 0.0
+    held = check_command(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, mover, vel, NONE, S, v_limits=(-0.25, 0.0))
+    assert held is not None and -0.25 <= held[0] < 0.0
+    cv, cw = np.array([0.0, held[0]]), np.array([0.0, held[1]])
+    stay, chosen = rollout_penalty(0.0, 0.0, 0.0, 0.0, 0.0, cv, cw, mover, vel, NONE, S)[0]
+    assert stay > 0.0
+    assert chosen == 0.0
