@@ -12,7 +12,10 @@ robots drive, so two settings never see the same data. This bench separates the 
   every control cycle as ``bench/perception.py`` does (a cycle with an object coming at the robot faster than
   0.1 m/s within 1.2 m *sees* it when one of its newest points is flagged; a cycle with static points within
   1.2 m has a *false alarm* when one of them is flagged), plus the velocity estimate's direction error.
-  A setting takes a few minutes on a 28-run recording, and every setting sees the same data.
+  The ``turn_`` figures score the same way only the hits just after a mover turned back: a hit whose true
+  velocity points more than 120° away from that of an object hit within 0.6 m of it in the last second (a
+  shuttle at the end of its track). There the fitted velocity lags most (docs/planner.md, "12 December,
+  late"). A setting takes a few minutes on a 28-run recording, and every setting sees the same data.
 
 The last output line of ``score`` is one JSON object of the figures (docs/planner.md, "12 December, evening").
 """
@@ -20,6 +23,7 @@ The last output line of ``score`` is one JSON object of the figures (docs/planne
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import pickle
 import sys
@@ -97,8 +101,30 @@ def _record_run(scenario: Scenario, seed: int) -> tuple[bool, list[list[Event]]]
     return run_observed(scenario, seed, recording), streams
 
 
-def _score_stream(events: list[Event], config: PlannerConfig, tally: Tally) -> None:
+TURN_WINDOW_S = 1.0  # s, a hit counts as just after a turn-back when, this recently, ...
+TURN_NEAR = 0.6  # m, ... an object hit this close to it ...
+TURN_COS = -0.5  # ... moved more than 120° away from its own direction (both faster than TURN_SPEED)
+TURN_SPEED = 0.1  # m/s
+
+
+def _turned(past: collections.deque[tuple[float, FloatArray, FloatArray]], hits: FloatArray,
+            velocity: FloatArray) -> NDArray[np.bool_]:
+    """Which ``hits`` (K, 2) with true ``velocity`` (K, 2) follow a turn-back: ``past`` holds the object hits
+    and their true velocities of the last ``TURN_WINDOW_S`` s."""
+    out = np.zeros(hits.shape[0], dtype=bool)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    for _t, old, old_v in past:
+        near = np.hypot(hits[:, None, 0] - old[:, 0], hits[:, None, 1] - old[:, 1]) < TURN_NEAR  # (K, N)
+        old_speed = np.hypot(old_v[:, 0], old_v[:, 1])
+        dot = velocity @ old_v.T
+        against = dot < TURN_COS * speed[:, None] * old_speed[None, :]
+        out |= (near & against & (old_speed[None, :] > TURN_SPEED)).any(axis=1) & (speed > TURN_SPEED)
+    return out
+
+
+def _score_stream(events: list[Event], config: PlannerConfig, tally: Tally, turn: Tally) -> None:
     memory = ObstacleMemory.from_config(config)
+    past: collections.deque[tuple[float, FloatArray, FloatArray]] = collections.deque()
     for ev in events:
         if ev[0] == "add":
             memory.add(ev[1], ev[2])
@@ -114,7 +140,14 @@ def _score_stream(events: list[Event], config: PlannerConfig, tally: Tally) -> N
             j = d2.argmin(axis=1)
             kept = d2[np.arange(hits.shape[0]), j] < 1e-12  # the hit is still in the memory (not thinned away)
             near = np.hypot(hits[:, 0] - x, hits[:, 1] - y) < NEAR
-            tally.count(kept & (rate[j] > APPROACH), near & on & (true_rate > APPROACH), near & ~on, vel[j], velocity)
+            flagged, coming = kept & (rate[j] > APPROACH), near & on & (true_rate > APPROACH)
+            tally.count(flagged, coming, near & ~on, vel[j], velocity)
+            while past and past[0][0] < t - TURN_WINDOW_S:
+                past.popleft()
+            no_static = np.zeros(hits.shape[0], dtype=bool)
+            turn.count(flagged, coming & _turned(past, hits, velocity), no_static, vel[j], velocity)
+            if on.any():
+                past.append((t, hits[on], velocity[on]))
 
 
 def main() -> int:
@@ -141,7 +174,7 @@ def main() -> int:
         print(json.dumps({"benchmark": "perception_replay", "recorded_runs": len(runs), "file": str(a.out)}))
         return 0
     config = memory_config(a)
-    tally = Tally()
+    tally, turn = Tally(), Tally()
     n_runs = 0
     for path in a.recordings:
         with path.open("rb") as f:
@@ -149,8 +182,10 @@ def main() -> int:
         for run in recorded:
             n_runs += 1
             for events in run["streams"]:
-                _score_stream(events, config, tally)
-    print(json.dumps({"benchmark": "perception_replay", "runs": n_runs, **memory_settings(a), **tally.figures()}))
+                _score_stream(events, config, tally, turn)
+    after_turn = {f"turn_{k}": v for k, v in turn.figures().items() if "static" not in k}
+    print(json.dumps({"benchmark": "perception_replay", "runs": n_runs, **memory_settings(a), **tally.figures(),
+                      **after_turn}))
     return 0
 
 
