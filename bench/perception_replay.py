@@ -12,10 +12,11 @@ robots drive, so two settings never see the same data. This bench separates the 
   every control cycle as ``bench/perception.py`` does (a cycle with an object coming at the robot faster than
   0.1 m/s within 1.2 m *sees* it when one of its newest points is flagged; a cycle with static points within
   1.2 m has a *false alarm* when one of them is flagged), plus the velocity estimate's direction error.
-  The ``turn_`` figures score the same way only the hits just after a mover turned back: a hit whose true
-  velocity points more than 120° away from that of an object hit within 0.6 m of it in the last second (a
-  shuttle at the end of its track). There the fitted velocity lags most (docs/planner.md, "12 December,
-  late"). A setting takes a few minutes on a 28-run recording, and every setting sees the same data.
+  The ``turn_`` figures score the same way only the hits whose true velocity points more than 120° away from
+  that of an object hit within 0.6 m of it in the last second: a shuttle turning back at the end of its
+  track, a robot turning sharply, or two objects passing each other the opposite way. There a fit over the
+  last 1.5 s lags most (docs/planner.md, "12 December, late"). A setting takes a few minutes on a 28-run
+  recording, and every setting sees the same data.
 
 The last output line of ``score`` is one JSON object of the figures (docs/planner.md, "12 December, evening").
 """
@@ -109,8 +110,8 @@ TURN_SPEED = 0.1  # m/s
 
 def _turned(past: collections.deque[tuple[float, FloatArray, FloatArray]], hits: FloatArray,
             velocity: FloatArray) -> NDArray[np.bool_]:
-    """Which ``hits`` (K, 2) with true ``velocity`` (K, 2) follow a turn-back: ``past`` holds the object hits
-    and their true velocities of the last ``TURN_WINDOW_S`` s."""
+    """Which ``hits`` (K, 2) with true ``velocity`` (K, 2) move against what moved near them lately (the module
+    docstring): ``past`` holds the object hits and their true velocities of the last ``TURN_WINDOW_S`` s."""
     out = np.zeros(hits.shape[0], dtype=bool)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
     for _t, old, old_v in past:
