@@ -26,7 +26,8 @@ from numpy.typing import NDArray
 
 from controller import kernel
 
-__all__ = ["AvoidSettings", "check_command", "compiled_penalty", "radial_at_least", "rollout_penalty"]
+__all__ = ["AvoidSettings", "check_command", "compiled_penalty", "radial_at_least", "rollout_penalty",
+           "with_reversals"]
 
 FloatArray = NDArray[np.float64]
 
@@ -67,6 +68,18 @@ def radial_at_least(
     add = np.where(rate > rate_min, np.maximum(rate - along, 0.0), 0.0)
     out: FloatArray = velocity + add[:, None] * np.stack((ux, uy), axis=1)
     return out
+
+
+def with_reversals(x: float, y: float, points: FloatArray, velocity: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The points (M, 2) and velocities (M, 2), then a copy of each point that moves away from the robot at
+    (x, y) with its velocity reversed. A mover may turn back (a shuttle does, at the end of its track), and for
+    up to a second after that its fitted velocity still points the old way (docs/planner.md, "12 December,
+    late"), so the check keeps the robot out of the way it would come back along as well."""
+    along = velocity[:, 0] * (x - points[:, 0]) + velocity[:, 1] * (y - points[:, 1])
+    away = along < 0.0
+    out_pts: FloatArray = np.concatenate((points, points[away]))
+    out_vel: FloatArray = np.concatenate((velocity, -velocity[away]))
+    return out_pts, out_vel
 
 
 def _candidates(s: AvoidSettings, v_want: float, w_want: float) -> tuple[FloatArray, FloatArray]:

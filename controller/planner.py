@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.avoid import AvoidSettings, check_command, radial_at_least
+from controller.avoid import AvoidSettings, check_command, radial_at_least, with_reversals
 from controller.field import FieldSettings, angular_velocity, wrap_angle
 from controller.pso import DEFAULT_BOUNDS, CycleFitness, ParticleSwarm, PsoBounds, PsoSettings
 
@@ -108,6 +108,7 @@ class PlannerConfig:
     avoid_horizon: float = 2.0  # s, its rollout length
     avoid_margin: float = 0.15  # m, edge distance to a moving point it keeps
     avoid_rate_min: float = 0.2  # m/s, a point approaching faster comes at least that fast in the check (inf: off)
+    avoid_reversal: bool = False  # the check also rolls each receding mover point out coming back (with_reversals)
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
@@ -757,6 +758,8 @@ class _FieldPlanner:
         mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
                                     cfg.approach_max)[moving]
         mover_vel = radial_at_least(x, y, movers, mover_vel, rate[moving], cfg.avoid_rate_min)
+        if cfg.avoid_reversal:
+            movers, mover_vel = with_reversals(x, y, movers, mover_vel)
         limits = None
         if cfg.safety:
             limits = (safe_speed(-cfg.v_reverse, x, y, theta, seen, cfg), safe_speed(cfg.v_max, x, y, theta, seen, cfg))

@@ -15,6 +15,7 @@ from controller.avoid import (
     compiled_penalty,
     radial_at_least,
     rollout_penalty,
+    with_reversals,
 )
 
 S = AvoidSettings()
@@ -146,3 +147,19 @@ def test_the_way_out_keeps_to_the_speeds_the_safety_cap_allows() -> None:
     stay, chosen = rollout_penalty(0.0, 0.0, 0.0, 0.0, 0.0, cv, cw, mover, vel, NONE, S)[0]
     assert stay > 0.0
     assert chosen == 0.0
+
+
+def test_a_receding_mover_is_also_checked_coming_back() -> None:
+    # a point 0.8 m ahead leaving at 0.25 m/s, one 1 m to the left coming nearer: only the first gets a copy
+    # going the other way
+    pts = np.array([[0.8, 0.0], [0.0, 1.0]])
+    vel = np.array([[0.25, 0.0], [0.0, -0.2]])
+    out_pts, out_vel = with_reversals(0.0, 0.0, pts, vel)
+    np.testing.assert_array_equal(out_pts, [[0.8, 0.0], [0.0, 1.0], [0.8, 0.0]])
+    np.testing.assert_array_equal(out_vel, [[0.25, 0.0], [0.0, -0.2], [-0.25, 0.0]])
+    # a robot driving at the leaving point is clear of it as it is, but not of it turning back
+    cv, cw = np.array([0.3]), np.array([0.0])
+    alone = rollout_penalty(0.0, 0.0, 0.0, 0.3, 0.0, cv, cw, pts[:1], vel[:1], NONE, S)[0][0]
+    both = rollout_penalty(0.0, 0.0, 0.0, 0.3, 0.0, cv, cw, out_pts, out_vel, NONE, S)[0][0]
+    assert alone == 0.0
+    assert both > 0.0
