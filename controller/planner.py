@@ -749,8 +749,9 @@ class _FieldPlanner:
         rate: FloatArray, moving: NDArray[np.bool_], velocity: FloatArray,
     ) -> tuple[float, float] | None:
         """The mover check (``controller.avoid``) on the command (v, ω): ``None`` when it stands, else the
-        check's command, its v capped so the robot can stop short of every point seen, moving or not. With the
-        safety cap on, the check rolls its candidates out at the speeds that cap leaves them. ``seen``
+        check's command. With the safety cap on, every candidate's v is clipped to what ``safe_speed`` allows
+        against every point seen, moving or not, before its rollout, so the command returned already keeps
+        to the cap. ``seen``
         (M, 2) with ``rate`` (M,), ``moving`` (M,) and ``velocity`` (M, 2) as ``step`` got them; the choice
         is remembered for the next cycle's hold (``check_command``'s ``prefer``)."""
         cfg = self.config
@@ -766,9 +767,7 @@ class _FieldPlanner:
         checked = check_command(x, y, theta, v_measured, self._last_w, v, w, movers, mover_vel, seen[~moving],
                                 self._avoid, self._checked, limits)
         self._checked = checked
-        if checked is None or not cfg.safety:
-            return checked
-        return safe_speed(checked[0], x, y, theta, seen, cfg), checked[1]
+        return checked
 
     def step(
         self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
