@@ -116,6 +116,12 @@ class ManualClock:
     def to_wall(self, dt: float) -> float:
         return 5.0
 
+    def next_deadline(self) -> float | None:
+        """The earliest time a sleeper waits for (None when nobody sleeps)."""
+        while self._sleepers and self._sleepers[0][2].done():  # cancelled sleepers
+            heapq.heappop(self._sleepers)
+        return self._sleepers[0][0] if self._sleepers else None
+
     @property
     def pending(self) -> int:
         return sum(not f.done() for _, _, f in self._sleepers)

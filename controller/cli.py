@@ -25,6 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
     r.add_argument("--processes", action="store_true", help="run each controller in its own OS process")
+    r.add_argument("--virtual-time", action="store_true",
+                   help="run on a virtual clock, as fast as the machine computes (repeatable; not with --processes)")
     s = sub.add_parser("suite", help="run every scenario of a folder with each planner")
     s.add_argument("folder", type=Path)
     s.add_argument("--out", type=Path, default=Path("results"))
@@ -52,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.command == "run":
-            opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes)
+            opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes,
+                              virtual_time=args.virtual_time)
             return 0 if run_scenario_file(args.scenario, args.out, opts).success else 1
         opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes)
         runs = run_suite(args.folder, args.out, args.planner, opts)

@@ -30,6 +30,7 @@ from arcos.client import RobotClient, connect_serial, connect_tcp
 from arcos.clock import Clock, ScaledClock, WallClock
 from arcos.errors import ArcosError, ConnectError
 from controller.loop import ControlLoop, LoopResult, make_planner
+from controller.planner import PlannerConfig
 
 __all__ = ["add_drive_arguments", "drive", "run_drive"]
 
@@ -77,14 +78,16 @@ def make_clock(speed: float, epoch: float | None) -> Clock:
 
 
 async def drive(client: RobotClient, goal: tuple[float, float], *, planner: str = "dcf2", cycle_ms: float = 40.0,
-                timeout: float = 120.0, seed: int = 0,
+                timeout: float = 120.0, seed: int = 0, config: PlannerConfig | None = None,
                 on_loop: Callable[[ControlLoop], None] | None = None) -> LoopResult:
     """Enable motors and sonar, run the planner until the goal or the timeout, and stop the robot.
 
-    ``on_loop`` receives the control loop before it starts (the runner and SIGTERM use ``request_stop``)."""
+    ``config`` replaces the planner's defaults; ``on_loop`` receives the control loop before it starts (the
+    runner and SIGTERM use ``request_stop``)."""
     await client.enable_motors()
     await client.sonar_on()
-    loop = ControlLoop(client, make_planner(planner, goal, seed=seed), period=cycle_ms / 1000.0, timeout=timeout)
+    loop = ControlLoop(client, make_planner(planner, goal, config, seed=seed), period=cycle_ms / 1000.0,
+                       timeout=timeout)
     if on_loop is not None:
         on_loop(loop)
     try:

@@ -11,6 +11,12 @@ With ``processes=True`` each controller is a separate OS process running ``pytho
 * One clock: the emulator and every controller run on one ``ScaledClock`` (``speed``), so simulated time,
   the 100 ms SIPs, the 2 s watchdog and the 40 ms control cycle keep their ratios at any speed. Controllers in
   other processes get the clock's epoch (CLOCK_MONOTONIC is system-wide) and rebuild the same time line.
+* Virtual time (``RunOptions.virtual_time``, ``--virtual-time``): the same on an ``arcos.clock.ManualClock``
+  that moves to the next deadline as soon as every task waits (``_drive_virtual_clock``). Real TCP still
+  carries every byte; the run takes what its computation takes (fig5's 40 simulated s: about 3 s of wall
+  time) and the same seed gives the same run, which is what comparing two planner variants needs
+  (``bench/seeds.py``). A control cycle's computation takes no simulated time there, where on the wall
+  clock it delays the command by about a millisecond.
 * Metrics come from the emulator's ground truth (``controller.metrics.Recorder`` after every world step).
 """
 
@@ -30,10 +36,11 @@ from pathlib import Path
 import numpy as np
 
 from arcos.client import connect_tcp
-from arcos.clock import ScaledClock
+from arcos.clock import Clock, ManualClock, ScaledClock
 from controller.drive import drive
 from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
+from controller.planner import PlannerConfig
 from controller.plots import plot_run
 from emulator.scenario import Scenario, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
@@ -44,6 +51,8 @@ __all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
 # time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
 LOST_AFTER_S = 3.0
+VIRTUAL_YIELDS = 16  # event-loop rounds after each wake-up of a virtual-time run
+VIRTUAL_IDLE_S = 0.001  # how far virtual time moves when nobody sleeps on it
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +63,8 @@ class RunOptions:
     processes: bool = False
     progress: bool = True
     cycle_ms: float = 40.0
+    planner_config: PlannerConfig | None = None  # None: the defaults (with processes, always the defaults)
+    virtual_time: bool = False  # a ManualClock advanced as soon as everyone waits (_drive_virtual_clock)
 
 
 def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
@@ -64,11 +75,11 @@ def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float
     return (c * dx + s * dy, -s * dx + c * dy)
 
 
-async def _controller_task(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
+async def _controller_task(port: int, goal: tuple[float, float], clock: Clock, opts: RunOptions,
                            timeout: float, seed: int, stopper: _Stopper) -> LoopResult:
     async with connect_tcp("127.0.0.1", port, clock=clock, lost_after=LOST_AFTER_S) as client:
         return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed,
-                           on_loop=stopper.loops.append)
+                           config=opts.planner_config, on_loop=stopper.loops.append)
 
 
 class _Stopper:
@@ -117,7 +128,11 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     """Run one scenario; returns its metrics and the recorded ground truth."""
     rng = np.random.default_rng(opts.seed)
     world = World.from_scenario(scenario, rng)
-    clock = ScaledClock(opts.speed, start=0.0)
+    if opts.processes and opts.planner_config is not None:
+        raise ValueError("controller processes run the planner's defaults: planner_config needs processes=False")
+    if opts.virtual_time and opts.processes:
+        raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
+    clock: Clock = ManualClock(yields=VIRTUAL_YIELDS) if opts.virtual_time else ScaledClock(opts.speed, start=0.0)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed), clock=clock)
     goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
     # Odometry and truth may differ by a few mm when the controller declares the goal: 2 cm of slack.
@@ -133,7 +148,7 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
             for i, rc in enumerate(scenario.robots):
                 goal = goal_in_odometry(rc.start, rc.goal if rc.goal is not None else rc.start[:2])
                 port = server.endpoints[i].port
-                if opts.processes:
+                if isinstance(clock, ScaledClock) and opts.processes:
                     coro = _controller_process(port, goal, clock, opts, clock_timeout, opts.seed + i,
                                                Path(tmpdir), stopper)
                 else:
@@ -142,11 +157,14 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
                 task.add_done_callback(functools.partial(_note_done, done_t, i, world))
                 tasks.append(task)
             progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
-            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper))
+            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock))
+            aux_tasks = [progress, watch]
+            if isinstance(clock, ManualClock):
+                aux_tasks.append(asyncio.create_task(_drive_virtual_clock(clock)))
             try:
                 results = await asyncio.gather(*tasks)
             finally:
-                for aux in (progress, watch):
+                for aux in aux_tasks:
                     aux.cancel()
                     with contextlib.suppress(asyncio.CancelledError):
                         await aux
@@ -178,17 +196,29 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
 
 
+async def _drive_virtual_clock(clock: ManualClock) -> None:
+    """Virtual time: wake the earliest sleeper as soon as the loop has settled (``ManualClock.advance_to``
+    lets the event loop run ``yields`` rounds after each wake-up, enough for a write on a loopback socket to
+    reach its reader and be handled). Nothing waits on the wall clock, so a run takes what its computation
+    takes and, with one event order, comes out the same every time."""
+    while True:
+        nxt = clock.next_deadline()
+        await clock.advance_to(nxt if nxt is not None else clock.now() + VIRTUAL_IDLE_S)
+
+
 def _note_done(done_t: dict[int, float], i: int, world: World, _task: object) -> None:
     done_t.setdefault(i, world.t)
 
 
 async def _time_limit(world: World, limit: float, tasks: list[asyncio.Task[LoopResult]],
-                      stopper: _Stopper) -> None:
+                      stopper: _Stopper, clock: Clock) -> None:
+    """Polls ``world.t`` every 10 ms of the clock (on virtual time a wall-clock poll would make the instant
+    the limit is seen depend on the machine)."""
     while not all(t.done() for t in tasks):
         if world.t >= limit:
             stopper.stop()
             return
-        await asyncio.sleep(0.01)
+        await clock.sleep(0.01)
 
 
 async def _progress(world: World, tasks: list[asyncio.Task[LoopResult]], scenario: Scenario,

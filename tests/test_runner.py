@@ -217,6 +217,47 @@ def test_speed_10_behaves_like_speed_1(runs: dict[str, Run]) -> None:
     assert l10 == pytest.approx(l1, rel=0.05)
 
 
+def _outcome(r: Any) -> tuple[Any, ...]:
+    """A robot's metrics without the cycle's compute times (wall ms, which differ run to run)."""
+    return (r.reached, r.time_to_goal_s, r.path_length_m, r.min_clearance_m, r.min_robot_separation_m,
+            r.collisions)
+
+
+async def _virtual_run(scenario: Any, seed: int) -> tuple[Any, list[Any]]:
+    metrics, rec = await run_scenario(scenario, RunOptions(seed=seed, progress=False, virtual_time=True))
+    return metrics, rec.rows
+
+
+async def test_virtual_time_repeats_a_run_exactly() -> None:
+    """On virtual time (``RunOptions.virtual_time``) nothing waits on the wall clock: the same seed gives the
+    same run, row for row of the ground truth, with two robots and a mover over real TCP."""
+    sc = load_scenario(SCENARIOS / "paper-fig6.toml")
+    (m1, rows1), (m2, rows2) = [await _virtual_run(sc, 4) for _ in range(2)]
+    assert len(rows1) > 100 and rows1 == rows2
+    assert [_outcome(r) for r in m1.robots] == [_outcome(r) for r in m2.robots]
+    assert m1.sim_time_s == m2.sim_time_s
+    _, rows3 = await _virtual_run(sc, 5)
+    assert rows3 != rows1  # another seed: other PSO draws and sonar noise
+
+
+async def test_virtual_time_behaves_like_speed_1(runs: dict[str, Run], tmp_path: Path) -> None:
+    """The short drive on virtual time reaches its goal in the time the wall-clock run at speed 1 took (the
+    same jitter allowance as the speed-10 check)."""
+    short = tmp_path / "short.toml"
+    short.write_text(SHORT)
+    m, _ = await _virtual_run(load_scenario(short), 0)
+    slow = runs["short@1"].metrics
+    assert m.success and slow["success"]
+    assert m.robots[0].time_to_goal_s == pytest.approx(slow["robots"][0]["time_to_goal_s"], rel=0.10, abs=0.3)
+    assert m.robots[0].path_length_m == pytest.approx(slow["robots"][0]["path_length_m"], rel=0.05)
+
+
+def test_virtual_time_and_processes_do_not_mix() -> None:
+    with pytest.raises(ValueError, match="virtual time"):
+        asyncio.run(run_scenario(load_scenario(SCENARIOS / "paper-fig2a.toml"),
+                                 RunOptions(virtual_time=True, processes=True, progress=False)))
+
+
 # --- bad scenario files --------------------------------------------------------------------------------
 
 GOOD = """name = "ok"
