@@ -1,7 +1,7 @@
 """A seed sweep: every scenario of a set, each with many seeds, through the runner (issue 6's harness).
 
-    python bench/seeds.py [SCENARIO.toml ...] [--seeds 0-19] [-j 2] [--set avoid=true ...] [--real --speed 3]
-                          [--runs-out runs.jsonl]
+    python bench/seeds.py [SCENARIO.toml ...] [--seeds 0-19] [-j 2] [--planner dcf2|dvsf2]
+                          [--set avoid=true ...] [--real --speed 3] [--runs-out runs.jsonl]
 
 Each run is ``controller.runner.run_scenario``: the embedded emulator, one controller per robot over real
 loopback TCP. By default on virtual time (``RunOptions.virtual_time``): the clock moves on as soon as every
@@ -9,7 +9,8 @@ task waits, so a run takes what its computation takes and the same seed gives th
 variants are then compared on the very same situations, seed by seed. ``--real`` runs on the scaled wall clock
 instead (``--speed``), as ``controller run`` does, where the timing of the machine makes every run differ.
 
-``--set KEY=VALUE`` overrides a ``PlannerConfig`` field (bools true/false, numbers, inf) for a variant.
+``--set KEY=VALUE`` overrides a ``PlannerConfig`` field (bools true/false, numbers, inf) for a variant;
+``--set bounds=1,2,1,1,0.1/6,3,30,20,0.6`` the PSO's bounds (lower/upper of k_r, k_v, k_f, Q, k_dmin).
 
 Per scenario it prints the successes, the runs with a contact (by what was hit: a static obstacle, a mover or
 another robot) and the time-outs without a contact; the last line is one JSON object of those figures.
@@ -54,6 +55,17 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not hasattr(defaults, key):
         raise argparse.ArgumentTypeError(f"--set wants KEY=VALUE with a PlannerConfig field, got {text!r}")
     current = getattr(defaults, key)
+    if key == "bounds":  # LOWER/UPPER, five comma-separated values each (k_r, k_v, k_f, Q, k_dmin)
+        from controller.pso import PsoBounds
+
+        lo, _, hi = raw.partition("/")
+        try:
+            lower, upper = (tuple(float(v) for v in part.split(",")) for part in (lo, hi))
+            return key, PsoBounds(lower, upper)  # type: ignore[arg-type]
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(f"--set bounds=L1,..,L5/U1,..,U5: {e}") from None
+    if isinstance(current, tuple):  # fixed_params: five comma-separated values
+        return key, tuple(float(v) for v in raw.split(","))
     if isinstance(current, bool):
         if raw.lower() not in ("true", "false"):
             raise argparse.ArgumentTypeError(f"--set {key}: true or false, got {raw!r}")
@@ -65,7 +77,8 @@ def parse_override(text: str) -> tuple[str, Any]:
     raise argparse.ArgumentTypeError(f"--set {key}: only bool and number fields can be set")
 
 
-def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: float) -> dict[str, Any]:
+def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: float,
+            planner: str = "dcf2") -> dict[str, Any]:
     """One run in a worker process; a plain dict of what the sweep counts."""
     from controller.planner import PlannerConfig
     from controller.runner import RunOptions, run_scenario
@@ -73,7 +86,7 @@ def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: 
 
     scenario = load_scenario(Path(path))
     config = dataclasses.replace(PlannerConfig(), **overrides) if overrides else None
-    opts = RunOptions(speed=speed if real else 1.0, seed=seed, progress=False, planner_config=config,
+    opts = RunOptions(planner=planner, speed=speed if real else 1.0, seed=seed, progress=False, planner_config=config,
                       virtual_time=not real)
     t0 = time.perf_counter()
     metrics, rec = asyncio.run(run_scenario(scenario, opts))
@@ -114,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("scenarios", nargs="*", type=Path, default=PAPER)
     p.add_argument("--seeds", type=parse_seeds, default=list(range(20)))
     p.add_argument("-j", "--jobs", type=int, default=2)
+    p.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
     p.add_argument("--set", dest="overrides", type=parse_override, action="append", default=[])
     p.add_argument("--real", action="store_true", help="the scaled wall clock instead of virtual time")
     p.add_argument("--speed", type=float, default=3.0, help="with --real (default 3)")
@@ -124,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed) for path, seed in jobs]
+        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed, args.planner)
+                   for path, seed in jobs]
         for f in futures:
             r = f.result()
             runs.append(r)
@@ -141,10 +156,11 @@ def main(argv: list[str] | None = None) -> int:
               f"{s['robot']:>7}{s['timeouts']:>9}")
     print(f"{'all':<16}{summary['successes']:>4}{summary['runs']:>4}{summary['contact_runs']:>9}"
           f"{'':>22}{summary['timeouts']:>9}")
-    figures = {"mode": "real" if args.real else "virtual", "speed": args.speed if args.real else None,
-               "overrides": overrides, "seeds": [min(args.seeds), max(args.seeds), len(args.seeds)],
+    figures = {"planner": args.planner, "mode": "real" if args.real else "virtual",
+               "speed": args.speed if args.real else None, "overrides": overrides,
+               "seeds": [min(args.seeds), max(args.seeds), len(args.seeds)],
                **summary, "wall_s": round(wall, 1)}
-    print(json.dumps(figures))
+    print(json.dumps(figures, default=str))  # PsoBounds overrides as their repr
     return 0
 
 
