@@ -109,6 +109,8 @@ class PlannerConfig:
     avoid_margin: float = 0.15  # m, edge distance to a moving point it keeps
     avoid_rate_min: float = 0.2  # m/s, a point approaching faster comes at least that fast in the check (inf: off)
     avoid_reversal: bool = False  # the check also rolls each receding mover point out coming back (with_reversals)
+    fitness_unit: float = 1.0  # m: eqs. 16-18 in metres (1) or in ARIA's millimetres (0.001)
+    obstacle_separation: float = 0.0  # m, eq. 18's m nearest obstacles: points closer than this are one (0: points)
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
 
     def __post_init__(self) -> None:
@@ -116,7 +118,7 @@ class PlannerConfig:
             "v_max": self.v_max, "f_max": self.f_max, "dt": self.dt, "cycle": self.cycle,
             "robot_radius": self.robot_radius, "w_max": self.w_max, "trans_decel": self.trans_decel,
             "goal_tolerance": self.goal_tolerance, "memory_s": self.memory_s, "avoid_horizon": self.avoid_horizon,
-            "avoid_margin": self.avoid_margin,
+            "avoid_margin": self.avoid_margin, "fitness_unit": self.fitness_unit,
         }
         for name, value in positive.items():
             if not value > 0.0:
@@ -813,8 +815,9 @@ class _FieldPlanner:
             rate = None
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
-            phi1=cfg.phi1, phi2=cfg.phi2, m_nearest=cfg.pso.m_nearest, horizon_steps=cfg.horizon_steps,
-            escape_side=self._side if cfg.escape else None,
+            phi1=cfg.phi1 / cfg.fitness_unit, phi2=cfg.phi2 * cfg.fitness_unit, m_nearest=cfg.pso.m_nearest,
+            horizon_steps=cfg.horizon_steps,
+            escape_side=self._side if cfg.escape else None, obstacle_separation=cfg.obstacle_separation,
         )
         params, fitness_value, evaluations = self._choose(fit)
         v_arr, w_arr, _, side_arr = fit.controls(params[None, :])

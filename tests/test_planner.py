@@ -475,6 +475,22 @@ def test_config_validation() -> None:
         PlannerConfig(avoid_horizon=0.0)
     with pytest.raises(ValueError, match="avoid_margin"):
         PlannerConfig(avoid_margin=-0.1)
+    with pytest.raises(ValueError, match="fitness_unit"):
+        PlannerConfig(fitness_unit=0.0)
+
+
+def test_fitness_in_millimetres_weighs_the_obstacles_a_million_times_less() -> None:
+    """``fitness_unit``: eqs. 16-18 in ARIA's millimetres. Path grows 1000 times, each Dist_j shrinks 1000
+    times. With no obstacle the swarm's choice is the same and only the fitness's scale changes; beside a
+    box the metre fitness keeps away from it (a larger Σ Dist_j weight) and the two choices differ."""
+    metres, mm = PlannerConfig(), PlannerConfig(fitness_unit=0.001)
+    a = Dcf2Planner(GOAL, metres, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, np.zeros((0, 2)))
+    b = Dcf2Planner(GOAL, mm, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, np.zeros((0, 2)))
+    assert b.params == a.params and b.fitness == pytest.approx(1000.0 * a.fitness, rel=1e-12)
+    box = np.array([[0.6, y] for y in np.linspace(-0.2, 0.6, 9)])
+    a = Dcf2Planner(GOAL, metres, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, box)
+    b = Dcf2Planner(GOAL, mm, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, box)
+    assert b.params != a.params
 
 
 @pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
