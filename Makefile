@@ -24,9 +24,10 @@ test: lint
 	$(PY) -m pytest -q
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
-# 2 (a bad scenario file) or anything else is an error
+# 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
+# everyone waits): the same table on every machine, in about a minute.
 demo: $(STAMP)
-	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --speed 5 || test $$? -eq 1
+	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'

@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--planner", nargs="+", choices=("dcf2", "dvsf2"), default=["dcf2"])
     s.add_argument("--processes", action="store_true")
+    s.add_argument("--virtual-time", action="store_true", help="every run on a virtual clock (repeatable)")
     for q in (d, r, s):
         q.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -48,6 +49,10 @@ def main(argv: list[str] | None = None) -> int:
             return asyncio.run(run_drive(args))
         except KeyboardInterrupt:
             return 0
+    if args.virtual_time and args.processes:
+        print("error: --virtual-time runs every controller in this process: it cannot go with --processes",
+              file=sys.stderr)
+        return 2
     from controller.runner import RunOptions, run_scenario_file
     from controller.suite import run_suite
     from emulator.scenario import ScenarioError
@@ -57,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
             opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes,
                               virtual_time=args.virtual_time)
             return 0 if run_scenario_file(args.scenario, args.out, opts).success else 1
-        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes)
+        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time)
         runs = run_suite(args.folder, args.out, args.planner, opts)
         return 0 if all(m.success for m in runs) else 1
     except ScenarioError as e:

@@ -36,7 +36,7 @@ def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions) ->
     for planner in planners:
         for f in files:
             o = RunOptions(planner=planner, speed=opts.speed, seed=opts.seed, processes=opts.processes,
-                           progress=opts.progress, cycle_ms=opts.cycle_ms)
+                           progress=opts.progress, cycle_ms=opts.cycle_ms, virtual_time=opts.virtual_time)
             from emulator.scenario import load_scenario
 
             name = load_scenario(f).name
@@ -44,9 +44,11 @@ def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions) ->
             runs.append((m, f"{planner}/{name}/trajectory.png"))
     out.mkdir(parents=True, exist_ok=True)
     ok = sum(m.success for m, _ in runs)
+    clock = (f"on virtual time, seed {opts.seed} (repeatable)" if opts.virtual_time
+             else f"on the wall clock at --speed {opts.speed:g}, seed {opts.seed}")
     text = [f"# Results: {folder}", "", f"{ok} of {len(runs)} runs succeeded (every robot at its goal, zero "
-            "collisions). Metrics from the emulator's ground truth; cycle times are the controllers' wall-clock "
-            "compute time per 40 ms cycle.", "", results_table(runs), ""]
+            f"collisions), {clock}. Metrics from the emulator's ground truth; cycle times are the controllers' "
+            "wall-clock compute time per 40 ms cycle.", "", results_table(runs), ""]
     for m, fig in runs:
         text += [f"## {m.scenario} — {m.planner}", "", f"![{m.scenario} {m.planner}]({fig})", ""]
     (out / "README.md").write_text("\n".join(text))
