@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo bench load fuzz lint venv clean
+.PHONY: test demo bench seeds load fuzz lint venv clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,10 @@ bench: $(STAMP)
 	$(PY) bench/client.py
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
+
+# every paper scenario with seeds 0-39 on virtual time, two at a time (about 5.5 min): success, contacts, time-outs
+seeds: $(STAMP)
+	$(PY) bench/seeds.py --seeds 0-39
 
 # 64 robots, 64 clients commanding every 40 ms, for 60 s (issue 7)
 load: $(STAMP)

@@ -74,13 +74,15 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
     return Run(p.returncode, out, p.stderr)
 
 
-# The scenarios that were not 20/20 on the measurement of scenarios/README.md, with the measured rate.
-FLAKY = {  # measured on 12 December (evening): successes of the harness runs, seeds 0-19
-    "paper-fig2b": "19/20 (one time-out)",
-    "paper-fig3a": "18/20 (one contact with a mover, one time-out)",
-    "paper-fig3b": "18/20 (two contacts with the box)",
-    "paper-fig4b": "16/20 (time-outs, no contact)",
-    "paper-fig5": "16/20 (contacts with the mover)",
+# The scenarios that fail more than one run in 50, with the measured rate (scenarios/README.md, "Which succeed":
+# seeds 0-79 on virtual time, 13 December). fig2b and fig4a (79/80 each) stay strict: the retry below covers
+# them.
+FLAKY = {
+    "paper-fig3a": "78/80 (two contacts with a mover)",
+    "paper-fig3b": "76/80 (four contacts with a mover)",
+    "paper-fig4b": "61/80 (18 time-outs, r2 circling east of the diamond; one static contact)",
+    "paper-fig5": "65/80 (15 contacts, 14 with the mover)",
+    "paper-fig6": "70/80 (7 contacts, 3 time-outs)",
 }
 
 
@@ -117,12 +119,12 @@ def test_there_are_eight_paper_scenarios() -> None:
                      "paper-fig5", "paper-fig6"]
 
 
-# Not 20/20 on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the
-# measured rate and the kind of failure.
+# Under 98 % on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the measured
+# rate and the kind of failure.
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason=f"{FLAKY[n]} on the harness at --speed 3 (docs/planner.md, Measured variants)",
+    reason=f"{FLAKY[n]} on bench/seeds.py (docs/planner.md, 13 December)",
     strict=False)) if n in FLAKY else n for n in PAPER])
 def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
     r = runs[name]
