@@ -97,6 +97,7 @@ class PlannerConfig:
     evade_yield: float = 0.05  # m/s, ... and faster than the robot itself closes on it, by this much
     evade_release: float = 0.10  # m, hysteresis: while evading, the danger radius grows by this much
     evade_hold: float = 0.6  # s, evasion (and its direction) is held this long after the last trigger
+    evade_copies: bool = True  # the evasion also reacts to the swept copies (sweep_points), not only to hits
     evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
     free_space_s: float = 2.0  # s, ObstacleMemory: a hit in a cell a ray saw free this recently can be moving ...
     free_margin: float = 0.1  # m, ... (a ray's cells count free up to this short of its end)
@@ -782,7 +783,9 @@ class _FieldPlanner:
         and the safety cap see them, and one inside ``danger_radius`` triggers the evasive move. ``velocity``
         (M, 2), optional (``ObstacleMemory.points_and_motion``): then an approaching point stays where it is
         and is repeated along its own velocity at ``predict_s / 2`` and ``predict_s`` (``sweep_points``), so
-        the robot keeps out of the mover's path instead of only away from the mover.
+        the robot keeps out of the mover's path instead of only away from the mover; with ``evade_copies``
+        False the evasive move reacts to the hits alone, not to their copies (measured no better,
+        docs/planner.md "13 December").
         """
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
@@ -828,7 +831,12 @@ class _FieldPlanner:
         v, w = v_field, w_field
         evading = False
         if cfg.evade:
-            cmd = self._evade(x, y, theta, v_measured, pts, rate, vel if cfg.evade_velocity else None)
+            if cfg.evade_copies or vel is None:  # vel: the points were swept (sweep_points)
+                cmd = self._evade(x, y, theta, v_measured, pts, rate, vel if cfg.evade_velocity else None)
+            else:  # only where the sonar saw the threats, not the swept copies along their velocity
+                cmd = self._evade(x, y, theta, v_measured, seen, seen_rate,
+                                  np.asarray(velocity, dtype=np.float64).reshape(-1, 2)
+                                  if cfg.evade_velocity and velocity is not None else None)
             if cmd is not None:
                 v, w = cmd
                 evading = True

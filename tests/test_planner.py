@@ -333,6 +333,21 @@ def test_planner_evades_a_point_coming_from_behind_and_holds_the_evasion() -> No
     assert all(held[:n_held]) and not any(held[n_held + 1:])
 
 
+def test_the_evasion_can_ignore_the_swept_copies() -> None:
+    """A mover 0.65 m from the robot's edge, coming at 0.4 m/s: its swept copy 1 s ahead lies 0.25 m from the
+    edge, inside the danger radius. With ``evade_copies`` (the default) the robot evades that copy; without,
+    only the hit itself counts and it is still outside the radius (the field and the safety cap see the copies
+    either way)."""
+    hit, rate, vel = np.array([[0.0, -0.9]]), np.array([0.4]), np.array([[0.0, 0.4]])
+    with_copies = Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0))
+    assert with_copies.step(0.0, 0.0, 0.0, 0.0, hit, rate, vel).evading
+    hits_only = Dcf2Planner((3.0, 0.0), PlannerConfig(evade_copies=False), np.random.default_rng(0))
+    assert not hits_only.step(0.0, 0.0, 0.0, 0.0, hit, rate, vel).evading
+    near = np.array([[0.0, -0.5]])  # the hit itself inside the radius: evaded either way
+    assert Dcf2Planner((3.0, 0.0), PlannerConfig(evade_copies=False), np.random.default_rng(0)).step(
+        0.0, 0.0, 0.0, 0.0, near, rate, vel).evading
+
+
 def test_two_robots_meeting_head_on_at_equal_speed_do_not_evade() -> None:
     # each sees the other approach at its own speed: neither is faster, neither evades (both stop)
     planner = Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0))
