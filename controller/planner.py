@@ -113,6 +113,10 @@ class PlannerConfig:
     fitness_unit: float = 1.0  # m: eqs. 16-18 in metres (1) or in ARIA's millimetres (0.001)
     obstacle_separation: float = 0.0  # m, eq. 18's m nearest obstacles: points closer than this are one (0: points)
     heading_tau: float = 0.0  # s, low-pass time constant of the force direction before eq. 6 (0: the paper's)
+    stall_s: float = 15.0  # s without stall_progress towards the goal that starts the recovery (0: off)
+    stall_progress: float = 0.3  # m, progress towards the goal that counts (and ends a recovery)
+    recovery_unit: float = 0.3  # fitness_unit during a recovery
+    recovery_static: bool = True  # the recovery weighs only cycles in which nothing is seen moving
 
     def __post_init__(self) -> None:
         positive = {
@@ -120,6 +124,7 @@ class PlannerConfig:
             "robot_radius": self.robot_radius, "w_max": self.w_max, "trans_decel": self.trans_decel,
             "goal_tolerance": self.goal_tolerance, "memory_s": self.memory_s, "avoid_horizon": self.avoid_horizon,
             "avoid_margin": self.avoid_margin, "fitness_unit": self.fitness_unit,
+            "stall_progress": self.stall_progress, "recovery_unit": self.recovery_unit,
         }
         for name, value in positive.items():
             if not value > 0.0:
@@ -128,6 +133,8 @@ class PlannerConfig:
             raise ValueError("phi1 and phi2 must be non-negative and sum to 1 (eq. 18)")
         if self.stop_margin < 0.0 or self.corridor_margin < 0.0 or self.reaction_time < 0.0:
             raise ValueError("safety margins and reaction time must be non-negative")
+        if self.stall_s < 0.0:
+            raise ValueError(f"stall_s must be >= 0 (0: no stall recovery), got {self.stall_s}")
         if self.memory_thin < 0.0 or self.memory_capacity < 16:
             raise ValueError("memory_thin must be >= 0 and memory_capacity >= 16")
         if not self.bounds.contains(np.array(self.fixed_params)):
@@ -159,6 +166,7 @@ class PlannerOutput:
     ``nearest``: the smallest edge distance D_j (m, inf with no points). ``goal_distance``: centre to goal.
     ``limited``: the safety cap or goal approach lowered v. ``evaluations``: fitness evaluations this cycle.
     ``evading``: the evasive move or the mover check (``PlannerConfig.avoid``) replaced the field's command.
+    ``recovering``: the stall recovery (``PlannerConfig.stall_s``) weighed this cycle's fitness.
     """
 
     v: float
@@ -174,6 +182,7 @@ class PlannerOutput:
     limited: bool
     evaluations: int
     evading: bool = False
+    recovering: bool = False
 
 
 class ObstacleMemory:
@@ -674,6 +683,14 @@ class _FieldPlanner:
         self._evade_sign = 0.0  # direction of a held evasion (+1 forwards, −1 backwards), 0 none
         self._evade_left = 0.0  # s the evasion is still held without a new trigger
         self._psi: float | None = None  # the low-passed direction of F_total (heading_tau)
+        self._mark = math.inf  # goal distance at the last progress (stall_s)
+        self._since = 0.0  # s since then
+        self._recovering = False
+
+    @property
+    def recovering(self) -> bool:
+        """The stall detector's state: no progress for ``stall_s`` s and none since (``step``)."""
+        return self._recovering
 
     @property
     def escape_side(self) -> float:
@@ -689,6 +706,22 @@ class _FieldPlanner:
         self._psi = None
         self._last_w = 0.0
         self._checked = None
+        self._mark = math.inf
+        self._since = 0.0
+        self._recovering = False
+
+    def _progress(self, d_goal: float) -> None:
+        """The stall detector: a recovery starts after ``stall_s`` s without ``stall_progress`` m of progress
+        towards the goal and lasts until that progress is made."""
+        cfg = self.config
+        if d_goal <= self._mark - cfg.stall_progress:
+            self._mark = d_goal
+            self._since = 0.0
+            self._recovering = False
+        else:
+            self._since += cfg.cycle
+            if self._since >= cfg.stall_s:
+                self._recovering = True
 
     def _choose(self, fit: CycleFitness) -> tuple[FloatArray, float, int]:
         raise NotImplementedError
@@ -786,6 +819,12 @@ class _FieldPlanner:
         the robot keeps out of the mover's path instead of only away from the mover; with ``evade_copies``
         False the evasive move reacts to the hits alone, not to their copies (measured no better,
         docs/planner.md "13 December").
+
+        The stall recovery (not in the paper, ``stall_s``): after ``stall_s`` s in which the robot has not come
+        ``stall_progress`` m nearer its goal, eqs. 16-18 are computed with lengths in ``recovery_unit`` instead
+        of ``fitness_unit`` (Path weighs 1/u² more against Σ Dist_j: 11 times for 0.3) until it has, in the
+        cycles in which nothing is seen moving (``recovery_static``). In metres φ2's Σ 1/d keeps the robot out
+        of a gap of 0.8 m between two obstacles for good (paper-fig4b's r2, docs/planner.md "Stall recovery").
         """
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
@@ -799,6 +838,8 @@ class _FieldPlanner:
                 n_points=int(pts.shape[0]), goal_distance=d_goal, v_field=0.0, w_field=0.0, limited=False,
                 evaluations=0,
             )
+        if cfg.stall_s > 0.0:
+            self._progress(d_goal)
         rate = None if approach is None else np.minimum(np.asarray(approach, dtype=np.float64), cfg.approach_max)
         seen = pts
         vel: FloatArray | None = None
@@ -816,9 +857,11 @@ class _FieldPlanner:
                 pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
         else:
             rate = None
+        recovery = self._recovering and (moving is None or not cfg.recovery_static)
+        unit = cfg.recovery_unit if recovery else cfg.fitness_unit
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,
-            phi1=cfg.phi1 / cfg.fitness_unit, phi2=cfg.phi2 * cfg.fitness_unit, m_nearest=cfg.pso.m_nearest,
+            phi1=cfg.phi1 / unit, phi2=cfg.phi2 * unit, m_nearest=cfg.pso.m_nearest,
             horizon_steps=cfg.horizon_steps,
             escape_side=self._side if cfg.escape else None, obstacle_separation=cfg.obstacle_separation,
         )
@@ -863,7 +906,7 @@ class _FieldPlanner:
             v=v, w=w, reached=False, params=(p[0], p[1], p[2], p[3], p[4]), fitness=fitness_value,
             nearest=fit.nearest_edge_distance, n_points=int(pts.shape[0]), goal_distance=d_goal,
             v_field=v_field, w_field=w_field, limited=abs(v) < abs(v_field), evaluations=evaluations,
-            evading=evading,
+            evading=evading, recovering=recovery,
         )
 
 

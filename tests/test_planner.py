@@ -492,6 +492,10 @@ def test_config_validation() -> None:
         PlannerConfig(avoid_margin=-0.1)
     with pytest.raises(ValueError, match="fitness_unit"):
         PlannerConfig(fitness_unit=0.0)
+    with pytest.raises(ValueError, match="stall_s"):
+        PlannerConfig(stall_s=-1.0)
+    with pytest.raises(ValueError, match="recovery_unit"):
+        PlannerConfig(recovery_unit=0.0)
 
 
 def test_fitness_in_millimetres_weighs_the_obstacles_a_million_times_less() -> None:
@@ -625,3 +629,59 @@ def test_the_mover_check_replaces_a_command_that_lets_a_mover_catch_up() -> None
     assert not checked.step(0.0, 0.0, 0.0, 0.35, *side).evading
     # nothing moving: the field's command stands
     assert not checked.step(0.0, 0.0, 0.0, 0.35, pts, np.zeros(1), np.zeros((1, 2))).evading
+
+
+# ------------------------------------------------------------------------------------------ stall recovery
+
+
+def test_the_stall_detector_starts_a_recovery_and_progress_ends_it() -> None:
+    planner = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=1.0, stall_progress=0.3))
+    free = np.zeros((0, 2))
+    assert not any(planner.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(20))  # 0.8 s
+    for _ in range(6):  # to 1.04 s
+        planner.step(0.0, 0.0, 0.0, 0.0, free)
+    assert all(planner.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(5))
+    assert planner.step(0.2, 0.0, 0.0, 0.0, free).recovering  # 0.2 m is not progress yet
+    assert not planner.step(0.35, 0.0, 0.0, 0.0, free).recovering
+    assert not PlannerConfig(stall_s=0.0).stall_s  # 0 switches the detector off
+    off = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=0.0))
+    assert not any(off.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(100))
+
+
+def test_the_recovery_weighs_the_path_and_leaves_cycles_with_movers_alone() -> None:
+    """In a recovery eq. 18 is computed with lengths in ``recovery_unit`` (the fitness DVSF²'s fixed X gets
+    equals that of a planner with ``fitness_unit = recovery_unit``), except in a cycle in which something is
+    seen moving."""
+    box = np.array([[0.6, y] for y in np.linspace(-0.2, 0.6, 9)])
+    stalled = Dvsf2Planner(GOAL, PlannerConfig(stall_s=0.04, recovery_unit=0.3))
+    stalled.step(0.0, 0.0, 0.3, 0.2, box)
+    out = stalled.step(0.0, 0.0, 0.3, 0.2, box)
+    assert out.recovering
+    unit = Dvsf2Planner(GOAL, PlannerConfig(fitness_unit=0.3)).step(0.0, 0.0, 0.3, 0.2, box)
+    metres = Dvsf2Planner(GOAL, PlannerConfig()).step(0.0, 0.0, 0.3, 0.2, box)
+    assert out.fitness == pytest.approx(unit.fitness, rel=1e-12) and out.fitness != pytest.approx(metres.fitness)
+    rate = np.zeros(len(box))
+    rate[0] = 0.3  # one point coming nearer at 0.3 m/s
+    moving = stalled.step(0.0, 0.0, 0.3, 0.2, box, rate)
+    plain = Dvsf2Planner(GOAL, PlannerConfig()).step(0.0, 0.0, 0.3, 0.2, box, rate)
+    assert stalled.recovering and not moving.recovering
+    assert moving.fitness == pytest.approx(plain.fitness, rel=1e-12)
+
+
+def _fig4b_obstacles() -> list[Shape]:
+    """scenarios/paper-fig4b.toml's four static obstacles."""
+    return [Circle(0.8, 0.69, 0.18, 0.0, 0.0), Circle(2.7, 0.69, 0.18, 0.0, 0.0),
+            Box(1.75, 1.5, 0.35, 0.35, math.radians(45.0)), Circle(2.7, 2.31, 0.18, 0.0, 0.0)]
+
+
+def test_the_recovery_takes_the_robot_out_of_the_fig4b_pocket() -> None:
+    """paper-fig4b's r2 alone, swarm seed 0: without the recovery it circles among the obstacles for the whole
+    90 s (eq. 18 keeps it out of the 0.8 m gaps between them) and ends more than 2 m from its goal; with the
+    recovery it reaches the goal."""
+    start, goal = (3.5, 0.0, math.radians(140.0)), (0.0, 3.0)
+    stuck = simulate(Dcf2Planner(goal, PlannerConfig(stall_s=0.0), np.random.default_rng(0)), _fig4b_obstacles(),
+                     start=start, t_max=90.0)
+    assert not stuck.reached and math.dist(stuck.path[-1], goal) > 2.0
+    run = simulate(Dcf2Planner(goal, PlannerConfig(), np.random.default_rng(0)), _fig4b_obstacles(),
+                   start=start, t_max=90.0)
+    assert run.reached and run.min_clearance > 0.0 and any(o.recovering for o in run.outputs)

@@ -75,14 +75,14 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
 
 
 # The scenarios that fail more than one run in 50, with the measured rate (scenarios/README.md, "Which succeed":
-# seeds 0-79 on virtual time, 13 December). fig2b and fig4a (79/80 each) stay strict: the retry below covers
-# them.
+# seeds 0-159 on virtual time, 13 December, with the stall recovery). fig2b and fig4a (157/160 each) stay
+# strict: the retry below covers them.
 FLAKY = {
-    "paper-fig3a": "78/80 (two contacts with a mover)",
-    "paper-fig3b": "76/80 (four contacts with a mover)",
-    "paper-fig4b": "61/80 (18 time-outs, r2 circling east of the diamond; one static contact)",
-    "paper-fig5": "65/80 (15 contacts, 14 with the mover)",
-    "paper-fig6": "70/80 (7 contacts, 3 time-outs)",
+    "paper-fig3a": "154/160 (six contacts with a mover)",
+    "paper-fig3b": "153/160 (seven contacts with a mover)",
+    "paper-fig4b": "156/160 (two static contacts, two robot-robot)",
+    "paper-fig5": "138/160 (22 contacts, 21 with the mover)",
+    "paper-fig6": "139/160 (19 contacts, 16 with the mover; 2 time-outs)",
 }
 
 
