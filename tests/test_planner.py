@@ -643,8 +643,7 @@ def test_the_stall_detector_starts_a_recovery_and_progress_ends_it() -> None:
     assert all(planner.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(5))
     assert planner.step(0.2, 0.0, 0.0, 0.0, free).recovering  # 0.2 m is not progress yet
     assert not planner.step(0.35, 0.0, 0.0, 0.0, free).recovering
-    assert not PlannerConfig(stall_s=0.0).stall_s  # 0 switches the detector off
-    off = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=0.0))
+    off = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=0.0))  # 0 switches the detector off
     assert not any(off.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(100))
 
 
