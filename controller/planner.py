@@ -78,7 +78,7 @@ class PlannerConfig:
     memory_thin: float = 0.03  # m, a new point this close to a remembered one replaces it
     memory_capacity: int = 512
     safety: bool = True  # the stopping-distance cap on v
-    safety_rate: bool = False  # the cap moves approaching points by what they cover while the robot stops
+    safety_rate: bool = True  # the cap moves approaching points by what they cover while the robot stops
     stop_margin: float = 0.05  # m, the robot plans to stop this far short of contact
     corridor_margin: float = 0.03  # m, extra half-width of the corridor swept ahead
     reaction_time: float = 0.1  # s, command latency (one cycle) plus the age of a sonar reading

@@ -75,14 +75,14 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
 
 
 # The scenarios that fail more than one run in 50, with the measured rate (scenarios/README.md, "Which succeed":
-# seeds 0-159 on virtual time, 13 December, with the stall recovery). fig2b and fig4a (157/160 each) stay
-# strict: the retry below covers them.
+# seeds 0-159 on virtual time, 13 December, with the stall recovery and the rate-aware safety cap). fig3a and
+# fig4a (157/160 each) stay strict: the retry below covers them.
 FLAKY = {
-    "paper-fig3a": "154/160 (six contacts with a mover)",
-    "paper-fig3b": "153/160 (seven contacts with a mover)",
-    "paper-fig4b": "156/160 (two static contacts, two robot-robot)",
-    "paper-fig5": "138/160 (22 contacts, 21 with the mover)",
-    "paper-fig6": "139/160 (19 contacts, 16 with the mover; 2 time-outs)",
+    "paper-fig2b": "156/160 (four time-outs)",
+    "paper-fig3b": "152/160 (six contacts with a mover, two time-outs)",
+    "paper-fig4b": "154/160 (six time-outs)",
+    "paper-fig5": "148/160 (12 contacts, 11 with the mover)",
+    "paper-fig6": "134/160 (20 contacts, 18 with the mover; 6 time-outs)",
 }
 
 
