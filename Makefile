@@ -25,7 +25,7 @@ test: lint
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
 # 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
-# everyone waits): the same table on every machine, in about a minute.
+# everyone waits): the same table on every machine, in about 35 s on this 2-core VM.
 demo: $(STAMP)
 	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 

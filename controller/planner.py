@@ -685,12 +685,11 @@ class _FieldPlanner:
         self._psi: float | None = None  # the low-passed direction of F_total (heading_tau)
         self._mark = math.inf  # goal distance at the last progress (stall_s)
         self._since = 0.0  # s since then
-        self._recovering = False
 
     @property
     def recovering(self) -> bool:
         """The stall detector's state: no progress for ``stall_s`` s and none since (``step``)."""
-        return self._recovering
+        return self.config.stall_s > 0.0 and self._since >= self.config.stall_s
 
     @property
     def escape_side(self) -> float:
@@ -708,7 +707,6 @@ class _FieldPlanner:
         self._checked = None
         self._mark = math.inf
         self._since = 0.0
-        self._recovering = False
 
     def _progress(self, d_goal: float) -> None:
         """The stall detector: a recovery starts after ``stall_s`` s without ``stall_progress`` m of progress
@@ -717,11 +715,8 @@ class _FieldPlanner:
         if d_goal <= self._mark - cfg.stall_progress:
             self._mark = d_goal
             self._since = 0.0
-            self._recovering = False
         else:
             self._since += cfg.cycle
-            if self._since >= cfg.stall_s:
-                self._recovering = True
 
     def _choose(self, fit: CycleFitness) -> tuple[FloatArray, float, int]:
         raise NotImplementedError
@@ -857,7 +852,7 @@ class _FieldPlanner:
                 pts = predict_points(x, y, pts, rate, cfg.predict_s, cfg.robot_radius)
         else:
             rate = None
-        recovery = self._recovering and (moving is None or not cfg.recovery_static)
+        recovery = self.recovering and (moving is None or not cfg.recovery_static)
         unit = cfg.recovery_unit if recovery else cfg.fitness_unit
         fit = CycleFitness(
             x, y, theta, v_measured, self.goal, pts, self._settings,

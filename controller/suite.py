@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from controller.metrics import RunMetrics
@@ -35,8 +36,7 @@ def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions) ->
     runs: list[tuple[RunMetrics, str]] = []
     for planner in planners:
         for f in files:
-            o = RunOptions(planner=planner, speed=opts.speed, seed=opts.seed, processes=opts.processes,
-                           progress=opts.progress, cycle_ms=opts.cycle_ms, virtual_time=opts.virtual_time)
+            o = dataclasses.replace(opts, planner=planner)  # every other option as given
             from emulator.scenario import load_scenario
 
             name = load_scenario(f).name
