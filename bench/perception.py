@@ -14,8 +14,9 @@ true radial rate; the memory's own velocity estimates, radial where it has none)
 gives the true velocities. The robots are then driven on that perfect perception, which bounds what better
 sensing could gain (docs/planner.md, "Measured variants").
 
-``--support``, ``--support-age``, ``--history``, ``--free`` and ``--confirm`` set the moving-hit test
-(``PlannerConfig.static_support``, ``static_age``, ``static_history``, ``free_space_s``, ``moving_confirm_s``);
+``--support``, ``--support-age``, ``--history``, ``--free``, ``--confirm`` and ``--moving-support`` set the
+moving-hit test (``PlannerConfig.static_support``, ``static_age``, ``static_history``, ``free_space_s``,
+``moving_confirm_s``, ``static_support_moving``);
 the robots are driven with the same settings. The last output line is one JSON object of the figures.
 """
 
@@ -222,16 +223,19 @@ def add_memory_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
     ap.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
     ap.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
+    ap.add_argument("--moving-support", choices=("yes", "no"), default="yes" if base.static_support_moving else "no",
+                    help="static_support_moving: do moving hits support a later hit as static?")
 
 
 def memory_config(a: argparse.Namespace) -> PlannerConfig:
     return PlannerConfig(static_support=a.support, static_age=a.support_age, static_history=a.history,
-                         free_space_s=a.free, moving_confirm_s=a.confirm)
+                         free_space_s=a.free, moving_confirm_s=a.confirm,
+                         static_support_moving=a.moving_support == "yes")
 
 
 def memory_settings(a: argparse.Namespace) -> dict[str, float]:
     return {"static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
-            "free_space_s": a.free, "moving_confirm_s": a.confirm}
+            "free_space_s": a.free, "moving_confirm_s": a.confirm, "static_support_moving": a.moving_support == "yes"}
 
 
 def main() -> int:

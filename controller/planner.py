@@ -79,6 +79,7 @@ class PlannerConfig:
     memory_capacity: int = 512
     safety: bool = True  # the stopping-distance cap on v
     safety_rate: bool = True  # the cap moves approaching points by what they cover while the robot stops
+    safety_sweep_s: float = 0.0  # s, > 0: the cap sees each approaching point's path this far ahead (0: predict_s's)
     stop_margin: float = 0.05  # m, the robot plans to stop this far short of contact
     corridor_margin: float = 0.03  # m, extra half-width of the corridor swept ahead
     reaction_time: float = 0.1  # s, command latency (one cycle) plus the age of a sonar reading
@@ -105,6 +106,7 @@ class PlannerConfig:
     static_age: float = 0.5  # s, ... and is at least this old ...
     static_history: float = 2.0  # s, ... and at most this old
     moving_confirm_s: float = 0.3  # s, a moving hit counts once one of an earlier scan this recent confirms it
+    static_support_moving: bool = True  # a moving hit supports a later one as static (False: only where one stayed)
     avoid: bool = False  # the mover check (controller.avoid) on the final command
     avoid_horizon: float = 2.0  # s, its rollout length
     avoid_margin: float = 0.15  # m, edge distance to a moving point it keeps
@@ -205,17 +207,23 @@ class ObstacleMemory:
     confirmed: a moving hit of an earlier scan, at most ``confirm_s`` s older, lies within ``MOVING_LINK`` m
     (0: at once). A static surface seen past by a grazing ray looks moving once here and there, a mover scan
     after scan.
+
+    With ``support_moving`` False a *moving* hit supports a later one only where something stayed: when a hit
+    between ``support_age / 2`` and ``support_age`` old lies within ``support`` m as well. A mover that turns
+    back over its own earlier hits (a shuttle at the end of its track) stays moving; one that stops (a robot
+    parked at its goal) turns static once it has stayed ``support_age`` s (docs/planner.md, "13 December,
+    night").
     """
 
     __slots__ = (
         "_count", "_fit", "_free_t", "_has_rays", "_hist_moving", "_hist_t", "_hist_xy", "_moving", "_next",
         "_scans", "_t", "_xy", "capacity", "confirm_s", "free_margin", "free_s", "horizon", "support",
-        "support_age", "support_history", "thin",
+        "support_age", "support_history", "support_moving", "thin",
     )
 
     def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, free_s: float = 2.0,
                  free_margin: float = 0.1, support: float = 0.05, support_age: float = 0.5,
-                 support_history: float = 2.0, confirm_s: float = 0.3) -> None:
+                 support_history: float = 2.0, confirm_s: float = 0.3, support_moving: bool = True) -> None:
         if horizon <= 0.0 or thin < 0.0 or capacity < 1:
             raise ValueError("horizon must be positive, thin non-negative, capacity at least 1")
         if free_s <= 0.1 or free_margin < 0.0 or support < 0.0 or confirm_s < 0.0:
@@ -231,6 +239,7 @@ class ObstacleMemory:
         self.support_age = support_age
         self.support_history = support_history
         self.confirm_s = confirm_s
+        self.support_moving = support_moving
         n = 2 * int(GRID_HALF / GRID_CELL)
         self._free_t = np.full((n, n), -np.inf)  # per 5 cm cell within ±GRID_HALF m: last time a ray crossed it
         self._moving = np.zeros(capacity, dtype=bool)  # per slot: the point is a (confirmed) moving hit
@@ -250,7 +259,8 @@ class ObstacleMemory:
     def from_config(cls, config: PlannerConfig) -> ObstacleMemory:
         return cls(config.memory_s, config.memory_thin, config.memory_capacity, free_s=config.free_space_s,
                    free_margin=config.free_margin, support=config.static_support, support_age=config.static_age,
-                   support_history=config.static_history, confirm_s=config.moving_confirm_s)
+                   support_history=config.static_history, confirm_s=config.moving_confirm_s,
+                   support_moving=config.static_support_moving)
 
     def clear(self) -> None:
         self._t.fill(-np.inf)
@@ -326,7 +336,13 @@ class ObstacleMemory:
         self._hist_moving = self._hist_moving[recent]
         age = t - self._hist_t
         d2 = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
-        supported = ((d2 < self.support * self.support) & (age >= self.support_age)).any(axis=1)
+        close = d2 < self.support * self.support
+        support = close & (age >= self.support_age)
+        if not self.support_moving:  # a moving hit supports only where something stayed (a younger hit there too)
+            young = (age >= 0.5 * self.support_age) & (age < self.support_age)
+            stayed = np.any(close & young, axis=1, keepdims=True)
+            support &= ~self._hist_moving | stayed
+        supported = support.any(axis=1)
         i, j, inside = self._cells(pts)
         free = self._free_t[i, j]
         seen_free = inside & (free >= t - self.free_s) & (free <= t - 0.1)
@@ -562,14 +578,17 @@ def capped_velocity(velocity: FloatArray, moving: NDArray[np.bool_], speed_max: 
 
 #: Copies per approaching point in ``sweep_points``, evenly spaced over the prediction horizon.
 SWEEP_COPIES = 2
+#: s, spacing of the copies of the safety cap's longer swept path (``PlannerConfig.safety_sweep_s``).
+SWEEP_STEP = 0.25
 
 
 def sweep_points(
     x: float, y: float, points: FloatArray, rate: FloatArray, velocity: FloatArray, horizon: float, radius: float,
-    speed_max: float,
+    speed_max: float, copies: int = SWEEP_COPIES,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The points and, for each approaching one (``rate > 0``), copies along its velocity (speed capped at
-    ``speed_max``) at ``horizon / 2`` and ``horizon`` s: the path it sweeps (not in the paper; docs/planner.md).
+    """The points and, for each approaching one (``rate > 0``), ``copies`` copies along its velocity (speed
+    capped at ``speed_max``) evenly spaced up to ``horizon`` s (by default at ``horizon / 2`` and ``horizon``):
+    the path it sweeps (not in the paper; docs/planner.md).
 
     Copies that would fall inside the robot's disc (centre distance ≤ ``radius`` + 1 cm) are dropped, as in
     ``predict_points``. Returns the points (M + K, 2), their rates (M + K,) and velocities (M + K, 2), capped
@@ -581,12 +600,12 @@ def sweep_points(
         return points, rate, all_vel
     vel = all_vel[moving]
     src, src_rate = points[moving], rate[moving]
-    copies = np.concatenate([src + (k / SWEEP_COPIES) * horizon * vel for k in range(1, SWEEP_COPIES + 1)])
-    copy_rate = np.tile(src_rate, SWEEP_COPIES)
-    outside = np.hypot(copies[:, 0] - x, copies[:, 1] - y) > radius + 0.01
-    out_pts: FloatArray = np.concatenate((points, copies[outside]))
+    swept = np.concatenate([src + (k / copies) * horizon * vel for k in range(1, copies + 1)])
+    copy_rate = np.tile(src_rate, copies)
+    outside = np.hypot(swept[:, 0] - x, swept[:, 1] - y) > radius + 0.01
+    out_pts: FloatArray = np.concatenate((points, swept[outside]))
     out_rate: FloatArray = np.concatenate((rate, copy_rate[outside]))
-    out_vel: FloatArray = np.concatenate((all_vel, np.tile(vel, (SWEEP_COPIES, 1))[outside]))
+    out_vel: FloatArray = np.concatenate((all_vel, np.tile(vel, (copies, 1))[outside]))
     return out_pts, out_rate, out_vel
 
 
@@ -887,7 +906,13 @@ class _FieldPlanner:
         if cfg.goal_approach and not evading:
             v = min(v, stopping_speed(d_goal - 0.5 * cfg.goal_tolerance, cfg.trans_decel, cfg.reaction_time))
         if cfg.safety and not evading:
-            v = safe_speed(v, x, y, theta, pts, cfg, rate if cfg.safety_rate else None)
+            cap_pts, cap_rate = pts, rate
+            if cfg.safety_sweep_s > 0.0 and moving is not None and velocity is not None:
+                cap_pts, cap_rate, _ = sweep_points(
+                    x, y, seen, seen_rate, np.asarray(velocity, dtype=np.float64).reshape(-1, 2), cfg.safety_sweep_s,
+                    cfg.robot_radius, cfg.approach_max, copies=max(1, math.ceil(cfg.safety_sweep_s / SWEEP_STEP)),
+                )
+            v = safe_speed(v, x, y, theta, cap_pts, cfg, cap_rate if cfg.safety_rate else None)
         if cfg.avoid and not evading and moving is not None and velocity is not None:
             checked = self._check(x, y, theta, v_measured, v, w, seen, seen_rate, moving, velocity)
             if checked is not None:

@@ -322,6 +322,20 @@ def test_safety_cap_brakes_earlier_for_an_approaching_point() -> None:
     assert safe_speed(0.4, 0.0, 0.0, 0.0, ahead, cfg, np.array([0.0])) == static
 
 
+def test_the_safety_cap_can_see_a_crossing_movers_path_further_ahead() -> None:
+    # a point on a mover 0.7 m to the left of the robot's way, 0.4 m ahead, coming across at 0.3 m/s. The
+    # field's copies (0.5 s and 1 s along its velocity, y = 0.55 and 0.4) stay out of the corridor ahead
+    # (|y| < 0.28); with safety_sweep_s = 2 the cap sees the path cross it (y = 0.25 and 0.1 at 1.5 and 2 s),
+    # 0.4 m ahead, and stops the robot short of it: it waits for the mover to pass
+    pts, rate, vel = np.array([[0.4, 0.7]]), np.array([0.3]), np.array([[0.0, -0.3]])
+    outs = []
+    for sweep in (0.0, 2.0):
+        planner = Dvsf2Planner((3.0, 0.0), PlannerConfig(safety_sweep_s=sweep))
+        outs.append(planner.step(0.0, 0.0, 0.0, 0.4, pts, rate, vel))
+    assert outs[1].v_field == outs[0].v_field  # the field sees the same points
+    assert outs[1].v < outs[0].v and outs[1].limited
+
+
 def test_planner_evades_a_point_coming_from_behind_and_holds_the_evasion() -> None:
     cfg = PlannerConfig()
     planner = Dcf2Planner((3.0, 0.0), cfg, np.random.default_rng(0))
@@ -430,6 +444,39 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
         _scan(mem, 0.6, [], [(3.0, 0.0)])
         _scan(mem, 0.8, [(1.51, 0.0)], [])
         assert _rates(mem, 0.8)[(1.51, 0.0)] > 0.0
+
+
+def test_a_mover_coming_back_over_its_own_hits_is_moving_when_moving_hits_support_nothing() -> None:
+    # t = 0: a ray along +x saw free space to 3 m. A mover in it recedes (t = 0.3, 0.4: moving hits), turns
+    # and comes back over the same spot (t = 1.0, 1 cm from the first hit, 0.7 s later). By default those
+    # moving hits support the new one: static (fig6's shuttle after turning at the top of its track). With
+    # static_support_moving False a moving hit supports only where something stayed (a hit 0.25-0.5 s old
+    # there too), and the spot was empty in between: moving.
+    for support_moving, moving in ((True, False), (False, True)):
+        mem = ObstacleMemory(confirm_s=0.0, support_moving=support_moving)
+        _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+        _scan(mem, 0.3, [(1.5, 0.01)], [])
+        _scan(mem, 0.4, [(1.53, 0.01)], [])
+        assert _rates(mem, 0.4)[(1.53, 0.01)] > 0.0
+        _scan(mem, 1.0, [(1.51, 0.0)], [])
+        assert (_rates(mem, 1.0)[(1.51, 0.0)] > 0.0) is moving
+    assert ObstacleMemory.from_config(PlannerConfig(static_support_moving=False)).support_moving is False
+
+
+def test_a_mover_that_stops_turns_static_when_moving_hits_support_nothing() -> None:
+    # the mover comes into the ray's free space at t = 0.3 and stays there (a robot parked at its goal): one
+    # echo off the same spot every scan. Its first hits are moving; once it has stayed for the support age
+    # its earlier hits support the new ones, moving or not, and it is static.
+    mem = ObstacleMemory(confirm_s=0.0, support_moving=False)
+    _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
+    flags = {}
+    for k in range(3, 16):
+        t = 0.1 * k
+        hit = (1.5 + (0.005 if k % 2 else 0.0), 0.01)
+        _scan(mem, t, [hit], [])
+        flags[k] = _rates(mem, t)[hit] > 0.0
+    assert flags[3] and flags[5]
+    assert not any(flags[k] for k in range(9, 16))
 
 
 def test_the_free_space_grid_remembers_free_space_for_free_s() -> None:
