@@ -79,7 +79,7 @@ class PlannerConfig:
     memory_capacity: int = 512
     safety: bool = True  # the stopping-distance cap on v
     safety_rate: bool = True  # the cap moves approaching points by what they cover while the robot stops
-    safety_sweep_s: float = 0.0  # s, > 0: the cap sees each approaching point's path this far ahead (0: predict_s's)
+    safety_sweep_s: float = 0.0  # s, > 0: the cap also sees each approaching point's path this far ahead (off)
     stop_margin: float = 0.05  # m, the robot plans to stop this far short of contact
     corridor_margin: float = 0.03  # m, extra half-width of the corridor swept ahead
     reaction_time: float = 0.1  # s, command latency (one cycle) plus the age of a sonar reading
@@ -839,6 +839,9 @@ class _FieldPlanner:
         of ``fitness_unit`` (Path weighs 1/u² more against Σ Dist_j: 11 times for 0.3) until it has, in the
         cycles in which nothing is seen moving (``recovery_static``). In metres φ2's Σ 1/d keeps the robot out
         of a gap of 0.8 m between two obstacles for good (paper-fig4b's r2, docs/planner.md "Stall recovery").
+
+        With ``safety_sweep_s`` > 0 (off) the safety cap alone also sees each approaching point repeated along
+        its velocity every ``SWEEP_STEP`` s up to that many seconds ahead (docs/planner.md, "13 December, night").
         """
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
