@@ -446,7 +446,7 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
         assert _rates(mem, 0.8)[(1.51, 0.0)] > 0.0
 
 
-def test_a_mover_coming_back_over_its_own_hits_is_moving_when_moving_hits_support_nothing() -> None:
+def test_a_mover_coming_back_over_its_own_hits_stays_moving_without_moving_support() -> None:
     # t = 0: a ray along +x saw free space to 3 m. A mover in it recedes (t = 0.3, 0.4: moving hits), turns
     # and comes back over the same spot (t = 1.0, 1 cm from the first hit, 0.7 s later). By default those
     # moving hits support the new one: static (fig6's shuttle after turning at the top of its track). With
@@ -463,7 +463,7 @@ def test_a_mover_coming_back_over_its_own_hits_is_moving_when_moving_hits_suppor
     assert ObstacleMemory.from_config(PlannerConfig(static_support_moving=False)).support_moving is False
 
 
-def test_a_mover_that_stops_turns_static_when_moving_hits_support_nothing() -> None:
+def test_a_mover_that_stops_turns_static_without_moving_support() -> None:
     # the mover comes into the ray's free space at t = 0.3 and stays there (a robot parked at its goal): one
     # echo off the same spot every scan. Its first hits are moving; once it has stayed for the support age
     # its earlier hits support the new ones, moving or not, and it is static.
