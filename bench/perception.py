@@ -233,7 +233,7 @@ def memory_config(a: argparse.Namespace) -> PlannerConfig:
                          static_support_moving=a.moving_support == "yes")
 
 
-def memory_settings(a: argparse.Namespace) -> dict[str, float]:
+def memory_settings(a: argparse.Namespace) -> dict[str, float | bool]:
     return {"static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
             "free_space_s": a.free, "moving_confirm_s": a.confirm, "static_support_moving": a.moving_support == "yes"}
 

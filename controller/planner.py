@@ -137,6 +137,8 @@ class PlannerConfig:
             raise ValueError("safety margins and reaction time must be non-negative")
         if self.stall_s < 0.0:
             raise ValueError(f"stall_s must be >= 0 (0: no stall recovery), got {self.stall_s}")
+        if self.safety_sweep_s < 0.0:
+            raise ValueError(f"safety_sweep_s must be >= 0 (0: off), got {self.safety_sweep_s}")
         if self.memory_thin < 0.0 or self.memory_capacity < 16:
             raise ValueError("memory_thin must be >= 0 and memory_capacity >= 16")
         if not self.bounds.contains(np.array(self.fixed_params)):
@@ -806,8 +808,7 @@ class _FieldPlanner:
         is remembered for the next cycle's hold (``check_command``'s ``prefer``)."""
         cfg = self.config
         movers = seen[moving]
-        mover_vel = capped_velocity(np.asarray(velocity, dtype=np.float64).reshape(-1, 2), moving,
-                                    cfg.approach_max)[moving]
+        mover_vel = capped_velocity(velocity, moving, cfg.approach_max)[moving]
         mover_vel = radial_at_least(x, y, movers, mover_vel, rate[moving], cfg.avoid_rate_min)
         if cfg.avoid_reversal:
             movers, mover_vel = with_reversals(x, y, movers, mover_vel)
@@ -857,6 +858,8 @@ class _FieldPlanner:
             )
         if cfg.stall_s > 0.0:
             self._progress(d_goal)
+        if velocity is not None:
+            velocity = np.asarray(velocity, dtype=np.float64).reshape(-1, 2)
         rate = None if approach is None else np.minimum(np.asarray(approach, dtype=np.float64), cfg.approach_max)
         seen = pts
         vel: FloatArray | None = None
@@ -867,7 +870,7 @@ class _FieldPlanner:
             rate = seen_rate = np.where(moving, rate, 0.0)
             if velocity is not None and cfg.sweep:
                 pts, rate, vel = sweep_points(
-                    x, y, pts, rate, np.asarray(velocity, dtype=np.float64).reshape(-1, 2), cfg.predict_s,
+                    x, y, pts, rate, velocity, cfg.predict_s,
                     cfg.robot_radius, cfg.approach_max,
                 )
             else:
@@ -895,8 +898,7 @@ class _FieldPlanner:
                 cmd = self._evade(x, y, theta, v_measured, pts, rate, vel if cfg.evade_velocity else None)
             else:  # only where the sonar saw the threats, not the swept copies along their velocity
                 cmd = self._evade(x, y, theta, v_measured, seen, seen_rate,
-                                  np.asarray(velocity, dtype=np.float64).reshape(-1, 2)
-                                  if cfg.evade_velocity and velocity is not None else None)
+                                  velocity if cfg.evade_velocity else None)
             if cmd is not None:
                 v, w = cmd
                 evading = True
@@ -912,7 +914,7 @@ class _FieldPlanner:
             cap_pts, cap_rate = pts, rate
             if cfg.safety_sweep_s > 0.0 and moving is not None and velocity is not None:
                 cap_pts, cap_rate, _ = sweep_points(
-                    x, y, seen, seen_rate, np.asarray(velocity, dtype=np.float64).reshape(-1, 2), cfg.safety_sweep_s,
+                    x, y, seen, seen_rate, velocity, cfg.safety_sweep_s,
                     cfg.robot_radius, cfg.approach_max, copies=max(1, math.ceil(cfg.safety_sweep_s / SWEEP_STEP)),
                 )
             v = safe_speed(v, x, y, theta, cap_pts, cfg, cap_rate if cfg.safety_rate else None)
