@@ -4,7 +4,9 @@ Every cycle (``arcos.cycle.TaskCycle``, 40 ms on the client's clock, as the auth
 
 1. take the client's latest state (SIPs come every 100 ms, so most cycles see the same SIP; when a new one
    arrived, its sonar echoes that are real hits — not at the sonar's maximum range — are added to the
-   planner's ``ObstacleMemory`` in the odometry frame at the SIP's time);
+   planner's ``ObstacleMemory`` in the odometry frame at the SIP's time; a reading at the sonar's minimum
+   range says only "this close or closer", so with ``PlannerConfig.min_range_near`` its hit is placed where
+   the transducer's axis leaves the robot's disc, ``edge_point``);
 2. extrapolate the odometric pose over the state's age with the unicycle model (eq. 4) using the measured
    v and ω, so a cycle 80 ms after a SIP does not plan from where the robot was 80 ms ago;
 3. ``planner.step`` gives (v, ω); the loop sends them as VEL and RVEL in one write;
@@ -25,9 +27,10 @@ import numpy as np
 from arcos.client import RobotClient, StateSnapshot
 from arcos.cycle import TaskCycle, Tick
 from arcos.errors import ConnectionLost
+from arcos.params import SonarPose
 from controller.planner import Dcf2Planner, Dvsf2Planner, ObstacleMemory, PlannerConfig, PlannerOutput
 
-__all__ = ["ControlLoop", "LoopResult", "make_planner"]
+__all__ = ["ControlLoop", "LoopResult", "edge_point", "make_planner"]
 
 Planner = Dcf2Planner | Dvsf2Planner
 
@@ -41,6 +44,27 @@ def make_planner(kind: str, goal: tuple[float, float], config: PlannerConfig | N
     if kind == "dvsf2":
         return Dvsf2Planner(goal, config, rng)
     raise ValueError(f"unknown planner {kind!r} (dcf2 or dvsf2)")
+
+
+def edge_point(pose: SonarPose, radius: float, min_range: float) -> tuple[float, float]:
+    """Where the axis of the transducer at ``pose`` (robot frame) leaves the disc of ``radius`` about the centre
+    (the transducer itself when it sits outside the disc), or ``min_range`` along it if that comes first:
+    the hit of a reading at the minimum range.
+
+    A reading at the sonar's minimum range means something lies that close to the transducer or closer
+    (MobileSim clamps shorter ranges, reference §7 "MobileSim sonar model"). On the P3-DX the rear
+    transducers sit 0.24-0.26 m behind the centre, so a hit placed at the minimum range (0.1 m) lies 0.1 m
+    behind the robot's 0.25 m disc while the obstacle may already touch it; the safety cap would let the
+    robot back into it at 0.08 m/s for as long as the reading stays clamped (paper-fig3a seed 32,
+    docs/planner.md "14 December"). In front the transducers sit 0.17 m from the centre and the same hit is
+    about 2 cm outside the disc; beside it, 0.1 m along the axis is already inside.
+    """
+    c, s = math.cos(pose.th), math.sin(pose.th)
+    along = pose.x * c + pose.y * s
+    beyond = pose.x * pose.x + pose.y * pose.y - radius * radius
+    t = 0.0 if beyond >= 0.0 else -along + math.sqrt(along * along - beyond)
+    t = min(t, min_range)
+    return pose.x + t * c, pose.y + t * s
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +95,10 @@ class ControlLoop:
         self.timeout = timeout
         self.on_cycle = on_cycle
         self.memory = ObstacleMemory.from_config(planner.config)
+        p = client.params
+        self._min_range = p.sonar_min_range + 1e-6 if planner.config.min_range_near else None
+        edge = planner.config.robot_radius + 0.01  # 1 cm outside the disc, as predict_points keeps its points
+        self._edges = [edge_point(pose, edge, p.sonar_min_range) for pose in p.sonar_poses]
         self.last_output: PlannerOutput | None = None
         self._last_sip = -1
         self._reached_at: float | None = None
@@ -84,20 +112,29 @@ class ControlLoop:
         which it measures on the world's clock, or SIGTERM."""
         self._stop_requested = True
 
-    def _observe(self, s: StateSnapshot) -> None:
+    def observe(self, s: StateSnapshot) -> None:
+        """Add the sonar readings a state's SIP brought to the memory (once per SIP; step 1 above)."""
         if s.sip_count == self._last_sip:
             return
         self._last_sip = s.sip_count
         fresh = [e for e in s.sonar if e is not None and e.received_at >= s.sip_time]
-        hits = [(e.odom_x, e.odom_y) for e in fresh if not e.is_max_range]
-        if hits:
-            self.memory.add(s.sip_time, np.array(hits, dtype=np.float64))
-        if fresh:  # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
-            ends = np.array([(e.odom_x, e.odom_y) for e in fresh], dtype=np.float64)
-            ang = np.array([s.th + e.pose.th for e in fresh])
-            rng = np.array([e.range for e in fresh])
-            origins = ends - rng[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
-            self.memory.add_rays(s.sip_time, origins, ends)
+        if not fresh:
+            return
+        ends = np.array([(e.odom_x, e.odom_y) for e in fresh], dtype=np.float64)
+        ang = np.array([s.th + e.pose.th for e in fresh])
+        rng = np.array([e.range for e in fresh])
+        origins = ends - rng[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+        hit = np.array([not e.is_max_range for e in fresh])
+        if self._min_range is not None:
+            c, sn = math.cos(s.th), math.sin(s.th)
+            for i, e in enumerate(fresh):
+                if e.range <= self._min_range:  # edge_point: "this close or closer"
+                    ex, ey = self._edges[e.index]
+                    ends[i] = (s.x + c * ex - sn * ey, s.y + sn * ex + c * ey)
+        if hit.any():
+            self.memory.add(s.sip_time, ends[hit])
+        # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
+        self.memory.add_rays(s.sip_time, origins, ends)
 
     async def _tick(self, tick: Tick) -> None:
         client = self.client
@@ -108,7 +145,7 @@ class ControlLoop:
         s = client.last_state
         if s is None:
             return
-        self._observe(s)
+        self.observe(s)
         age = max(0.0, tick.now - s.sip_time)
         x, y, th = s.x, s.y, s.th
         if age > 0.0:  # eq. 4 over the state's age

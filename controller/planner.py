@@ -77,6 +77,7 @@ class PlannerConfig:
     memory_s: float = 0.6  # s, obstacle memory length (ObstacleMemory)
     memory_thin: float = 0.03  # m, a new point this close to a remembered one replaces it
     memory_capacity: int = 512
+    min_range_near: bool = True  # a reading at the sonar's minimum range is a hit at the robot's edge (loop)
     safety: bool = True  # the stopping-distance cap on v
     safety_rate: bool = True  # the cap moves approaching points by what they cover while the robot stops
     safety_sweep_s: float = 0.0  # s, > 0: the cap also sees each approaching point's path this far ahead (off)
