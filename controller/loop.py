@@ -56,7 +56,7 @@ def edge_point(pose: SonarPose, radius: float, min_range: float) -> tuple[float,
     transducers sit 0.24-0.26 m behind the centre, so a hit placed at the minimum range (0.1 m) lies 0.1 m
     behind the robot's 0.25 m disc while the obstacle may already touch it; the safety cap would let the
     robot back into it at 0.08 m/s for as long as the reading stays clamped (paper-fig3a seed 32,
-    docs/planner.md "14 December"). In front the transducers sit 0.17 m from the centre and the same hit is
+    docs/planner.md "Sonar minimum range"). In front the transducers sit 0.17 m from the centre and the same hit is
     about 2 cm outside the disc; beside it, 0.1 m along the axis is already inside.
     """
     c, s = math.cos(pose.th), math.sin(pose.th)
