@@ -153,7 +153,7 @@ class ControlLoop:
             y += s.v * math.sin(th) * age
             th += s.w * age
         pts, approach, velocity = self.memory.points_and_motion(tick.now, x, y)
-        out = self.planner.step(x, y, th, s.v, pts, approach, velocity)
+        out = self.planner.step(x, y, th, s.v, pts, approach, velocity, w_measured=s.w)
         self.last_output = out
         if self.on_cycle is not None:
             self.on_cycle(tick.now, out)

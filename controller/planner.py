@@ -33,6 +33,7 @@ __all__ = [
     "ObstacleMemory",
     "PlannerConfig",
     "PlannerOutput",
+    "arc_gap",
     "evasive_command",
     "predict_points",
     "safe_speed",
@@ -101,6 +102,7 @@ class PlannerConfig:
     evade_hold: float = 0.6  # s, evasion (and its direction) is held this long after the last trigger
     evade_copies: bool = True  # the evasion also reacts to the swept copies (sweep_points), not only to hits
     evade_velocity: bool = False  # choose the evasion's direction from the threats' velocities (measured worse)
+    evade_arc: bool = True  # the evasion's stopping-distance cap also follows the arc it turns on (arc_gap)
     free_space_s: float = 2.0  # s, ObstacleMemory: a hit in a cell a ray saw free this recently can be moving ...
     free_margin: float = 0.1  # m, ... (a ray's cells count free up to this short of its end)
     static_support: float = 0.05  # m, ... unless an earlier hit lies this close ...
@@ -526,9 +528,46 @@ def corridor_gap(
     return float(travel.min())
 
 
+#: m, the arc corridor (``arc_gap``) is followed this far, in steps of ``ARC_STEP``.
+ARC_REACH = 0.6
+ARC_STEP = 0.02
+
+
+def arc_gap(
+    x: float, y: float, theta: float, curvature: float, points: FloatArray, half_width: float,
+) -> float:
+    """Free travel along the arc of ``curvature`` (rad/m, + to the left) from the pose before the disc of
+    radius ``half_width`` about the centre touches a point; ``inf`` when it touches none within ``ARC_REACH``.
+
+    Not in the paper. The arc is followed in steps of ``ARC_STEP``; the travel returned is the last step at
+    which the disc was still clear of every point it comes nearer to (a point the disc already overlaps at
+    the start but leaves does not block, as ``corridor_gap`` counts only points ahead).
+    """
+    if points.shape[0] == 0:
+        return math.inf
+    c, s = math.cos(theta), math.sin(theta)
+    dx, dy = points[:, 0] - x, points[:, 1] - y
+    near = dx * dx + dy * dy < (ARC_REACH + half_width) ** 2
+    if not near.any():
+        return math.inf
+    fwd = c * dx[near] + s * dy[near]
+    lat = -s * dx[near] + c * dy[near]
+    travel = np.arange(1, round(ARC_REACH / ARC_STEP) + 1) * ARC_STEP
+    if abs(curvature) < 1e-6:
+        ax, ay = travel, np.zeros_like(travel)
+    else:
+        ax, ay = np.sin(curvature * travel) / curvature, (1.0 - np.cos(curvature * travel)) / curvature
+    d0 = np.hypot(fwd, lat)
+    d = np.hypot(fwd[:, None] - ax[None, :], lat[:, None] - ay[None, :])
+    hit = ((d < half_width) & (d < d0[:, None] - 1e-9)).any(axis=0)
+    if not hit.any():
+        return math.inf
+    return float(travel[int(np.argmax(hit))] - ARC_STEP)
+
+
 def safe_speed(
     v: float, x: float, y: float, theta: float, points: FloatArray, config: PlannerConfig,
-    rate: FloatArray | None = None,
+    rate: FloatArray | None = None, w: float | None = None,
 ) -> float:
     """The safety guarantee: cap ``v`` so the robot can stop before any obstacle point ahead.
 
@@ -540,13 +579,19 @@ def safe_speed(
     able to stop, after ``reaction_time`` at its current command and then at ``trans_decel``, at least
     ``stop_margin`` short of the first point in it. A point already within the inflated disc and ahead
     (forward component > 0) gives v = 0: the robot never drives towards a point that close; it may still turn.
+    With ``w`` the robot must also be able to stop short of the points on the arc it drives at (v, ``w``)
+    (``arc_gap``, not in the paper): the evasive move turns at up to ``w_max`` at full speed, a circle of
+    0.23 m radius that the straight corridor does not see (docs/planner.md, "Session 9").
     """
     half = config.robot_radius + config.corridor_margin
     back = v < 0.0
     if rate is not None and points.shape[0] and (rate > 0.0).any():
         t_stop = config.reaction_time + abs(v) / config.trans_decel
         points = predict_points(x, y, points, rate, t_stop, config.robot_radius)
-    gap = corridor_gap(x, y, theta + math.pi if back else theta, points, config.robot_radius, half)
+    heading = theta + math.pi if back else theta
+    gap = corridor_gap(x, y, heading, points, config.robot_radius, half)
+    if w is not None and v != 0.0:
+        gap = min(gap, arc_gap(x, y, heading, w / abs(v), points, half))
     gap -= config.stop_margin
     if math.isinf(gap):
         return v
@@ -821,9 +866,18 @@ class _FieldPlanner:
         self._checked = checked
         return checked
 
+    def _evasion_cap(self, v: float, x: float, y: float, theta: float, seen: FloatArray, arcs: list[float]) -> float:
+        """``safe_speed`` of the evasive move's ``v`` against the points seen, along the straight corridor and each
+        arc of turn rate in ``arcs`` (``evade_arc``): the smallest."""
+        capped = safe_speed(v, x, y, theta, seen, self.config)
+        for w in arcs:
+            on_arc = safe_speed(v, x, y, theta, seen, self.config, w=w)
+            capped = on_arc if abs(on_arc) < abs(capped) else capped
+        return capped
+
     def step(
         self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
-        approach: FloatArray | None = None, velocity: FloatArray | None = None,
+        approach: FloatArray | None = None, velocity: FloatArray | None = None, *, w_measured: float | None = None,
     ) -> PlannerOutput:
         """One control cycle: pose and measured speed from odometry, obstacle points (M, 2), odometry frame.
 
@@ -844,6 +898,10 @@ class _FieldPlanner:
 
         With ``safety_sweep_s`` > 0 (off) the safety cap alone also sees each approaching point repeated along
         its velocity every ``SWEEP_STEP`` s up to that many seconds ahead (docs/planner.md, "13 December, night").
+
+        ``w_measured`` (rad/s, optional): the robot's measured turn rate. With ``evade_arc`` the evasive move's
+        speed is capped so the robot can stop short of the points on the arc of its command and, given
+        ``w_measured``, on the arc it is turning on now (its turn rate changes at 100 °/s² at most).
         """
         cfg = self.config
         pts = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
@@ -904,9 +962,10 @@ class _FieldPlanner:
                 v, w = cmd
                 evading = True
                 if cfg.safety:  # the way out must be free where things are now; the other way if it is not
-                    v = safe_speed(v, x, y, theta, seen, cfg)
-                    other = safe_speed(-cfg.v_reverse if v_field >= 0.0 and v >= 0.0 else cfg.v_max,
-                                       x, y, theta, seen, cfg)
+                    arcs = [w, w_measured] if cfg.evade_arc and w_measured is not None else [w] if cfg.evade_arc else []
+                    v = self._evasion_cap(v, x, y, theta, seen, arcs)
+                    other = self._evasion_cap(-cfg.v_reverse if v_field >= 0.0 and v >= 0.0 else cfg.v_max,
+                                              x, y, theta, seen, arcs)
                     if abs(v) < 0.05 and abs(other) > abs(v):
                         v = other
         if cfg.goal_approach and not evading:

@@ -24,6 +24,7 @@ from controller.planner import (
     ObstacleMemory,
     PlannerConfig,
     PlannerOutput,
+    arc_gap,
     corridor_gap,
     evasive_command,
     predict_points,
@@ -219,6 +220,44 @@ def test_corridor_gap_and_safe_speed() -> None:
     assert safe_speed(0.4, 0.0, 0.0, 0.0, np.array([[0.3, 0.0]]), cfg) == 0.0
     # far point: v unchanged
     assert safe_speed(0.4, 0.0, 0.0, 0.0, np.array([[4.0, 0.0]]), cfg) == 0.4
+
+
+def test_arc_gap_follows_the_turn() -> None:
+    # straight on (curvature 0): the disc of 0.28 m touches (0.61, 0) after 0.33 m; the last clear step is 0.32
+    assert arc_gap(0.0, 0.0, 0.0, 0.0, np.array([[0.61, 0.0]]), 0.28) == pytest.approx(0.32)
+    assert corridor_gap(0.0, 0.0, 0.0, np.array([[0.61, 0.0]]), 0.25, 0.28) == pytest.approx(0.33)
+    # a point 0.38 m to the left and 0.2 m ahead: outside the straight corridor, on the arc of a robot turning
+    # left at 1.75 rad/s at 0.4 m/s (radius 0.23 m), not on the arc turning right
+    left = np.array([[0.2, 0.38]])
+    assert math.isinf(corridor_gap(0.0, 0.0, 0.0, left, 0.25, 0.28))
+    assert arc_gap(0.0, 0.0, 0.0, 1.75 / 0.4, left, 0.28) == pytest.approx(0.22)
+    assert math.isinf(arc_gap(0.0, 0.0, 0.0, -1.75 / 0.4, left, 0.28))
+    # a point the disc overlaps at the start but leaves (behind, on the inside of the turn) does not block
+    assert math.isinf(arc_gap(0.0, 0.0, 0.0, 1.75 / 0.4, np.array([[-0.2, 0.1]]), 0.28))
+    cfg = PlannerConfig()
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, left, cfg) == 0.4
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, left, cfg, w=1.75) == pytest.approx(stopping_speed(0.22 - 0.05, 0.3, 0.1))
+    assert safe_speed(0.4, 0.0, 0.0, 0.0, left, cfg, w=-1.75) == 0.4
+
+
+def test_the_evasion_is_capped_on_the_arc_the_robot_is_turning_on() -> None:
+    # a point coming from behind: the evasion drives forwards at v_max with no turn (the threat is dead astern);
+    # the robot is still spinning right at 1.75 rad/s, and a static point lies on that arc, off the straight
+    # corridor. With the measured turn rate the evasion's speed is capped for that point; without, it is not.
+    pts = np.array([[-0.6, 0.0], [0.25, -0.4]])
+    rate = np.array([0.3, 0.0])
+
+    def evasion(config: PlannerConfig, w_measured: float | None) -> float:
+        planner = Dvsf2Planner((3.0, 0.0), config, np.random.default_rng(0))
+        out = planner.step(0.0, 0.0, 0.0, 0.3, pts, rate, w_measured=w_measured)
+        assert out.evading and out.w == pytest.approx(0.0)
+        return out.v
+
+    gap = arc_gap(0.0, 0.0, 0.0, -1.75 / 0.4, pts[1:], 0.28)
+    assert 0.2 < gap < 0.3
+    assert evasion(PlannerConfig(), -1.75) == pytest.approx(stopping_speed(gap - 0.05, 0.3, 0.1))
+    assert evasion(PlannerConfig(), None) == 0.4
+    assert evasion(PlannerConfig(evade_arc=False), -1.75) == 0.4
 
 
 def test_obstacle_memory_expiry_and_thinning() -> None:
