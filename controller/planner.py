@@ -868,12 +868,10 @@ class _FieldPlanner:
 
     def _evasion_cap(self, v: float, x: float, y: float, theta: float, seen: FloatArray, arcs: list[float]) -> float:
         """``safe_speed`` of the evasive move's ``v`` against the points seen, along the straight corridor and each
-        arc of turn rate in ``arcs`` (``evade_arc``): the smallest."""
-        capped = safe_speed(v, x, y, theta, seen, self.config)
-        for w in arcs:
-            on_arc = safe_speed(v, x, y, theta, seen, self.config, w=w)
-            capped = on_arc if abs(on_arc) < abs(capped) else capped
-        return capped
+        arc of turn rate in ``arcs`` (``evade_arc``; ``safe_speed`` with ``w`` checks both): the smallest."""
+        if not arcs:
+            return safe_speed(v, x, y, theta, seen, self.config)
+        return min((safe_speed(v, x, y, theta, seen, self.config, w=w) for w in arcs), key=abs)
 
     def step(
         self, x: float, y: float, theta: float, v_measured: float, obstacles: FloatArray,
@@ -962,7 +960,7 @@ class _FieldPlanner:
                 v, w = cmd
                 evading = True
                 if cfg.safety:  # the way out must be free where things are now; the other way if it is not
-                    arcs = [w, w_measured] if cfg.evade_arc and w_measured is not None else [w] if cfg.evade_arc else []
+                    arcs = ([w] + ([] if w_measured is None else [w_measured])) if cfg.evade_arc else []
                     v = self._evasion_cap(v, x, y, theta, seen, arcs)
                     other = self._evasion_cap(-cfg.v_reverse if v_field >= 0.0 and v >= 0.0 else cfg.v_max,
                                               x, y, theta, seen, arcs)
