@@ -111,7 +111,9 @@ class SonarEcho:
 
     ``range`` is measured from the transducer along its axis; ``robot_x/y`` is the echo's endpoint in the
     robot frame, ``odom_x/y`` in the odometry frame at the pose of the SIP that carried it; ``received_at``
-    is that SIP's clock time; ``is_max_range`` means "nothing seen" (range at or beyond the sonar's maximum).
+    is that SIP's clock time; ``is_max_range`` means "nothing seen" (range at or beyond the sonar's maximum);
+    ``is_min_range`` means "something this close or closer" (range at or below the sonar's minimum, where
+    MobileSim clamps shorter ranges, reference §7).
     """
 
     index: int
@@ -123,6 +125,7 @@ class SonarEcho:
     odom_y: float
     received_at: float
     is_max_range: bool
+    is_min_range: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -481,6 +484,7 @@ class RobotClient:
             c, s = math.cos(th), math.sin(th)
             poses = p.sonar_poses
             max_r = p.sonar_max_range - 1e-6
+            min_r = p.sonar_min_range + 1e-6
             sonar = self._sonar
             for r in sip.sonar:
                 i = r.number
@@ -492,7 +496,7 @@ class RobotClient:
                 rx = sp.x + rng * math.cos(sp.th)
                 ry = sp.y + rng * math.sin(sp.th)
                 sonar[i] = SonarEcho(i, rng, sp, rx, ry, x + c * rx - s * ry, y + s * rx + c * ry, now,
-                                     rng >= max_r)
+                                     rng >= max_r, rng <= min_r)
         self._sip_count += 1
         times = self._sip_times
         times.append(now)

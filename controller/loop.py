@@ -96,9 +96,12 @@ class ControlLoop:
         self.on_cycle = on_cycle
         self.memory = ObstacleMemory.from_config(planner.config)
         p = client.params
-        self._min_range = p.sonar_min_range + 1e-6 if planner.config.min_range_near else None
         edge = planner.config.robot_radius + 0.01  # 1 cm outside the disc, as predict_points keeps its points
-        self._edges = [edge_point(pose, edge, p.sonar_min_range) for pose in p.sonar_poses]
+        # per transducer, robot frame: where a reading at the minimum range is placed (min_range_near)
+        self._edges = (
+            np.array([edge_point(pose, edge, p.sonar_min_range) for pose in p.sonar_poses], dtype=np.float64)
+            if planner.config.min_range_near else None
+        )
         self.last_output: PlannerOutput | None = None
         self._last_sip = -1
         self._reached_at: float | None = None
@@ -125,12 +128,12 @@ class ControlLoop:
         rng = np.array([e.range for e in fresh])
         origins = ends - rng[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
         hit = np.array([not e.is_max_range for e in fresh])
-        if self._min_range is not None:
+        near = np.array([e.is_min_range for e in fresh])
+        if self._edges is not None and near.any():  # edge_point: "this close or closer"
+            edges = self._edges[[e.index for e, n in zip(fresh, near, strict=True) if n]]
             c, sn = math.cos(s.th), math.sin(s.th)
-            for i, e in enumerate(fresh):
-                if e.range <= self._min_range:  # edge_point: "this close or closer"
-                    ex, ey = self._edges[e.index]
-                    ends[i] = (s.x + c * ex - sn * ey, s.y + sn * ex + c * ey)
+            ends[near] = np.stack((s.x + c * edges[:, 0] - sn * edges[:, 1],
+                                   s.y + sn * edges[:, 0] + c * edges[:, 1]), axis=1)
         if hit.any():
             self.memory.add(s.sip_time, ends[hit])
         # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)

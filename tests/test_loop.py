@@ -45,6 +45,8 @@ async def _memory_behind(near: bool) -> float:
         for _ in range(6):  # the robot stands still: every SIP's readings go into the memory
             s = await client.wait_sip(2.0)
             loop.observe(s)
+        clamped = [e for e in s.sonar if e is not None and e.is_min_range]  # the client flags them (arcos)
+        assert clamped and all(e.range == pytest.approx(0.1) and e.pose.x < -0.15 for e in clamped)
         pts = loop.memory.points(s.sip_time)
     behind = pts[pts[:, 0] < -0.2]
     assert len(behind) > 0
