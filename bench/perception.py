@@ -16,7 +16,7 @@ sensing could gain (docs/planner.md, "Measured variants").
 
 ``--support``, ``--support-age``, ``--history``, ``--free``, ``--confirm`` and ``--moving-support`` set the
 moving-hit test (``PlannerConfig.static_support``, ``static_age``, ``static_history``, ``free_space_s``,
-``moving_confirm_s``, ``static_support_moving``);
+``moving_confirm_s``);
 the robots are driven with the same settings. The last output line is one JSON object of the figures.
 """
 
@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 import controller.drive as drive_module
 import controller.loop as loop_module
 from controller import runner
-from controller.planner import ObstacleMemory, PlannerConfig
+from controller.planner import ObstacleMemory, PerceptionSettings, PlannerConfig
 from emulator.geometry import Circle, build_geometry, signed_distance
 from emulator.scenario import Scenario, load_scenario
 from emulator.world import World
@@ -216,26 +216,24 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
 
 
 def add_memory_arguments(ap: argparse.ArgumentParser) -> None:
-    """The moving-hit settings as options (``PlannerConfig`` names in the help, its defaults)."""
-    base = PlannerConfig()
+    """The moving-hit settings as options (``PerceptionSettings`` names in the help, its defaults)."""
+    base = PerceptionSettings()
     ap.add_argument("--support", type=float, default=base.static_support, help="static_support (m)")
     ap.add_argument("--support-age", type=float, default=base.static_age, help="static_age (s)")
     ap.add_argument("--history", type=float, default=base.static_history, help="static_history (s)")
     ap.add_argument("--free", type=float, default=base.free_space_s, help="free_space_s (s)")
     ap.add_argument("--confirm", type=float, default=base.moving_confirm_s, help="moving_confirm_s (s), 0: none")
-    ap.add_argument("--moving-support", choices=("yes", "no"), default="yes" if base.static_support_moving else "no",
-                    help="static_support_moving: do moving hits support a later hit as static?")
 
 
 def memory_config(a: argparse.Namespace) -> PlannerConfig:
-    return PlannerConfig(static_support=a.support, static_age=a.support_age, static_history=a.history,
-                         free_space_s=a.free, moving_confirm_s=a.confirm,
-                         static_support_moving=a.moving_support == "yes")
+    return PlannerConfig(perception=PerceptionSettings(
+        static_support=a.support, static_age=a.support_age, static_history=a.history, free_space_s=a.free,
+        moving_confirm_s=a.confirm))
 
 
 def memory_settings(a: argparse.Namespace) -> dict[str, float | bool]:
     return {"static_support_m": a.support, "static_age_s": a.support_age, "static_history_s": a.history,
-            "free_space_s": a.free, "moving_confirm_s": a.confirm, "static_support_moving": a.moving_support == "yes"}
+            "free_space_s": a.free, "moving_confirm_s": a.confirm}
 
 
 def main() -> int:

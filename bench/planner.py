@@ -1,8 +1,8 @@
 """Planner benchmark: cycle compute time, a particles × iterations sweep, and pyswarms as a reference.
 
 Also the kernels' compile time in a fresh process with an empty numba cache, the cached load in the next
-process, one fitness evaluation of 16 particles (compiled and the numpy reference), the loop cycle with the mover
-check on (``PlannerConfig.avoid``) and one check's rollouts (compiled and numpy). Pinned to one core.
+process, one fitness evaluation of 16 particles (compiled and the numpy reference), and the whole loop cycle
+(memory, prediction, pipeline) with the ``dcf2`` and ``paper`` presets. Pinned to one core.
 Prints one JSON object on the last line.
 """
 
@@ -19,8 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.avoid import AvoidSettings, compiled_penalty, rollout_penalty
-from controller.planner import Dcf2Planner, ObstacleMemory, PlannerConfig
+from controller.planner import Dcf2Planner, ObstacleMemory, PlannerConfig, preset
 from controller.pso import CycleFitness, ParticleSwarm, PsoSettings
 
 
@@ -49,7 +48,7 @@ def _loop_cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list
     velocities. One reading is an echo off a mover coming at the robot, so the prediction and evasion run."""
     rng = np.random.default_rng(seed)
     planner = Dcf2Planner((2.5, 2.0), config, rng)
-    memory = ObstacleMemory.from_config(config)
+    memory = ObstacleMemory.from_settings(config.perception)
     ang = np.linspace(-math.pi, math.pi, 16, endpoint=False)
     base = rng.uniform(0.8, 3.0, 16)
     times = []
@@ -66,28 +65,6 @@ def _loop_cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list
         planner.step(0.0, 0.0, 0.01 * i, 0.3, pts, approach, velocity)
         times.append(time.perf_counter() - t0)
     return times
-
-
-def _mover_check_ms(reps: int = 500) -> dict[str, float]:
-    """One mover check's rollouts (controller.avoid): 57 commands against 20 moving points crossing ahead and
-    150 static points in the 2 m square round the robot; the compiled rollouts and the numpy statement, best
-    of 5 runs of ``reps`` calls each (ms per check)."""
-    rng = np.random.default_rng(0)
-    movers = rng.uniform(-1.0, 1.0, (20, 2)) + np.array([1.0, 0.0])
-    vel = np.tile([0.0, -0.3], (20, 1))
-    statics = rng.uniform(-1.0, 1.0, (150, 2))
-    s = AvoidSettings()
-    cand_v, cand_w = np.linspace(-0.25, 0.4, 57), np.linspace(-1.7, 1.7, 57)
-    out = {}
-    for name, fn in (("compiled", compiled_penalty), ("numpy", rollout_penalty)):
-        best = math.inf
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(reps):
-                fn(0.0, 0.0, 0.0, 0.3, 0.1, cand_v, cand_w, movers, vel, statics, s)
-            best = min(best, (time.perf_counter() - t0) / reps)
-        out[f"mover_check_{name}_ms"] = best * 1e3
-    return out
 
 
 def _pct(times: list[float]) -> dict[str, float]:
@@ -197,8 +174,7 @@ def main() -> int:
     default = _pct(_cycle_times(config, 3000))
     _loop_cycle_times(config, 200)
     loop = _pct(_loop_cycle_times(config, 3000))
-    checked = PlannerConfig(avoid=True, evade=False)  # the mover check in place of the evasion (off by default)
-    loop_checked = _pct(_loop_cycle_times(checked, 3000))
+    loop_paper = _pct(_loop_cycle_times(preset("paper"), 3000))
     sweep = []
     for particles in (8, 16, 32):
         for iters in (4, 8, 16):
@@ -215,11 +191,10 @@ def main() -> int:
         "budget_ms": 2.0,
         "meets_budget": default["p99_ms"] <= 2.0 and loop["p99_ms"] <= 2.0,
         "loop_cycle": {"memory": "16 readings per SIP, rays, one mover", **loop},
-        "loop_cycle_mover_check": {"avoid": True, "evade": False, **loop_checked},
+        "loop_cycle_paper_preset": loop_paper,
         "sweep": sweep,
         "kernel": compile_times,
         **fitness_us,
-        **_mover_check_ms(),
         "pso_only_ms": ours * 1e3,
     }
     if ref is None:

@@ -1,7 +1,7 @@
-"""A seed sweep: every scenario of a set, each with many seeds, through the runner (issue 6's harness).
+"""A seed sweep: every scenario of a set, each with many seeds, through the runner.
 
-    python bench/seeds.py [SCENARIO.toml ...] [--seeds 0-19] [-j 2] [--planner dcf2|dvsf2]
-                          [--set avoid=true ...] [--real --speed 3] [--runs-out runs.jsonl]
+    python bench/seeds.py [SCENARIO.toml ...] [--seeds 0-19] [-j 2] [--planner dcf2|dvsf2] [--preset NAME]
+                          [--set evasion.enabled=false ...] [--real --speed 3] [--runs-out runs.jsonl]
 
 Each run is ``controller.runner.run_scenario``: the embedded emulator, one controller per robot over real
 loopback TCP. By default on virtual time (``RunOptions.virtual_time``): the clock moves on as soon as every
@@ -9,8 +9,8 @@ task waits, so a run takes what its computation takes and the same seed gives th
 variants are then compared on the very same situations, seed by seed. ``--real`` runs on the scaled wall clock
 instead (``--speed``), as ``controller run`` does, where the timing of the machine makes every run differ.
 
-``--set KEY=VALUE`` overrides a ``PlannerConfig`` field (bools true/false, numbers, inf) for a variant;
-``--set bounds=1,2,1,1,0.1/6,3,30,20,0.6`` the PSO's bounds (lower/upper of k_r, k_v, k_f, Q, k_dmin).
+``--preset`` and ``--set KEY=VALUE`` choose the planner's settings as on ``controller run``
+(``controller.planner.overrides``: e.g. ``--set bounds.upper=6,3,30,20,0.6``).
 
 Per scenario it prints the successes, the runs with a contact (by what was hit: a static obstacle, a mover or
 another robot) and the time-outs without a contact; the last line is one JSON object of those figures.
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import dataclasses
 import json
 import multiprocessing
 import sys
@@ -46,48 +45,22 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def parse_override(text: str) -> tuple[str, Any]:
-    """``KEY=VALUE`` for a ``PlannerConfig`` field, the value read as that field's default's type."""
-    from controller.planner import PlannerConfig
+def parse_override(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` for a planner setting (``controller.planner.overrides``), checked now."""
+    from controller.planner_args import setting
 
-    key, sep, raw = text.partition("=")
-    defaults = PlannerConfig()
-    if not sep or not hasattr(defaults, key):
-        raise argparse.ArgumentTypeError(f"--set wants KEY=VALUE with a PlannerConfig field, got {text!r}")
-    current = getattr(defaults, key)
-    if key == "bounds":  # LOWER/UPPER, five comma-separated values each (k_r, k_v, k_f, Q, k_dmin)
-        from controller.pso import PsoBounds
-
-        lo, _, hi = raw.partition("/")
-        try:
-            lower, upper = (tuple(float(v) for v in part.split(",")) for part in (lo, hi))
-            return key, PsoBounds(lower, upper)  # type: ignore[arg-type]
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(f"--set bounds=L1,..,L5/U1,..,U5: {e}") from None
-    if isinstance(current, tuple):  # fixed_params: five comma-separated values
-        return key, tuple(float(v) for v in raw.split(","))
-    if isinstance(current, bool):
-        if raw.lower() not in ("true", "false"):
-            raise argparse.ArgumentTypeError(f"--set {key}: true or false, got {raw!r}")
-        return key, raw.lower() == "true"
-    if isinstance(current, int):
-        return key, int(raw)
-    if isinstance(current, float) or current is None:
-        return key, float(raw)
-    raise argparse.ArgumentTypeError(f"--set {key}: only bool and number fields can be set")
+    return setting(text)
 
 
-def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: float,
-            planner: str = "dcf2") -> dict[str, Any]:
+def run_one(path: str, seed: int, overrides: dict[str, str], real: bool, speed: float,
+            planner: str = "dcf2", preset: str | None = None) -> dict[str, Any]:
     """One run in a worker process; a plain dict of what the sweep counts."""
-    from controller.planner import PlannerConfig
     from controller.runner import RunOptions, run_scenario
     from emulator.scenario import load_scenario
 
     scenario = load_scenario(Path(path))
-    config = dataclasses.replace(PlannerConfig(), **overrides) if overrides else None
-    opts = RunOptions(planner=planner, speed=speed if real else 1.0, seed=seed, progress=False, planner_config=config,
-                      virtual_time=not real)
+    opts = RunOptions(planner=planner, speed=speed if real else 1.0, seed=seed, progress=False, preset=preset,
+                      overrides=tuple(overrides.items()), virtual_time=not real)
     t0 = time.perf_counter()
     metrics, rec = asyncio.run(run_scenario(scenario, opts))
     wall = time.perf_counter() - t0
@@ -127,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("scenarios", nargs="*", type=Path, default=PAPER)
     p.add_argument("--seeds", type=parse_seeds, default=list(range(20)))
     p.add_argument("-j", "--jobs", type=int, default=2)
-    p.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
+    p.add_argument("--planner", default="dcf2", help="dcf2, dvsf2 or package.module:Class")
+    p.add_argument("--preset", default=None, help="paper, paper-dvsf2, dcf2 or dvsf2 (default: the planner's)")
     p.add_argument("--set", dest="overrides", type=parse_override, action="append", default=[])
     p.add_argument("--real", action="store_true", help="the scaled wall clock instead of virtual time")
     p.add_argument("--speed", type=float, default=3.0, help="with --real (default 3)")
@@ -138,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed, args.planner)
+        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed, args.planner, args.preset)
                    for path, seed in jobs]
         for f in futures:
             r = f.result()
@@ -156,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{s['robot']:>7}{s['timeouts']:>9}")
     print(f"{'all':<16}{summary['successes']:>4}{summary['runs']:>4}{summary['contact_runs']:>9}"
           f"{'':>22}{summary['timeouts']:>9}")
-    figures = {"planner": args.planner, "mode": "real" if args.real else "virtual",
+    figures = {"planner": args.planner, "preset": args.preset, "mode": "real" if args.real else "virtual",
                "speed": args.speed if args.real else None, "overrides": overrides,
                "seeds": [min(args.seeds), max(args.seeds), len(args.seeds)],
                **summary, "wall_s": round(wall, 1)}

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from controller.drive import add_drive_arguments, run_drive
+from controller.planner_args import add_planner_arguments
 
 __all__ = ["main"]
 
@@ -23,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="output folder (default results/<scenario name>/)")
     r.add_argument("--speed", type=float, default=1.0, help="simulated time per wall second")
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
+    add_planner_arguments(r)
     r.add_argument("--processes", action="store_true", help="run each controller in its own OS process")
     r.add_argument("--virtual-time", action="store_true",
                    help="run on a virtual clock, as fast as the machine computes (repeatable; not with --processes)")
@@ -32,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, default=Path("results"))
     s.add_argument("--speed", type=float, default=1.0)
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--planner", nargs="+", choices=("dcf2", "dvsf2"), default=["dcf2"])
+    add_planner_arguments(s, several=True)
     s.add_argument("--processes", action="store_true")
     s.add_argument("--virtual-time", action="store_true", help="every run on a virtual clock (repeatable)")
     for q in (d, r, s):
@@ -60,10 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes,
-                              virtual_time=args.virtual_time)
+                              virtual_time=args.virtual_time, preset=args.preset, overrides=tuple(args.overrides))
             return 0 if run_scenario_file(args.scenario, args.out, opts).success else 1
-        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time)
-        runs = run_suite(args.folder, args.out, args.planner, opts)
+        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time,
+                          overrides=tuple(args.overrides))
+        runs = run_suite(args.folder, args.out, args.planner, opts, args.preset)
         return 0 if all(m.success for m in runs) else 1
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -30,7 +30,8 @@ from arcos.client import RobotClient, connect_serial, connect_tcp
 from arcos.clock import Clock, ScaledClock, WallClock
 from arcos.errors import ArcosError, ConnectError
 from controller.loop import ControlLoop, LoopResult, make_planner
-from controller.planner import PlannerConfig
+from controller.planner import PlannerConfig, SettingsError
+from controller.planner_args import add_planner_arguments, effective_settings
 
 __all__ = ["add_drive_arguments", "drive", "run_drive"]
 
@@ -45,7 +46,7 @@ def add_drive_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--serial", metavar="DEVICE", help="drive a real Pioneer on this serial port instead of TCP")
     p.add_argument("--baud", type=int, default=9600, help="serial baud rate to sync at (default 9600)")
     p.add_argument("--goal", required=True, help="X,Y in metres, in the robot's odometry frame")
-    p.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
+    add_planner_arguments(p)
     p.add_argument("--cycle-ms", type=float, default=40.0, help="control period (default 40 ms, paper §IV)")
     p.add_argument("--timeout", type=float, default=120.0, help="give up after this many seconds")
     p.add_argument("--lost-after", type=float, default=1.0, help="no SIP for this long = connection lost (s)")
@@ -82,8 +83,8 @@ async def drive(client: RobotClient, goal: tuple[float, float], *, planner: str 
                 on_loop: Callable[[ControlLoop], None] | None = None) -> LoopResult:
     """Enable motors and sonar, run the planner until the goal or the timeout, and stop the robot.
 
-    ``config`` replaces the planner's defaults; ``on_loop`` receives the control loop before it starts (the
-    runner and SIGTERM use ``request_stop``)."""
+    ``config``: the planner's settings (default: its own preset); ``on_loop`` receives the control loop
+    before it starts (the runner and SIGTERM use ``request_stop``)."""
     await client.enable_motors()
     await client.sonar_on()
     loop = ControlLoop(client, make_planner(planner, goal, config, seed=seed), period=cycle_ms / 1000.0,
@@ -138,6 +139,11 @@ async def reconnect(args: argparse.Namespace, clock: Clock, *, first_delay: floa
 
 async def run_drive(args: argparse.Namespace) -> int:
     goal = parse_goal(args.goal)
+    try:
+        _preset, config = effective_settings(args.planner, args.preset, {}, args.overrides)
+    except SettingsError as e:
+        print(f"error: --set {e}", file=sys.stderr)
+        return EXIT_NO_LINK
     clock = make_clock(args.speed, args.clock_epoch)
     try:
         client = await _connect(args, clock)
@@ -173,7 +179,8 @@ async def run_drive(args: argparse.Namespace) -> int:
             running[0] = True
             try:
                 result = await drive(current, goal, planner=args.planner, cycle_ms=args.cycle_ms,
-                                     timeout=max(0.0, t_end - clock.now()), seed=args.seed, on_loop=controls.append)
+                                     timeout=max(0.0, t_end - clock.now()), seed=args.seed, config=config,
+                                     on_loop=controls.append)
             finally:
                 running[0] = False
             if not (result.lost and args.reconnect) or signalled:

@@ -150,9 +150,12 @@ def repulsive_magnitude(
     - ``k_f · (D_max − D_j) / (D_max − D_min)`` if ``D_min ≤ D_j ≤ D_max`` (``k_f`` at ``D_min``, 0 at ``D_max``);
     - ``F_max`` otherwise (``D_j < D_min``).
 
-    ``D_max > D_min`` must hold (true when ``D_max > 0`` and ``k_dmin < 1``).
+    Where ``D_max = D_min`` (both 0: a stopped robot without ``v_floor``) there is no band: ``F_max`` for a
+    point inside the robot's disc, 0 elsewhere.
     """
-    ratio = (d_max_ - d_j) / (d_max_ - d_min_)
+    width = d_max_ - d_min_
+    beyond = np.where(d_j < d_max_, np.inf, -np.inf)  # D_max = D_min (v_floor 0, a stopped robot): no band
+    ratio = np.divide(d_max_ - d_j, width, out=np.broadcast_to(beyond, width.shape).copy(), where=width > 0.0)
     band = np.asarray(k_f)[:, None] * np.maximum(ratio, 0.0)
     out: FloatArray = np.where(ratio > 1.0, f_max, band)
     return out
@@ -299,8 +302,8 @@ class FieldSettings:
             raise ValueError("e_r_max must lie in (0, 1) so that eq. 13 stays finite")
         if self.d_max_floor < 0.0 or self.d_max_floor_side < 0.0:
             raise ValueError("d_max_floor and d_max_floor_side must be non-negative")
-        if self.v_floor <= 0.0:
-            raise ValueError("v_floor must be positive, or a stopped robot feels no field")
+        if self.v_floor < 0.0:
+            raise ValueError("v_floor must be >= 0 (0: the paper's eq. 14, a stopped robot feels no field)")
         if self.rot_decel is not None and self.rot_decel <= 0.0:
             raise ValueError("rot_decel must be positive or None")
 

@@ -16,8 +16,6 @@ Per control cycle ``pack`` builds the inputs once:
 
 ``fitness_many`` evaluates P parameter vectors; ``swarm_run`` is ``ParticleSwarm.optimize``'s loop with the
 random numbers drawn beforehand (``swarm_draws`` of them, in the order the Python loop draws them).
-``rollout_penalties`` is the mover check's rollouts (``controller.avoid.rollout_penalty`` states them in
-numpy; tests/test_avoid.py compares the two).
 
 The first call of each function compiles it (seconds); ``cache=True`` stores the machine code in
 ``__pycache__`` (or numba's user cache directory) so later processes load it. ``warm_up`` makes those calls
@@ -42,7 +40,7 @@ from controller.field import FieldSettings, ObstacleGeometry, direction_floor
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["N_CONSTS", "fitness_many", "pack", "rollout_penalties", "swarm_draws", "swarm_run", "warm_up"]
+__all__ = ["N_CONSTS", "fitness_many", "pack", "swarm_draws", "swarm_run", "warm_up"]
 
 FloatArray = NDArray[np.float64]
 F = TypeVar("F", bound=Callable[..., Any])
@@ -134,7 +132,9 @@ def _particle(
             if dmax < pts[j, FLOOR]:
                 dmax = pts[j, FLOOR]
             dmin = k_dmin * dmax
-            ratio = (dmax - pts[j, DJ]) / (dmax - dmin)
+            # D_max = D_min = 0 (v_floor 0, a stopped robot): no band (field.repulsive_magnitude)
+            no_band = math.inf if pts[j, DJ] < dmax else -math.inf
+            ratio = (dmax - pts[j, DJ]) / (dmax - dmin) if dmax > dmin else no_band
             if ratio > 1.0:
                 mag = c[F_MAX]
             elif ratio > 0.0:
@@ -278,47 +278,6 @@ def swarm_run(
 _warmed = False
 
 
-@_jit
-def rollout_penalties(
-    x: float, y: float, theta: float, v0: float, w0: float, cand_v: FloatArray, cand_w: FloatArray,
-    movers: FloatArray, mover_vel: FloatArray, statics: FloatArray, step: float, n: int, k_static: int,
-    accel: float, rot_accel: float, radius: float, margin: float, static_penalty: float,
-    out_mover: FloatArray, out_static: FloatArray,
-) -> None:
-    """``controller.avoid.rollout_penalty`` candidate by candidate: writes each candidate's mover penalty and
-    static penalty into ``out_mover`` and ``out_static`` (C,)."""
-    r2 = radius * radius
-    for c in range(cand_v.shape[0]):
-        th, rx, ry, pm, ps = theta, x, y, 0.0, 0.0
-        for i in range(n):
-            tau = step * (i + 1)
-            v = v0 + min(max(cand_v[c] - v0, -accel * tau), accel * tau)
-            w = w0 + min(max(cand_w[c] - w0, -rot_accel * tau), rot_accel * tau)
-            th += w * step
-            rx += v * math.cos(th) * step
-            ry += v * math.sin(th) * step
-            if movers.shape[0]:
-                best = math.inf
-                for j in range(movers.shape[0]):
-                    dx = rx - (movers[j, 0] + mover_vel[j, 0] * tau)
-                    dy = ry - (movers[j, 1] + mover_vel[j, 1] * tau)
-                    d2 = dx * dx + dy * dy
-                    if d2 < best:
-                        best = d2
-                gap = math.sqrt(best) - radius
-                if gap < margin:
-                    pm += (margin - gap) / (tau + 0.5)
-            if i < k_static:
-                for j in range(statics.shape[0]):
-                    dx = rx - statics[j, 0]
-                    dy = ry - statics[j, 1]
-                    if dx * dx + dy * dy < r2:
-                        ps += static_penalty
-                        break
-        out_mover[c] = pm
-        out_static[c] = ps
-
-
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel once per process, with the argument types of the real
     calls; later calls return at once."""
@@ -333,7 +292,4 @@ def warm_up() -> None:
     lo, hi = np.full(5, 0.1), np.full(5, 0.5)
     fitness_many(np.full((1, 5), 0.2), c, pts, near)
     swarm_run(c, pts, near, lo, hi, 0.1 * (hi - lo), 0.7, 1.5, 1.5, np.full(swarm_draws(2, 2), 0.5), lo, True, 2, 2)
-    one, two = np.zeros(1), np.zeros((1, 2))
-    rollout_penalties(0.0, 0.0, 0.0, 0.0, 0.0, one, one, two, two, two, 0.1, 2, 1, 0.3, 1.7, 0.25, 0.15, 100.0,
-                      np.zeros(1), np.zeros(1))
     _warmed = True

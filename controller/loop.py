@@ -5,8 +5,8 @@ Every cycle (``arcos.cycle.TaskCycle``, 40 ms on the client's clock, as the auth
 1. take the client's latest state (SIPs come every 100 ms, so most cycles see the same SIP; when a new one
    arrived, its sonar echoes that are real hits — not at the sonar's maximum range — are added to the
    planner's ``ObstacleMemory`` in the odometry frame at the SIP's time; a reading at the sonar's minimum
-   range says only "this close or closer", so with ``PlannerConfig.min_range_near`` its hit is placed where
-   the transducer's axis leaves the robot's disc, ``edge_point``);
+   range says only "this close or closer", so its hit is placed where the transducer's axis leaves the
+   robot's disc, ``edge_point``);
 2. extrapolate the odometric pose over the state's age with the unicycle model (eq. 4) using the measured
    v and ω, so a cycle 80 ms after a SIP does not plan from where the robot was 80 ms ago;
 3. ``planner.step`` gives (v, ω); the loop sends them as VEL and RVEL in one write;
@@ -28,22 +28,9 @@ from arcos.client import RobotClient, StateSnapshot
 from arcos.cycle import TaskCycle, Tick
 from arcos.errors import ConnectionLost
 from arcos.params import SonarPose
-from controller.planner import Dcf2Planner, Dvsf2Planner, ObstacleMemory, PlannerConfig, PlannerOutput
+from controller.planner import ObstacleMemory, Planner, PlannerOutput, make_planner
 
 __all__ = ["ControlLoop", "LoopResult", "edge_point", "make_planner"]
-
-Planner = Dcf2Planner | Dvsf2Planner
-
-
-def make_planner(kind: str, goal: tuple[float, float], config: PlannerConfig | None = None,
-                 seed: int = 0) -> Planner:
-    """``dcf2`` (PSO every cycle) or ``dvsf2`` (the fixed-parameter baseline)."""
-    rng = np.random.default_rng(seed)
-    if kind == "dcf2":
-        return Dcf2Planner(goal, config, rng)
-    if kind == "dvsf2":
-        return Dvsf2Planner(goal, config, rng)
-    raise ValueError(f"unknown planner {kind!r} (dcf2 or dvsf2)")
 
 
 def edge_point(pose: SonarPose, radius: float, min_range: float) -> tuple[float, float]:
@@ -55,9 +42,9 @@ def edge_point(pose: SonarPose, radius: float, min_range: float) -> tuple[float,
     (MobileSim clamps shorter ranges, reference §7 "MobileSim sonar model"). On the P3-DX the rear
     transducers sit 0.24-0.26 m behind the centre, so a hit placed at the minimum range (0.1 m) lies 0.1 m
     behind the robot's 0.25 m disc while the obstacle may already touch it; the safety cap would let the
-    robot back into it at 0.08 m/s for as long as the reading stays clamped (paper-fig3a seed 32,
-    docs/planner.md "Sonar minimum range"). In front the transducers sit 0.17 m from the centre and the same hit is
-    about 2 cm outside the disc; beside it, 0.1 m along the axis is already inside.
+    robot back into it at 0.08 m/s for as long as the reading stays clamped (docs/planner.md, "Perception").
+    In front the transducers sit 0.17 m from the centre and the same hit is about 2 cm outside the disc;
+    beside it, 0.1 m along the axis is already inside.
     """
     c, s = math.cos(pose.th), math.sin(pose.th)
     along = pose.x * c + pose.y * s
@@ -94,14 +81,12 @@ class ControlLoop:
         self.period = period
         self.timeout = timeout
         self.on_cycle = on_cycle
-        self.memory = ObstacleMemory.from_config(planner.config)
+        self.memory = ObstacleMemory.from_settings(planner.config.perception)
         p = client.params
-        edge = planner.config.robot_radius + 0.01  # 1 cm outside the disc, as predict_points keeps its points
-        # per transducer, robot frame: where a reading at the minimum range is placed (min_range_near)
-        self._edges = (
-            np.array([edge_point(pose, edge, p.sonar_min_range) for pose in p.sonar_poses], dtype=np.float64)
-            if planner.config.min_range_near else None
-        )
+        edge = planner.config.robot.radius + 0.01  # 1 cm outside the disc, as predict_points keeps its points
+        # per transducer, robot frame: where a reading at the minimum range is placed
+        self._edges = np.array([edge_point(pose, edge, p.sonar_min_range) for pose in p.sonar_poses],
+                               dtype=np.float64)
         self.last_output: PlannerOutput | None = None
         self._last_sip = -1
         self._reached_at: float | None = None
@@ -129,12 +114,12 @@ class ControlLoop:
         origins = ends - rng[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
         hit = np.array([not e.is_max_range for e in fresh])
         near = np.array([e.is_min_range for e in fresh])
-        if self._edges is not None and near.any():  # edge_point: "this close or closer"
+        if near.any():  # edge_point: "this close or closer"
             edges = self._edges[[e.index for e, n in zip(fresh, near, strict=True) if n]]
             c, sn = math.cos(s.th), math.sin(s.th)
             ends[near] = np.stack((s.x + c * edges[:, 0] - sn * edges[:, 1],
                                    s.y + sn * edges[:, 0] + c * edges[:, 1]), axis=1)
-        if hit.any():
+        if hit.any() or self.memory.scan_only:  # scan_only: this scan replaces the last, even when empty
             self.memory.add(s.sip_time, ends[hit])
         # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
         self.memory.add_rays(s.sip_time, origins, ends)

@@ -7,7 +7,7 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from emulator.world import World
@@ -50,6 +50,9 @@ class RobotMetrics:
     cycle_ms_p50: float
     cycle_ms_p99: float
     cycle_overruns: int
+    planner: str = "dcf2"  # the planner's name (controller.planner.registry)
+    preset: str = "dcf2"  # the preset its settings start from ("custom": given whole)
+    settings: dict[str, Any] = field(default_factory=dict)  # every planner setting (controller.planner.settings_dict)
 
 
 @dataclass(slots=True)
@@ -60,13 +63,23 @@ class RunMetrics:
     success: bool
     sim_time_s: float
     robots: list[RobotMetrics] = field(default_factory=list)
+    preset: str = "dcf2"
 
     def to_json(self) -> str:
+        def exact(v: object) -> object:  # the settings: every digit, infinities as text
+            if isinstance(v, float) and not math.isfinite(v):
+                return str(v)
+            if isinstance(v, dict):
+                return {k: exact(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [exact(x) for x in v]
+            return v
+
         def clean(v: object) -> object:
             if isinstance(v, float):
                 return None if not math.isfinite(v) else round(v, 4)
             if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
+                return {k: exact(x) if k == "settings" else clean(x) for k, x in v.items()}
             if isinstance(v, list):
                 return [clean(x) for x in v]
             return v

@@ -142,27 +142,12 @@ def path_cost(xp: FloatArray, yp: FloatArray, goal: tuple[float, float]) -> Floa
     return out
 
 
-def nearest_obstacles(points: FloatArray, centre: FloatArray, m: int, separation: float = 0.0) -> FloatArray:
-    """The m obstacles of eq. 18 nearest to the robot, as points (K ≤ m, 2), from the points (M, 2) and their
-    distances ``centre`` (M,) to the robot.
-
-    ``separation`` 0: the m nearest points. Otherwise a point stands for an obstacle of its own only when it
-    lies at least ``separation`` from every nearer point chosen (nearest first): the echoes off one box or one
-    robot then count once in Σ_j Dist_j, as the paper's "m nearest obstacles" do, instead of up to m times.
-    """
-    if separation <= 0.0:
-        if points.shape[0] <= m:
-            return points
-        return points[np.argpartition(centre, m - 1)[:m]]
-    chosen: list[int] = []
-    sep2 = separation * separation
-    for i in np.argsort(centre, kind="stable"):
-        p = points[i]
-        if all((p[0] - points[j][0]) ** 2 + (p[1] - points[j][1]) ** 2 >= sep2 for j in chosen):
-            chosen.append(int(i))
-            if len(chosen) == m:
-                break
-    return points[chosen]
+def nearest_obstacles(points: FloatArray, centre: FloatArray, m: int) -> FloatArray:
+    """The m points of eq. 18 nearest to the robot (K ≤ m, 2), from the points (M, 2) and their distances
+    ``centre`` (M,) to the robot."""
+    if points.shape[0] <= m:
+        return points
+    return points[np.argpartition(centre, m - 1)[:m]]
 
 
 def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 1e-3) -> FloatArray:
@@ -212,7 +197,6 @@ class CycleFitness:
         m_nearest: int = 5,
         horizon_steps: int = 1,
         escape_side: float | None = None,
-        obstacle_separation: float = 0.0,
     ) -> None:
         self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
@@ -221,7 +205,7 @@ class CycleFitness:
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest, obstacle_separation)
+        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property

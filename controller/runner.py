@@ -40,9 +40,11 @@ from arcos.clock import Clock, ManualClock, ScaledClock
 from controller.drive import drive
 from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
-from controller.planner import PlannerConfig
+from controller.planner import PlannerConfig, SettingsError, preset, settings_dict
+from controller.planner.overrides import differences
+from controller.planner_args import effective_settings
 from controller.plots import plot_run
-from emulator.scenario import Scenario, load_scenario
+from emulator.scenario import Scenario, ScenarioError, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
 
@@ -63,8 +65,22 @@ class RunOptions:
     processes: bool = False
     progress: bool = True
     cycle_ms: float = 40.0
-    planner_config: PlannerConfig | None = None  # None: the defaults (with processes, always the defaults)
+    planner_config: PlannerConfig | None = None  # these settings, whatever preset, table and overrides say
     virtual_time: bool = False  # a ManualClock advanced as soon as everyone waits (_drive_virtual_clock)
+    preset: str | None = None  # None: the scenario's [planner] preset, else the planner's own
+    overrides: tuple[tuple[str, str], ...] = ()  # --set KEY=VALUE, after the scenario's [planner] table
+
+
+def run_settings(scenario: Scenario, opts: RunOptions) -> tuple[str, PlannerConfig]:
+    """The preset name and the settings every controller of the run gets; a bad ``[planner]`` table or
+    override raises ``ScenarioError`` with the file and the key."""
+    try:
+        name, config = effective_settings(opts.planner, opts.preset, scenario.planner, opts.overrides)
+    except SettingsError as e:
+        raise ScenarioError(str(scenario.source), f"planner.{e.key}" if e.key else "planner", e.reason) from None
+    if opts.planner_config is not None:
+        return "custom", opts.planner_config
+    return name, config
 
 
 def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
@@ -76,10 +92,10 @@ def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float
 
 
 async def _controller_task(port: int, goal: tuple[float, float], clock: Clock, opts: RunOptions,
-                           timeout: float, seed: int, stopper: _Stopper) -> LoopResult:
+                           config: PlannerConfig, timeout: float, seed: int, stopper: _Stopper) -> LoopResult:
     async with connect_tcp("127.0.0.1", port, clock=clock, lost_after=LOST_AFTER_S) as client:
         return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed,
-                           config=opts.planner_config, on_loop=stopper.loops.append)
+                           config=config, on_loop=stopper.loops.append)
 
 
 class _Stopper:
@@ -101,10 +117,13 @@ class _Stopper:
 
 
 async def _controller_process(port: int, goal: tuple[float, float], clock: ScaledClock, opts: RunOptions,
-                              timeout: float, seed: int, tmp: Path, stopper: _Stopper) -> LoopResult:
+                              config: PlannerConfig, timeout: float, seed: int, tmp: Path,
+                              stopper: _Stopper) -> LoopResult:
     out = tmp / f"result-{port}.json"
+    sets = [a for k, v in differences(config, preset("dcf2")).items() for a in ("--set", f"{k}={v}")]
     cmd = [sys.executable, "-m", "controller", "drive", "--host", "127.0.0.1", "--port", str(port),
-           "--goal", f"{goal[0]!r},{goal[1]!r}", "--planner", opts.planner, "--cycle-ms", str(opts.cycle_ms),
+           "--goal", f"{goal[0]!r},{goal[1]!r}", "--planner", opts.planner, "--preset", "dcf2", *sets,
+           "--cycle-ms", str(opts.cycle_ms),
            "--timeout", str(timeout), "--seed", str(seed), "--lost-after", str(LOST_AFTER_S),
            "--speed", str(clock.speed), "--clock-epoch", repr(clock._t0), "--result-json", str(out)]
     proc = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.DEVNULL,
@@ -126,10 +145,9 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
 
 async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
     """Run one scenario; returns its metrics and the recorded ground truth."""
+    preset_name, config = run_settings(scenario, opts)
     rng = np.random.default_rng(opts.seed)
     world = World.from_scenario(scenario, rng)
-    if opts.processes and opts.planner_config is not None:
-        raise ValueError("controller processes run the planner's defaults: planner_config needs processes=False")
     if opts.virtual_time and opts.processes:
         raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
     clock: Clock = ManualClock(yields=VIRTUAL_YIELDS) if opts.virtual_time else ScaledClock(opts.speed, start=0.0)
@@ -149,10 +167,10 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
                 goal = goal_in_odometry(rc.start, rc.goal if rc.goal is not None else rc.start[:2])
                 port = server.endpoints[i].port
                 if isinstance(clock, ScaledClock) and opts.processes:
-                    coro = _controller_process(port, goal, clock, opts, clock_timeout, opts.seed + i,
+                    coro = _controller_process(port, goal, clock, opts, config, clock_timeout, opts.seed + i,
                                                Path(tmpdir), stopper)
                 else:
-                    coro = _controller_task(port, goal, clock, opts, clock_timeout, opts.seed + i, stopper)
+                    coro = _controller_task(port, goal, clock, opts, config, clock_timeout, opts.seed + i, stopper)
                 task = asyncio.create_task(coro, name=f"controller-{rc.name}")
                 task.add_done_callback(functools.partial(_note_done, done_t, i, world))
                 tasks.append(task)
@@ -180,6 +198,7 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
             gt = recorder.goal_time[i]
             reached_t[i] = gt if gt is not None else done_t.get(i, sim_end)
     robots = []
+    settings = settings_dict(config)
     for i, rc in enumerate(scenario.robots):
         r = results[i]
         goal = rc.goal if rc.goal is not None else rc.start[:2]
@@ -191,9 +210,10 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
             min_clearance_m=clear if math.isfinite(clear) else None,
             min_robot_separation_m=recorder.min_separation[i], collisions=world.contact_count(i),
             cycle_ms_p50=r.cycle_ms_p50, cycle_ms_p99=r.cycle_ms_p99, cycle_overruns=r.cycle_overruns,
+            planner=opts.planner, preset=preset_name, settings=settings,
         ))
     success = all(r.reached and r.collisions == 0 for r in robots)
-    return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
+    return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots, preset_name), recorder
 
 
 async def _drive_virtual_clock(clock: ManualClock) -> None:

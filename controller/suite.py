@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 from controller.metrics import RunMetrics
+from controller.planner import default_preset
 from controller.runner import RunOptions, run_scenario_file
 
 __all__ = ["results_table", "run_suite"]
@@ -13,6 +14,10 @@ __all__ = ["results_table", "run_suite"]
 
 def _fmt(v: float | None, digits: int = 2) -> str:
     return "–" if v is None else f"{v:.{digits}f}"
+
+
+def _variant(m: RunMetrics) -> str:
+    return m.planner if m.preset == default_preset(m.planner) else f"{m.planner} {m.preset}"
 
 
 def results_table(runs: list[tuple[RunMetrics, str]]) -> str:
@@ -24,24 +29,35 @@ def results_table(runs: list[tuple[RunMetrics, str]]) -> str:
         for r in m.robots:
             ratio = r.path_length_m / r.straight_line_m if r.straight_line_m > 0 else None
             lines.append(
-                f"| {m.scenario} | {m.planner} | {r.name} | {'yes' if m.success else 'no'} | "
+                f"| {m.scenario} | {_variant(m)} | {r.name} | {'yes' if m.success else 'no'} | "
                 f"{_fmt(r.time_to_goal_s, 1)} | {_fmt(ratio)} | {_fmt(r.min_clearance_m)} | "
                 f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | [png]({fig}) |")
     return "\n".join(lines) + "\n"
 
 
-def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions) -> list[RunMetrics]:
-    """Run each ``*.toml`` of ``folder`` (sorted) with each planner; write ``out/README.md``."""
+def variants(planners: list[str], presets: list[str] | None) -> list[tuple[str, str | None, str]]:
+    """``(planner, preset, label)`` of each variant: every planner with every preset named (or its own). The
+    label, the variant's folder under OUT, is the planner's name, the preset's with one planner, or both."""
+    if not presets:
+        return [(p, None, p.replace(":", "-")) for p in planners]
+    if len(planners) == 1:
+        return [(planners[0], q, q) for q in presets]
+    return [(p, q, f"{p.replace(':', '-')}+{q}") for p in planners for q in presets]
+
+
+def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions,
+              presets: list[str] | None = None) -> list[RunMetrics]:
+    """Run each ``*.toml`` of ``folder`` (sorted) with each planner (and preset); write ``out/README.md``."""
+    from emulator.scenario import load_scenario
+
     files = sorted(folder.glob("*.toml"))
     runs: list[tuple[RunMetrics, str]] = []
-    for planner in planners:
+    for planner, preset, label in variants(planners, presets):
         for f in files:
-            o = dataclasses.replace(opts, planner=planner)  # every other option as given
-            from emulator.scenario import load_scenario
-
+            o = dataclasses.replace(opts, planner=planner, preset=preset)  # every other option as given
             name = load_scenario(f).name
-            m = run_scenario_file(f, out / planner / name, o)
-            runs.append((m, f"{planner}/{name}/trajectory.png"))
+            m = run_scenario_file(f, out / label / name, o)
+            runs.append((m, f"{label}/{name}/trajectory.png"))
     out.mkdir(parents=True, exist_ok=True)
     ok = sum(m.success for m, _ in runs)
     clock = (f"on virtual time, seed {opts.seed} (repeatable)" if opts.virtual_time

@@ -14,6 +14,9 @@ shape not ``segment``; robot model known to :mod:`arcos.params`), a robot whose 
 of the model's ``radius``) overlaps a static obstacle, the map, a mover at t = 0 or another robot's
 footprint, and a goal inside a static obstacle or the map's cells.
 
+A ``[planner]`` table (SPEC "Planner settings") is kept as read (``Scenario.planner``); the controller checks
+its keys (``controller.planner.overrides``).
+
 Additions to the SPEC form, both optional: ``name`` on obstacles and movers (defaults ``obstacle1``...,
 ``mover1``..., used in contact events and trajectories). A mover's shape is given around its reference
 point, which follows ``path``: ``radius`` (circle), ``size`` and ``angle`` (box, centred), or ``points``
@@ -25,7 +28,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +118,7 @@ class Scenario:
     movers: tuple[MoverConfig, ...]
     source: Path
     map: MobileSimMap | None = None
+    planner: dict[str, Any] = field(default_factory=dict)  # the [planner] table, checked by the controller
 
     def robot_index(self, name: str) -> int:
         for k, r in enumerate(self.robots):
@@ -255,7 +259,7 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
     file = str(source)
     top = _Reader(file, data, "")
     top.check_keys(("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles",
-                    "movers"))
+                    "movers", "planner"))
     name = _name(top, "name", None)
     description = top.string("description", required=False)
     time_limit = top.number("time_limit_s")
@@ -343,8 +347,11 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
             raise r.fail("start_delay_s", f"must be >= 0, got {delay}")
         movers.append(MoverConfig(mname, kind, shape, path, speed, mode, delay))
 
+    planner = data.get("planner", {})
+    if not isinstance(planner, dict):
+        raise top.fail("planner", f"must be a table ([planner]), got {_tname(planner)}")
     scenario = Scenario(name, description, time_limit, tol, map_path, tuple(robots), tuple(obstacles),
-                        tuple(movers), source, the_map)
+                        tuple(movers), source, the_map, planner)
     _check_placement(scenario)
     return scenario
 

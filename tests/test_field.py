@@ -20,6 +20,7 @@ from controller.field import (
     edge_distance,
     escape_force,
     field_control,
+    field_force,
     heading_error,
     linear_velocity,
     obstacle_geometry,
@@ -28,6 +29,7 @@ from controller.field import (
     total_force,
     wrap_angle,
 )
+from controller.pso import CycleFitness
 
 A = np.array
 
@@ -131,7 +133,20 @@ def test_field_settings_validation() -> None:
     with pytest.raises(ValueError):
         FieldSettings(e_r_max=1.0)
     with pytest.raises(ValueError):
-        FieldSettings(v_floor=0.0)
+        FieldSettings(v_floor=-0.1)
+
+
+def test_a_stopped_robot_without_v_floor_has_no_band() -> None:
+    """v_floor 0 (the paper's eq. 14): a stopped robot has E_r = 0, D_max = D_min = 0; eq. 11 gives F_max for a
+    point inside its disc and 0 elsewhere, in numpy and in the compiled kernel alike."""
+    s = FieldSettings(v_floor=0.0, d_max_floor=0.0, d_max_floor_side=0.0)
+    pts = A([[0.2, 0.0], [1.0, 0.5]])
+    g = obstacle_geometry(0.0, 0.0, 0.0, pts, s.r_r)
+    f_tot, max_rep, _ = field_force(PARAMS, 0.0, 0.0, 0.0, (3.0, 0.0), g, s)
+    assert max_rep[0] == s.f_max
+    np.testing.assert_allclose(f_tot[0], [5.0 - 30.0, 0.0])
+    fit = CycleFitness(0.0, 0.0, 0.0, 0.0, (3.0, 0.0), pts, s)
+    assert float(fit(PARAMS)[0]) == pytest.approx(float(fit.reference(PARAMS)[0]))
 
 
 SETTINGS = FieldSettings()

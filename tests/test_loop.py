@@ -34,14 +34,14 @@ def test_edge_point_on_the_p3dx_ring() -> None:
     assert edge_point(SonarPose(0.3, 0.0, 0.0), 0.26, 0.1) == (0.3, 0.0)
 
 
-async def _memory_behind(near: bool) -> float:
+async def _memory_behind() -> float:
     """The loop's nearest remembered hit behind a robot whose rear touches a disc: its distance from the centre."""
     # the disc's edge 2 cm behind the robot's 0.25 m disc, on its axis: every rear reading is clamped at 0.1 m
     world = World([RobotSpec("r1", start=(0.0, 0.0, 0.0))], np.random.default_rng(0),
                   obstacles=[("post", Circle(-0.47, 0.0, 0.2))])
     async with running(world) as srv, connect_tcp("127.0.0.1", srv.endpoints[0].port, clock=srv.clock,
                                                   timeout=5.0) as client:
-        loop = ControlLoop(client, make_planner("dvsf2", (1.0, 0.0), PlannerConfig(min_range_near=near)))
+        loop = ControlLoop(client, make_planner("dvsf2", (1.0, 0.0), PlannerConfig()))
         for _ in range(6):  # the robot stands still: every SIP's readings go into the memory
             s = await client.wait_sip(2.0)
             loop.observe(s)
@@ -54,7 +54,6 @@ async def _memory_behind(near: bool) -> float:
 
 
 async def test_min_range_reading_is_a_hit_at_the_robots_edge() -> None:
-    # the rule on: the hit lies 1 cm outside the robot's disc, where the safety cap forbids backing into it
-    assert await _memory_behind(True) == pytest.approx(0.26, abs=0.005)
-    # the rule off: the same readings put the hit 0.1 m behind the disc although the disc touches it
-    assert await _memory_behind(False) > 0.34
+    # the hit lies 1 cm outside the robot's disc, where the safety cap forbids backing into it (at the minimum
+    # range along the transducer's axis it would lie 0.1 m behind the disc although the disc touches it)
+    assert await _memory_behind() == pytest.approx(0.26, abs=0.005)

@@ -24,14 +24,29 @@ from controller.planner import (
     ObstacleMemory,
     PlannerConfig,
     PlannerOutput,
+    RecoverySettings,
+    RobotModel,
     arc_gap,
-    corridor_gap,
-    evasive_command,
     predict_points,
-    safe_speed,
     stopping_speed,
     sweep_points,
 )
+from controller.planner.evasion import evasive_command as _evasive_command
+from controller.planner.safety import corridor_gap
+from controller.planner.safety import safe_speed as _safe_speed
+from controller.pso import CycleFitness
+
+
+def safe_speed(v: float, x: float, y: float, th: float, pts: np.ndarray, cfg: PlannerConfig,
+               rate: np.ndarray | None = None, w: float | None = None) -> float:
+    """``safety.safe_speed`` with the robot and settings of ``cfg``."""
+    return _safe_speed(v, x, y, th, pts, cfg.safety, cfg.robot.radius, cfg.robot.trans_decel, rate, w)
+
+
+def evasive_command(x: float, y: float, th: float, v: float, pts: np.ndarray, rate: np.ndarray,
+                    cfg: PlannerConfig, **kw: float) -> tuple[float, float, float] | None:
+    """``evasion.evasive_command`` with the settings of ``cfg``."""
+    return _evasive_command(x, y, th, v, pts, rate, cfg.evasion, cfg.field_settings(), cfg.robot.v_reverse, **kw)
 
 # ---------------------------------------------------------------------------------------------- simulation
 
@@ -164,8 +179,8 @@ def simulate(
     """Closed loop: sense, remember, plan, then move the unicycle one cycle under the acceleration limits."""
     x, y, th = start
     v = w = 0.0
-    memory = ObstacleMemory.from_config(planner.config)
-    radius = planner.config.robot_radius
+    memory = ObstacleMemory.from_settings(planner.config.perception)
+    radius = planner.config.robot.radius
     min_clear = math.inf
     path = [(x, y)]
     outputs: list[PlannerOutput] = []
@@ -257,7 +272,6 @@ def test_the_evasion_is_capped_on_the_arc_the_robot_is_turning_on() -> None:
     assert 0.2 < gap < 0.3
     assert evasion(PlannerConfig(), -1.75) == pytest.approx(stopping_speed(gap - 0.05, 0.3, 0.1))
     assert evasion(PlannerConfig(), None) == 0.4
-    assert evasion(PlannerConfig(evade_arc=False), -1.75) == 0.4
 
 
 def test_obstacle_memory_expiry_and_thinning() -> None:
@@ -307,17 +321,17 @@ def test_evasion_drives_away_along_the_axis_and_may_reverse() -> None:
     cfg = PlannerConfig()
     behind = np.array([[-0.5, 0.0]])  # edge distance 0.25 < danger radius 0.35, approaching
     v, w, sign = evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.3]), cfg) or (math.nan,) * 3
-    assert v == cfg.v_max and w == pytest.approx(0.0) and sign == 1.0
+    assert v == cfg.robot.v_max and w == pytest.approx(0.0) and sign == 1.0
     ahead = np.array([[0.5, 0.05]])  # coming head-on at a stopped robot: it backs away
     v, _, sign = evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cfg) or (math.nan,) * 3
-    assert v == -cfg.v_reverse and sign == -1.0
+    assert v == -cfg.robot.v_reverse and sign == -1.0
     # a latched direction is kept
     v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cfg, sign=1.0) or (math.nan,) * 3
-    assert v == cfg.v_max
+    assert v == cfg.robot.v_max
     assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.0]), cfg) is None  # static: the field's job
-    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.08]), cfg) is None  # slower than evade_rate
+    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.08]), cfg) is None  # slower than evasion.rate
     assert evasive_command(0.0, 0.0, 0.0, 0.0, np.array([[-2.0, 0.0]]), np.array([0.3]), cfg) is None  # far
-    # yielding: a point that comes no faster than the robot closes on it (+ evade_yield) is not evaded; the
+    # yielding: a point that comes no faster than the robot closes on it (+ evasion.yield_margin) is not evaded; the
     # robot is the one closing, and its safety cap stops it
     assert evasive_command(0.0, 0.0, 0.0, 0.3, ahead, np.array([0.3]), cfg) is None
     assert evasive_command(0.0, 0.0, 0.0, 0.3, behind, np.array([0.3]), cfg) is not None  # driving away: no help
@@ -325,29 +339,9 @@ def test_evasion_drives_away_along_the_axis_and_may_reverse() -> None:
     mid = np.array([[-0.65, 0.0]])
     assert evasive_command(0.0, 0.0, 0.0, 0.0, mid, np.array([0.3]), cfg) is None
     assert evasive_command(0.0, 0.0, 0.0, 0.0, mid, np.array([0.3]), cfg, radius=0.45) is not None
-    # optional cone: with evade_bearing = 60° a threat ahead is left to the safety cap
-    cone = PlannerConfig(evade_bearing=math.radians(60.0))
-    assert evasive_command(0.0, 0.0, 0.0, 0.0, ahead, np.array([0.3]), cone) is None
-    assert evasive_command(0.0, 0.0, 0.0, 0.0, behind, np.array([0.3]), cone) is not None
     # reversing is capped by the corridor behind like driving forwards by the one ahead
     assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[-0.3, 0.0]]), cfg) == 0.0
     assert safe_speed(-0.25, 0.0, 0.0, 0.0, np.array([[0.3, 0.0]]), cfg) == -0.25
-
-
-def test_evasion_direction_from_the_threats_velocity() -> None:
-    cfg = PlannerConfig()
-    # straight to the left, coming at the robot's front-left: square to the heading, so without velocities the
-    # robot keeps its current direction (forwards), into the mover's path; with them it backs out of the way
-    left = np.array([[0.0, 0.5]])
-    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, left, np.array([0.3]), cfg) or (math.nan,) * 3
-    assert v > 0.0
-    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, left, np.array([0.3]), cfg,
-                              velocity=np.array([[0.1, -0.3]])) or (math.nan,) * 3
-    assert v == -cfg.v_reverse
-    # coming from straight behind along the robot's path: running ahead of it keeps the larger clearance
-    v, _, _ = evasive_command(0.0, 0.0, 0.0, 0.0, np.array([[-0.5, 0.0]]), np.array([0.3]), cfg,
-                              velocity=np.array([[0.3, 0.0]])) or (math.nan,) * 3
-    assert v == cfg.v_max
 
 
 def test_safety_cap_brakes_earlier_for_an_approaching_point() -> None:
@@ -361,44 +355,27 @@ def test_safety_cap_brakes_earlier_for_an_approaching_point() -> None:
     assert safe_speed(0.4, 0.0, 0.0, 0.0, ahead, cfg, np.array([0.0])) == static
 
 
-def test_the_safety_cap_can_see_a_crossing_movers_path_further_ahead() -> None:
-    # a point on a mover 0.7 m to the left of the robot's way, 0.4 m ahead, coming across at 0.3 m/s. The
-    # field's copies (0.5 s and 1 s along its velocity, y = 0.55 and 0.4) stay out of the corridor ahead
-    # (|y| < 0.28); with safety_sweep_s = 2 the cap sees the path cross it (y = 0.25 and 0.1 at 1.5 and 2 s),
-    # 0.4 m ahead, and stops the robot short of it: it waits for the mover to pass
-    pts, rate, vel = np.array([[0.4, 0.7]]), np.array([0.3]), np.array([[0.0, -0.3]])
-    outs = []
-    for sweep in (0.0, 2.0):
-        planner = Dvsf2Planner((3.0, 0.0), PlannerConfig(safety_sweep_s=sweep))
-        outs.append(planner.step(0.0, 0.0, 0.0, 0.4, pts, rate, vel))
-    assert outs[1].v_field == outs[0].v_field  # the field sees the same points
-    assert outs[1].v < outs[0].v and outs[1].limited
-
-
 def test_planner_evades_a_point_coming_from_behind_and_holds_the_evasion() -> None:
     cfg = PlannerConfig()
     planner = Dcf2Planner((3.0, 0.0), cfg, np.random.default_rng(0))
     out = planner.step(0.0, 0.0, 0.0, 0.0, np.array([[-0.6, 0.0]]), np.array([0.3]))
     assert out.evading and out.v > 0.0
-    # the threat is no longer seen: the evasion is held for evade_hold s, then the field takes over
+    # the threat is no longer seen: the evasion is held for evasion.hold s, then the field takes over
     held = [planner.step(0.0, 0.0, 0.0, 0.0, np.zeros((0, 2)), np.zeros(0)).evading for _ in range(30)]
-    n_held = round(cfg.evade_hold / cfg.cycle) - 1
+    n_held = round(cfg.evasion.hold / cfg.cycle) - 1
     assert all(held[:n_held]) and not any(held[n_held + 1:])
 
 
-def test_the_evasion_can_ignore_the_swept_copies() -> None:
+def test_the_evasion_reacts_to_the_swept_copies() -> None:
     """A mover 0.65 m from the robot's edge, coming at 0.4 m/s: its swept copy 1 s ahead lies 0.25 m from the
-    edge, inside the danger radius. With ``evade_copies`` (the default) the robot evades that copy; without,
-    only the hit itself counts and it is still outside the radius (the field and the safety cap see the copies
-    either way)."""
+    edge, inside the danger radius, and the robot evades it; without a velocity there is no copy there (the
+    point is moved 0.4 m towards the robot instead, to 0.25 m: evaded too); far enough, neither is."""
     hit, rate, vel = np.array([[0.0, -0.9]]), np.array([0.4]), np.array([[0.0, 0.4]])
-    with_copies = Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0))
-    assert with_copies.step(0.0, 0.0, 0.0, 0.0, hit, rate, vel).evading
-    hits_only = Dcf2Planner((3.0, 0.0), PlannerConfig(evade_copies=False), np.random.default_rng(0))
-    assert not hits_only.step(0.0, 0.0, 0.0, 0.0, hit, rate, vel).evading
-    near = np.array([[0.0, -0.5]])  # the hit itself inside the radius: evaded either way
-    assert Dcf2Planner((3.0, 0.0), PlannerConfig(evade_copies=False), np.random.default_rng(0)).step(
-        0.0, 0.0, 0.0, 0.0, near, rate, vel).evading
+    assert Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0)).step(
+        0.0, 0.0, 0.0, 0.0, hit, rate, vel).evading
+    far = np.array([[0.0, -1.5]])
+    assert not Dcf2Planner((3.0, 0.0), PlannerConfig(), np.random.default_rng(0)).step(
+        0.0, 0.0, 0.0, 0.0, far, rate, vel).evading
 
 
 def test_two_robots_meeting_head_on_at_equal_speed_do_not_evade() -> None:
@@ -485,39 +462,6 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
         assert _rates(mem, 0.8)[(1.51, 0.0)] > 0.0
 
 
-def test_a_mover_coming_back_over_its_own_hits_stays_moving_without_moving_support() -> None:
-    # t = 0: a ray along +x saw free space to 3 m. A mover in it recedes (t = 0.3, 0.4: moving hits), turns
-    # and comes back over the same spot (t = 1.0, 1 cm from the first hit, 0.7 s later). By default those
-    # moving hits support the new one: static (fig6's shuttle after turning at the top of its track). With
-    # static_support_moving False a moving hit supports only where something stayed (a hit 0.25-0.5 s old
-    # there too), and the spot was empty in between: moving.
-    for support_moving, moving in ((True, False), (False, True)):
-        mem = ObstacleMemory(confirm_s=0.0, support_moving=support_moving)
-        _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
-        _scan(mem, 0.3, [(1.5, 0.01)], [])
-        _scan(mem, 0.4, [(1.53, 0.01)], [])
-        assert _rates(mem, 0.4)[(1.53, 0.01)] > 0.0
-        _scan(mem, 1.0, [(1.51, 0.0)], [])
-        assert (_rates(mem, 1.0)[(1.51, 0.0)] > 0.0) is moving
-    assert ObstacleMemory.from_config(PlannerConfig(static_support_moving=False)).support_moving is False
-
-
-def test_a_mover_that_stops_turns_static_without_moving_support() -> None:
-    # the mover comes into the ray's free space at t = 0.3 and stays there (a robot parked at its goal): one
-    # echo off the same spot every scan. Its first hits are moving; once it has stayed for the support age
-    # its earlier hits support the new ones, moving or not, and it is static.
-    mem = ObstacleMemory(confirm_s=0.0, support_moving=False)
-    _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
-    flags = {}
-    for k in range(3, 16):
-        t = 0.1 * k
-        hit = (1.5 + (0.005 if k % 2 else 0.0), 0.01)
-        _scan(mem, t, [hit], [])
-        flags[k] = _rates(mem, t)[hit] > 0.0
-    assert flags[3] and flags[5]
-    assert not any(flags[k] for k in range(9, 16))
-
-
 def test_the_free_space_grid_remembers_free_space_for_free_s() -> None:
     # t = 0: a ray along +x saw free space to 3 m; t = 1.0: an echo at (1.5, 0.01). The ray's cells stay free for
     # free_s (2 s by default), longer than the 0.6 s the points are remembered
@@ -570,32 +514,15 @@ def test_config_validation() -> None:
         PlannerConfig(phi1=0.5, phi2=0.6)
     with pytest.raises(ValueError):
         PlannerConfig(fixed_params=(100.0, 1.5, 10.0, 5.0, 0.3))
-    with pytest.raises(ValueError):
-        PlannerConfig(v_max=0.0)
-    with pytest.raises(ValueError, match="avoid_horizon"):
-        PlannerConfig(avoid_horizon=0.0)
-    with pytest.raises(ValueError, match="avoid_margin"):
-        PlannerConfig(avoid_margin=-0.1)
-    with pytest.raises(ValueError, match="fitness_unit"):
-        PlannerConfig(fitness_unit=0.0)
+    with pytest.raises(ValueError, match="v_max"):
+        PlannerConfig(robot=RobotModel(v_max=0.0))
     with pytest.raises(ValueError, match="stall_s"):
-        PlannerConfig(stall_s=-1.0)
-    with pytest.raises(ValueError, match="recovery_unit"):
-        PlannerConfig(recovery_unit=0.0)
+        RecoverySettings(stall_s=-1.0)
+    with pytest.raises(ValueError, match="progress and unit"):
+        RecoverySettings(unit=0.0)
+    with pytest.raises(ValueError, match="horizon_steps"):
+        PlannerConfig(horizon_steps=0)
 
-
-def test_fitness_in_millimetres_weighs_the_obstacles_a_million_times_less() -> None:
-    """``fitness_unit``: eqs. 16-18 in ARIA's millimetres. Path grows 1000 times, each Dist_j shrinks 1000
-    times. With no obstacle the swarm's choice is the same and only the fitness's scale changes; beside a
-    box the metre fitness keeps away from it (a larger Σ Dist_j weight) and the two choices differ."""
-    metres, mm = PlannerConfig(), PlannerConfig(fitness_unit=0.001)
-    a = Dcf2Planner(GOAL, metres, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, np.zeros((0, 2)))
-    b = Dcf2Planner(GOAL, mm, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, np.zeros((0, 2)))
-    assert b.params == a.params and b.fitness == pytest.approx(1000.0 * a.fitness, rel=1e-12)
-    box = np.array([[0.6, y] for y in np.linspace(-0.2, 0.6, 9)])
-    a = Dcf2Planner(GOAL, metres, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, box)
-    b = Dcf2Planner(GOAL, mm, np.random.default_rng(3)).step(0.0, 0.0, 0.3, 0.2, box)
-    assert b.params != a.params
 
 
 @pytest.mark.parametrize("cls", [Dcf2Planner, Dvsf2Planner])
@@ -637,8 +564,9 @@ def test_never_drives_into_a_close_point_ahead(dist: float, bearing: float, v: f
     out = planner.step(0.0, 0.0, 0.0, v, pt)
     # whatever the PSO chose, the command lets the robot stop short of the point
     cfg = planner.config
-    gap = corridor_gap(0.0, 0.0, 0.0, pt, cfg.robot_radius, cfg.robot_radius + cfg.corridor_margin)
-    assert out.v * cfg.reaction_time + out.v**2 / (2 * cfg.trans_decel) <= max(gap - cfg.stop_margin, 0.0) + 1e-9
+    gap = corridor_gap(0.0, 0.0, 0.0, pt, cfg.robot.radius, cfg.robot.radius + cfg.safety.corridor_margin)
+    t_r, a = cfg.safety.reaction_time, cfg.robot.trans_decel
+    assert out.v * t_r + out.v**2 / (2 * a) <= max(gap - cfg.safety.stop_margin, 0.0) + 1e-9
 
 
 # ---------------------------------------------------------------------------------------------- closed loop
@@ -686,42 +614,11 @@ def test_moving_circle_crossing_the_path() -> None:
     assert run.reached and run.min_clearance > 0.0
 
 
-def test_heading_smoothing_low_passes_the_force_direction() -> None:
-    raw = Dcf2Planner((3.0, 0.0), PlannerConfig(heading_tau=0.0), np.random.default_rng(0))
-    smooth = Dcf2Planner((3.0, 0.0), PlannerConfig(heading_tau=0.2), np.random.default_rng(0))
-    free = np.zeros((0, 2))
-    for p in (raw, smooth):
-        assert p.step(0.0, 0.0, 0.0, 0.2, free).w == pytest.approx(0.0)  # straight at the goal: ψ = 0
-    # a point appears ahead-left: the field turns right at once, the smoothed direction only by a fraction
-    pts = np.array([[0.45, 0.12]])
-    w_raw = raw.step(0.0, 0.0, 0.0, 0.2, pts).w
-    w_smooth = smooth.step(0.0, 0.0, 0.0, 0.2, pts).w
-    assert w_raw < 0.0 and w_raw < w_smooth < 0.0
-
-
-def test_the_mover_check_replaces_a_command_that_lets_a_mover_catch_up() -> None:
-    # driving at 0.35 m/s along +x towards the goal with something 0.5 m behind coming on at 0.35 m/s along the
-    # same line: the field's command slows the robot down, so the mover would catch up; the check keeps the robot
-    # ahead of it
-    pts, rate, vel = np.array([[-0.5, 0.0]]), np.array([0.35]), np.array([[0.35, 0.0]])
-    plain = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=False, evade=False), np.random.default_rng(0))
-    checked = Dcf2Planner((3.0, 0.0), PlannerConfig(avoid=True, evade=False), np.random.default_rng(0))
-    before = plain.step(0.0, 0.0, 0.0, 0.35, pts, rate, vel)
-    after = checked.step(0.0, 0.0, 0.0, 0.35, pts, rate, vel)
-    assert not before.evading and before.v < 0.3
-    assert after.evading and after.v >= 0.3
-    # a crossing mover the field already turns away from is left to the field
-    side = np.array([[0.9, 0.8]]), np.array([0.3]), np.array([[0.0, -0.3]])
-    assert not checked.step(0.0, 0.0, 0.0, 0.35, *side).evading
-    # nothing moving: the field's command stands
-    assert not checked.step(0.0, 0.0, 0.0, 0.35, pts, np.zeros(1), np.zeros((1, 2))).evading
-
-
 # ------------------------------------------------------------------------------------------ stall recovery
 
 
 def test_the_stall_detector_starts_a_recovery_and_progress_ends_it() -> None:
-    planner = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=1.0, stall_progress=0.3))
+    planner = Dvsf2Planner((3.0, 0.0), PlannerConfig(recovery=RecoverySettings(stall_s=1.0, progress=0.3)))
     free = np.zeros((0, 2))
     assert not any(planner.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(20))  # 0.8 s
     for _ in range(6):  # to 1.04 s
@@ -729,22 +626,23 @@ def test_the_stall_detector_starts_a_recovery_and_progress_ends_it() -> None:
     assert all(planner.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(5))
     assert planner.step(0.2, 0.0, 0.0, 0.0, free).recovering  # 0.2 m is not progress yet
     assert not planner.step(0.35, 0.0, 0.0, 0.0, free).recovering
-    off = Dvsf2Planner((3.0, 0.0), PlannerConfig(stall_s=0.0))  # 0 switches the detector off
+    off = Dvsf2Planner((3.0, 0.0), PlannerConfig(recovery=RecoverySettings(stall_s=0.0)))  # 0: no detector
     assert not any(off.step(0.0, 0.0, 0.0, 0.0, free).recovering for _ in range(100))
 
 
 def test_the_recovery_weighs_the_path_and_leaves_cycles_with_movers_alone() -> None:
-    """In a recovery eq. 18 is computed with lengths in ``recovery_unit`` (the fitness DVSF²'s fixed X gets
-    equals that of a planner with ``fitness_unit = recovery_unit``), except in a cycle in which something is
-    seen moving."""
+    """In a recovery eq. 18 is computed with lengths in units of ``recovery.unit``: DVSF²'s fixed X gets the
+    fitness of weights φ1 / unit and φ2 · unit, except in a cycle in which something is seen moving."""
     box = np.array([[0.6, y] for y in np.linspace(-0.2, 0.6, 9)])
-    stalled = Dvsf2Planner(GOAL, PlannerConfig(stall_s=0.04, recovery_unit=0.3))
+    stalled = Dvsf2Planner(GOAL, PlannerConfig(recovery=RecoverySettings(stall_s=0.04, unit=0.3)))
     stalled.step(0.0, 0.0, 0.3, 0.2, box)
     out = stalled.step(0.0, 0.0, 0.3, 0.2, box)
     assert out.recovering
-    unit = Dvsf2Planner(GOAL, PlannerConfig(fitness_unit=0.3)).step(0.0, 0.0, 0.3, 0.2, box)
     metres = Dvsf2Planner(GOAL, PlannerConfig()).step(0.0, 0.0, 0.3, 0.2, box)
-    assert out.fitness == pytest.approx(unit.fitness, rel=1e-12) and out.fitness != pytest.approx(metres.fitness)
+    fit = CycleFitness(0.0, 0.0, 0.3, 0.2, GOAL, box, PlannerConfig().field_settings(), phi1=0.3 / 0.3,
+                       phi2=0.7 * 0.3, horizon_steps=20, escape_side=0.0)
+    assert out.fitness == pytest.approx(float(fit(np.array([PlannerConfig().fixed_params]))[0]), rel=1e-12)
+    assert out.fitness != pytest.approx(metres.fitness)
     rate = np.zeros(len(box))
     rate[0] = 0.3  # one point coming nearer at 0.3 m/s
     moving = stalled.step(0.0, 0.0, 0.3, 0.2, box, rate)
@@ -764,7 +662,8 @@ def test_the_recovery_takes_the_robot_out_of_the_fig4b_pocket() -> None:
     90 s (eq. 18 keeps it out of the 0.8 m gaps between them) and ends more than 2 m from its goal; with the
     recovery it reaches the goal."""
     start, goal = (3.5, 0.0, math.radians(140.0)), (0.0, 3.0)
-    stuck = simulate(Dcf2Planner(goal, PlannerConfig(stall_s=0.0), np.random.default_rng(0)), _fig4b_obstacles(),
+    no_recovery = PlannerConfig(recovery=RecoverySettings(stall_s=0.0))
+    stuck = simulate(Dcf2Planner(goal, no_recovery, np.random.default_rng(0)), _fig4b_obstacles(),
                      start=start, t_max=90.0)
     assert not stuck.reached and math.dist(stuck.path[-1], goal) > 2.0
     run = simulate(Dcf2Planner(goal, PlannerConfig(), np.random.default_rng(0)), _fig4b_obstacles(),

@@ -255,16 +255,14 @@ def test_compiled_swarm_matches_the_python_loop(seed: int, particles: int, iters
         assert a.fitness <= float(fit(np.clip(start, lo, hi)[None, :])[0])
 
 
-def test_nearest_obstacles_counts_a_cluster_of_echoes_once() -> None:
-    """Eq. 18's m nearest obstacles: five echoes off one box ahead and one echo off a disc to the left. As
-    points, the five echoes fill m = 5; with a 0.5 m separation the box counts once and the disc is in."""
+def test_nearest_obstacles_are_the_m_nearest_points() -> None:
+    """Eq. 18's m nearest obstacles, as points: five echoes off one box ahead fill m = 5 before a disc to the
+    left; with fewer points than m every point counts."""
     box = A([[1.0, -0.1], [1.0, -0.05], [1.0, 0.0], [1.0, 0.05], [1.0, 0.1]])
     disc = A([[0.0, 1.5]])
     pts = np.vstack((box, disc))
     centre = np.hypot(pts[:, 0], pts[:, 1])
     as_points = nearest_obstacles(pts, centre, 5)
     assert sorted(map(tuple, as_points.tolist())) == sorted(map(tuple, box.tolist()))
-    as_obstacles = nearest_obstacles(pts, centre, 5, separation=0.5)
-    assert as_obstacles.tolist() == [[1.0, 0.0], [0.0, 1.5]]  # the box's nearest echo, then the disc
-    assert nearest_obstacles(pts, centre, 1, separation=0.5).tolist() == [[1.0, 0.0]]
-    assert nearest_obstacles(np.zeros((0, 2)), np.zeros(0), 5, separation=0.5).shape == (0, 2)
+    assert nearest_obstacles(pts, centre, 1).tolist() == [[1.0, 0.0]]
+    assert nearest_obstacles(pts, centre, 9).shape == (6, 2)

@@ -1,0 +1,48 @@
+"""Named planner settings (``--preset NAME``): data, not branches.
+
+- ``paper``: DC-F² as eqs. 4-19 write it: one step of eq. 4 in the fitness, the newest sonar scan only, the
+  field without floors, braking cap, heading slowdown or escape, and no prediction, evasion, goal approach,
+  safety cap or stall recovery. Eq. 14's clip ``E_r ≤ e_r_max`` (0.95) stays: it is the paper's
+  ``0 ≤ E_r < 1``, which eq. 13 needs to be finite.
+- ``paper-dvsf2``: the same with the five parameters fixed (``fixed_params``).
+- ``dcf2``: the project's planner (``PlannerConfig()``); ``dvsf2``: the same with the parameters fixed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from controller.planner.config import FieldOptions, PlannerConfig
+from controller.planner.evasion import EvasionSettings
+from controller.planner.perception import PerceptionSettings
+from controller.planner.prediction import PredictionSettings
+from controller.planner.recovery import RecoverySettings
+from controller.planner.safety import SafetySettings
+from controller.planner.tuning import Tuning
+
+__all__ = ["PRESETS", "preset"]
+
+_DCF2 = PlannerConfig()
+_PAPER = PlannerConfig(
+    horizon_steps=1, goal_approach=False,
+    field=FieldOptions(v_floor=0.0, d_max_floor=0.0, d_max_floor_side=0.0, braking=False, heading_slowdown=False,
+                       escape=False),
+    perception=PerceptionSettings(history=False), prediction=PredictionSettings(enabled=False),
+    evasion=EvasionSettings(enabled=False), safety=SafetySettings(enabled=False),
+    recovery=RecoverySettings(stall_s=0.0),
+)
+
+PRESETS: dict[str, PlannerConfig] = {
+    "dcf2": _DCF2,
+    "dvsf2": replace(_DCF2, tuning=Tuning.FIXED),
+    "paper": _PAPER,
+    "paper-dvsf2": replace(_PAPER, tuning=Tuning.FIXED),
+}
+
+
+def preset(name: str) -> PlannerConfig:
+    """The settings of preset ``name``; ``KeyError`` with the known names otherwise."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise KeyError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})") from None

@@ -1,0 +1,58 @@
+"""The planner options of ``drive``, ``run`` and ``suite`` (SPEC "Planner settings"): ``--planner``,
+``--preset`` and ``--set KEY=VALUE``, checked when the command line is read (exit 2 with the key and reason)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from controller.planner import PRESETS, PlannerConfig, SettingsError, apply_overrides, default_preset, planner_factory
+from controller.planner.overrides import flatten, parse_set, resolve
+
+__all__ = ["add_planner_arguments", "effective_settings", "planner_name", "setting"]
+
+
+def planner_name(text: str) -> str:
+    """``--planner``: a built-in name or ``package.module:Class`` that can be imported."""
+    try:
+        planner_factory(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
+def setting(text: str) -> tuple[str, str]:
+    """``--set KEY=VALUE``: the key must exist and the value suit it (checked against the dcf2 settings)."""
+    try:
+        key, value = parse_set(text)
+        apply_overrides(PlannerConfig(), {key: value})
+    except SettingsError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return key, value
+
+
+def add_planner_arguments(p: argparse.ArgumentParser, *, several: bool = False) -> None:
+    """The three options; with ``several`` (``suite``) ``--planner`` and ``--preset`` take several names."""
+    nargs = "+" if several else None
+    p.add_argument("--planner", type=planner_name, nargs=nargs, default=["dcf2"] if several else "dcf2",
+                   metavar="NAME", help="dcf2 (default), dvsf2, or package.module:Class (controller.planner.Planner)")
+    p.add_argument("--preset", choices=sorted(PRESETS), nargs=nargs, default=None,
+                   help="named settings: paper (eqs. 4-19 as written), paper-dvsf2 (the same, parameters fixed), "
+                        "dcf2, dvsf2 (default: the planner's own)")
+    p.add_argument("--set", dest="overrides", type=setting, action="append", default=[], metavar="KEY=VALUE",
+                   help="override one setting, e.g. evasion.danger_radius=0.3 or pso.particles=32 (repeatable; "
+                        "docs/planner.md lists the keys)")
+
+
+def effective_settings(planner: str, preset: str | None, table: Mapping[str, Any],
+                       overrides: Sequence[tuple[str, str]]) -> tuple[str, PlannerConfig]:
+    """The preset name and settings of a run: ``preset``, else the scenario table's ``preset``, else the
+    planner's own; then the table's keys; then ``overrides`` (the command line wins). ``SettingsError``
+    names the key (of the table, without its ``planner.`` prefix)."""
+    rest = dict(table)
+    named = rest.pop("preset", None)
+    if named is not None and not isinstance(named, str):
+        raise SettingsError("preset", f"must be a preset name, got {named!r}")
+    name = preset or named or default_preset(planner)
+    return name, resolve(name, flatten(rest), dict(overrides))
