@@ -12,7 +12,7 @@ estimate's direction.
 ``--oracle flags`` replaces the memory's rates by the truth (every point on an object that approaches, at its
 true radial rate; the memory's own velocity estimates, radial where it has none); ``--oracle full`` also
 gives the true velocities. The robots are then driven on that perfect perception, which bounds what better
-sensing could gain (docs/planner.md, "Measured variants").
+sensing could gain (docs/experiments.md).
 
 ``--support``, ``--support-age``, ``--history``, ``--free``, ``--confirm`` and ``--moving-support`` set the
 moving-hit test (``PlannerConfig.static_support``, ``static_age``, ``static_history``, ``free_space_s``,

@@ -15,10 +15,10 @@ robots drive, so two settings never see the same data. This bench separates the 
   The ``turn_`` figures score the same way only the hits whose true velocity points more than 120° away from
   that of an object hit within 0.6 m of it in the last second: a shuttle turning back at the end of its
   track, a robot turning sharply, or two objects passing each other the opposite way. There a fit over the
-  last 1.5 s lags most (docs/planner.md, "12 December, late"). A setting takes a few minutes on a 28-run
+  last 1.5 s lags most (docs/experiments.md). A setting takes a few minutes on a 28-run
   recording, and every setting sees the same data.
 
-The last output line of ``score`` is one JSON object of the figures (docs/planner.md, "12 December, evening").
+The last output line of ``score`` is one JSON object of the figures (docs/experiments.md).
 """
 
 from __future__ import annotations

@@ -74,22 +74,19 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
     return Run(p.returncode, out, p.stderr)
 
 
-# The scenarios that fail more than one run in 50, with the measured rate (scenarios/README.md, "Which succeed":
-# seeds 0-159 on virtual time, 13 December, with the stall recovery and the rate-aware safety cap). fig3a and
-# fig4a (157/160 each) stay strict: the retry below covers them.
-FLAKY = {
-    "paper-fig2b": "156/160 (four time-outs)",
-    "paper-fig3b": "152/160 (six contacts with a mover, two time-outs)",
-    "paper-fig4b": "154/160 (six time-outs)",
-    "paper-fig5": "148/160 (12 contacts, 11 with the mover)",
-    "paper-fig6": "134/160 (20 contacts, 18 with the mover; 6 time-outs)",
-}
+# The paper scenarios as a seeded statistic on virtual time (repeatable on one machine): seeds 0..SEEDS-1 of each,
+# and the fewest successes (every robot at its goal, no contact) accepted, set from the rates measured over
+# seeds 0-239 (scenarios/README.md, "Which succeed": 1839 of 1920 runs; fig6 85 %, fig5 91 %, fig3b 96 %, the
+# others 98-100 %). With those rates a scenario falls below its minimum in fewer than 1 run in 30.
+SEEDS = 5
+MIN_SUCCESSES = {"paper-fig5": 3, "paper-fig6": 3}  # of SEEDS; every other scenario: 4
+MIN_TOTAL = 36  # of 8 * SEEDS
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
-    """Every run the module needs, two at a time: the paper suite at PAPER_SPEED, one scenario with
-    --processes, the short drive at speed 1 and 10."""
+    """Every run the module needs, two at a time: the paper scenarios on virtual time (``name@seed``), fig2a
+    on the wall clock in-process and with --processes, the short drive at speed 1 and 10."""
     tmp = tmp_path_factory.mktemp("runs")
     short = tmp / "short.toml"
     short.write_text(SHORT)
@@ -97,21 +94,20 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
         "short@1": (short, tmp / "short-1", ("--speed", "1")),  # the longest in wall time: start it first
         "short@10": (short, tmp / "short-10", ("--speed", str(FAST))),
         "processes": (SCENARIOS / "paper-fig2a.toml", tmp / "processes", ("--speed", str(FAST), "--processes")),
+        "tasks": (SCENARIOS / "paper-fig2a.toml", tmp / "tasks", ("--speed", str(PAPER_SPEED))),
     }
+    table = tmp / "short-table.toml"
+    table.write_text(SHORT.replace('name = "short-drive"', 'name = "short-table"')
+                     + "[planner]\npreset = \"dvsf2\"\nevasion.danger_radius = 0.3\npso.particles = 8\n")
+    jobs["table"] = (table, tmp / "table", ("--virtual-time", "--set", "pso.particles=12"))
+    jobs["fig4a-paper"] = (SCENARIOS / "paper-fig4a.toml", tmp / "fig4a-paper", ("--virtual-time", "--preset", "paper"))
     for name in PAPER:
-        jobs[name] = (SCENARIOS / f"{name}.toml", tmp / name, ("--speed", str(PAPER_SPEED)))
+        for seed in range(SEEDS):
+            jobs[f"{name}@{seed}"] = (SCENARIOS / f"{name}.toml", tmp / f"{name}-{seed}",
+                                      ("--virtual-time", "--seed", str(seed)))
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {k: pool.submit(_run, s, o, *x) for k, (s, o, x) in jobs.items()}
-        done = {k: f.result() for k, f in futures.items()}
-    # Runs are not bit-for-bit repeatable (the 40 ms cycle's phase against the SIPs varies, and a loaded
-    # machine makes controllers lag): a paper scenario that fails gets ONE more run, and the test judges
-    # that second run. A scenario that fails twice in a row fails the test.
-    failed = [name for name in PAPER if done[name].rc != 0]
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        retries = {n: pool.submit(_run, jobs[n][0], jobs[n][1].with_name(jobs[n][1].name + "-retry"), *jobs[n][2])
-                   for n in failed}
-        done.update({n: f.result() for n, f in retries.items()})
-    return done
+        return {k: f.result() for k, f in futures.items()}
 
 
 def test_there_are_eight_paper_scenarios() -> None:
@@ -119,27 +115,73 @@ def test_there_are_eight_paper_scenarios() -> None:
                      "paper-fig5", "paper-fig6"]
 
 
-# Under 98 % on the measurement (scenarios/README.md, "Which succeed"): non-strict xfail with the measured
-# rate and the kind of failure.
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason=f"{FLAKY[n]} on bench/seeds.py (docs/planner.md, 13 December)",
-    strict=False)) if n in FLAKY else n for n in PAPER])
-def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
-    r = runs[name]
-    assert r.rc == 0, r.stderr[-2000:]
+def _check_run(r: Run, name: str, seed: int) -> bool:
+    """The run's outputs are whole and consistent; True when it succeeded."""
+    assert r.rc in (0, 1), r.stderr[-2000:]
     m = r.metrics
-    assert m["success"] is True and m["scenario"] == name and m["planner"] == "dcf2"
+    assert m["success"] is (r.rc == 0) and m["scenario"] == name and m["planner"] == "dcf2" and m["seed"] == seed
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     assert [x["name"] for x in m["robots"]] == [rc.name for rc in sc.robots]
     for rob in m["robots"]:
-        assert rob["reached"] and rob["collisions"] == 0
-        assert 0.0 < rob["time_to_goal_s"] <= sc.time_limit_s
-        assert rob["time_to_goal_s"] <= m["sim_time_s"] + 1e-6
-        assert rob["path_length_m"] >= rob["straight_line_m"] - sc.goal_tolerance_m
-        assert rob["min_clearance_m"] is None or rob["min_clearance_m"] > 0.0
+        assert rob["preset"] == "dcf2" and rob["settings"]["pso"]["particles"] == 16
+        if rob["reached"]:
+            assert 0.0 < rob["time_to_goal_s"] <= min(sc.time_limit_s, m["sim_time_s"] + 1e-6)
+            assert rob["path_length_m"] >= rob["straight_line_m"] - sc.goal_tolerance_m
     assert (r.out / "trajectory.png").stat().st_size > 10_000
+    return bool(m["success"])
+
+
+def test_paper_scenarios_succeed_over_seeds(runs: dict[str, Run]) -> None:
+    ok = {name: sum(_check_run(runs[f"{name}@{s}"], name, s) for s in range(SEEDS)) for name in PAPER}
+    low = {n: k for n, k in ok.items() if k < MIN_SUCCESSES.get(n, 4)}
+    assert not low, f"successes of {SEEDS} seeds below the minimum: {low} (all: {ok})"
+    assert sum(ok.values()) >= MIN_TOTAL, ok
+
+
+def test_the_paper_preset_runs_and_is_recorded(runs: dict[str, Run]) -> None:
+    r = runs["fig4a-paper"]
+    assert r.rc in (0, 1), r.stderr[-2000:]
+    m = r.metrics
+    assert m["preset"] == "paper" and m["planner"] == "dcf2"
+    for rob in m["robots"]:
+        st = rob["settings"]
+        assert rob["preset"] == "paper" and st["horizon_steps"] == 1 and st["perception"]["history"] is False
+        assert st["safety"]["enabled"] is False and st["evasion"]["enabled"] is False and st["tuning"] == "pso"
+
+
+def test_a_planner_table_and_set_change_settings(runs: dict[str, Run]) -> None:
+    r = runs["table"]
+    assert r.rc == 0, r.stderr[-2000:]
+    rob = r.metrics["robots"][0]
+    assert rob["preset"] == "dvsf2" and rob["settings"]["tuning"] == "fixed"
+    assert rob["settings"]["evasion"]["danger_radius"] == 0.3  # the table
+    assert rob["settings"]["pso"]["particles"] == 12  # --set wins over the table
+
+
+@pytest.mark.parametrize(("table", "key"), [("nope = 1", "planner.nope"),
+                                            ("evasion.danger_radius = true", "planner.evasion.danger_radius"),
+                                            ('preset = "fast"', "planner.preset"),
+                                            ("planner = 3", "planner")])
+def test_a_bad_planner_table_exits_2_with_file_and_key(table: str, key: str, tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "bad-planner.toml"
+    text = GOOD + "\n" + (table if table.startswith("planner =") else "[planner]\n" + table) + "\n"
+    if table.startswith("planner ="):  # a top-level key, before the tables
+        text = table + "\n" + GOOD
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--virtual-time"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and f"{key}:" in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("arg", ["nope=1", "pso.particles=many", "evasion", "--preset=fast"])
+def test_a_bad_setting_on_the_command_line_exits_2(arg: str, tmp_path: Path) -> None:
+    extra = [arg] if arg.startswith("--") else ["--set", arg]
+    p = subprocess.run([sys.executable, "-m", "controller", "run", str(SCENARIOS / "paper-fig2a.toml"), *extra],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and ("--set" in p.stderr or "--preset" in p.stderr)
+    assert not (tmp_path / "results").exists()
 
 
 def _csv(out: Path) -> list[dict[str, str]]:
@@ -153,7 +195,7 @@ def test_metrics_agree_with_trajectories(runs: dict[str, Run], name: str) -> Non
     """Path length from the csv within 3 %, min clearance recomputed from the csv's poses and the movers' rows
     no smaller than the metric (taken every world step) and at most one 0.1 s sample of motion above it, one
     row per robot and mover per sample."""
-    r = runs[name]
+    r = runs[f"{name}@0"]
     m = r.metrics
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     rows = _csv(r.out)
@@ -196,7 +238,7 @@ def test_metrics_agree_with_trajectories(runs: dict[str, Run], name: str) -> Non
 
 
 def test_processes_give_the_same_outcome_as_tasks(runs: dict[str, Run]) -> None:
-    a, b = runs["paper-fig2a"].metrics, runs["processes"].metrics
+    a, b = runs["tasks"].metrics, runs["processes"].metrics
     assert b["success"] is a["success"] is True
     assert [r["reached"] for r in b["robots"]] == [r["reached"] for r in a["robots"]]
     assert [r["collisions"] for r in b["robots"]] == [0]

@@ -91,33 +91,41 @@ def _coerce(key: str, value: Any, hint: Any) -> Any:
     raise SettingsError(key, "cannot be set")
 
 
-def _apply(obj: Any, path: list[str], value: Any, key: str) -> Any:
-    fields = {f.name: f for f in dataclasses.fields(obj)}
-    name = path[0]
-    if name not in fields:
-        raise SettingsError(key, f"unknown planner setting (known here: {', '.join(fields)})")
-    hint = typing.get_type_hints(type(obj))[name]
-    current = getattr(obj, name)
-    if dataclasses.is_dataclass(current):
-        if len(path) == 1:
-            inner = ", ".join(f.name for f in dataclasses.fields(current))
-            raise SettingsError(key, f"a group of settings, set one of {inner}")
-        new = _apply(current, path[1:], value, key)
-    elif len(path) > 1:
-        raise SettingsError(key, f"{name} has no settings inside")
-    else:
-        new = _coerce(key, value, hint)
+def _apply(obj: Any, changes: Mapping[str, Any], prefix: str) -> Any:
+    """``obj`` (a settings dataclass) with ``changes`` (name or dotted path below it: value) made at once, so
+    that settings checked together (φ1 + φ2 = 1) can be changed together."""
+    fields = {f.name for f in dataclasses.fields(obj)}
+    hints = typing.get_type_hints(type(obj))
+    groups: dict[str, dict[str, Any]] = {}
+    new: dict[str, Any] = {}
+    for path, value in changes.items():
+        name, _, rest = path.partition(".")
+        key = prefix + path
+        if name not in fields:
+            raise SettingsError(key, f"unknown planner setting (known here: {', '.join(sorted(fields))})")
+        current = getattr(obj, name)
+        if dataclasses.is_dataclass(current):
+            if not rest:
+                inner = ", ".join(f.name for f in dataclasses.fields(current))
+                raise SettingsError(key, f"a group of settings, set one of {inner}")
+            groups.setdefault(name, {})[rest] = value
+        elif rest:
+            raise SettingsError(key, f"{name} has no settings inside")
+        else:
+            new[name] = _coerce(key, value, hints[name])
+    for name, inner_changes in groups.items():
+        new[name] = _apply(getattr(obj, name), inner_changes, f"{prefix}{name}.")
     try:
-        return dataclasses.replace(obj, **{name: new})
+        return dataclasses.replace(obj, **new)
     except ValueError as e:
-        raise SettingsError(key, f"{e}") from None
+        keys = ", ".join(prefix + k for k in changes)
+        raise SettingsError(keys, str(e)) from None
 
 
 def apply_overrides(config: PlannerConfig, overrides: Mapping[str, Any]) -> PlannerConfig:
-    """``config`` with each dotted ``key: value`` of ``overrides`` set, in order."""
-    for key, value in overrides.items():
-        config = _apply(config, key.split("."), value, key)
-    return config
+    """``config`` with each dotted ``key: value`` of ``overrides`` set (all at once)."""
+    out: PlannerConfig = _apply(config, overrides, "") if overrides else config
+    return out
 
 
 def resolve(preset_name: str, *layers: Mapping[str, Any]) -> PlannerConfig:

@@ -61,7 +61,7 @@ class ObstacleMemory:
     repeated echoes off the same spot are not summed again and again in eq. 5, and a sliding echo off a
     moving obstacle is updated instead of smeared. At most ``capacity`` points; the oldest slot is reused.
 
-    Not in the paper (docs/planner.md, "moving hits"): with rays (``add_rays``) every hit is classified when it
+    Not in the paper (docs/planner.md, "Perception"): with rays (``add_rays``) every hit is classified when it
     is added, as *moving* or static. Odometry is exact over seconds and a static surface stays where it is in
     the odometry frame, so a static hit has *support*: an earlier hit within ``support`` m, between
     ``support_age`` and ``support_history`` s old (a mover at 0.3 m/s has moved 15 cm in 0.5 s). A hit without
@@ -159,7 +159,7 @@ class ObstacleMemory:
         """Remember the free space of one scan: each reading's ray from its transducer ``origins`` (K, 2) to its
         endpoint ``ends`` (K, 2) (the echo, or the point at maximum range when nothing was seen).
 
-        Not in the paper (docs/planner.md, "free space"). A remembered point that one of these rays passes
+        Not in the paper (docs/planner.md, "Perception"). A remembered point that one of these rays passes
         through (within ``width`` of the ray, more than ``margin`` before its end) is no longer there: it is
         forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The cells
         the rays cross are marked free for the moving-hit test.
@@ -272,7 +272,7 @@ class ObstacleMemory:
         """The points of ``points(t)`` and, for each, how fast it approaches the robot at (x, y) (m/s, ≥ 0), and
         its velocity estimate (M, 2) (0 where the approach is 0).
 
-        Not in the paper (docs/planner.md, "approaching points"). Distances are taken from the robot's
+        Not in the paper (docs/planner.md, "Perception"). Distances are taken from the robot's
         *current* position, so a static point is as far in an old scan as in the newest one and the robot's own
         motion cancels out. For each point of the newest scan (within ``newest`` s of the latest time), the
         remembered points at least ``min_age`` s older and within ``link`` m of it (the same object, most
@@ -323,7 +323,7 @@ class ObstacleMemory:
         last ``TRACK_WINDOW_S`` s within ``TRACK_RADIUS`` m of it, position against time (x and y apart), where
         at least 4 such hits span 0.2 s; ``fallback`` elsewhere. Hits off different parts of a mover's surface
         scatter about its path, and a fit over a second and a half of them finds its direction far better than
-        the displacement from one older point (docs/planner.md, "moving hits"). The fit changes only with a new
+        the displacement from one older point (docs/planner.md, "Perception"). The fit changes only with a new
         scan (every 100 ms), so the control cycles between two scans reuse it."""
         key = (self._scans, t_new, pts.tobytes())
         if self._fit is None or self._fit[0] != key:

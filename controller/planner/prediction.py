@@ -71,7 +71,7 @@ def predict(
 def predict_points(
     x: float, y: float, points: FloatArray, rate: FloatArray, horizon: float, radius: float
 ) -> FloatArray:
-    """Move each point ``rate · horizon`` towards the robot's centre (not in the paper; docs/planner.md).
+    """Move each point ``rate · horizon`` towards the robot's centre (not in the paper; docs/planner.md, "Prediction").
 
     ``rate`` (M,) is the point's approach speed (m/s, 0 for a static point). A point is never moved nearer than
     1 cm outside the robot's disc, so a predicted point stays a point the robot has to keep away from, not one
@@ -103,7 +103,7 @@ def sweep_points(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The points and, for each approaching one (``rate > 0``), ``copies`` copies along its velocity (speed
     capped at ``speed_max``) evenly spaced up to ``horizon`` s (by default at ``horizon / 2`` and ``horizon``):
-    the path it sweeps (not in the paper; docs/planner.md).
+    the path it sweeps (not in the paper; docs/planner.md, "Prediction").
 
     Copies that would fall inside the robot's disc (centre distance ≤ ``radius`` + 1 cm) are dropped, as in
     ``predict_points``. Returns the points (M + K, 2), their rates (M + K,) and velocities (M + K, 2), capped

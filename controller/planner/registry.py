@@ -72,7 +72,10 @@ def make_planner(name: str, goal: tuple[float, float], config: PlannerConfig | N
     """The planner ``name`` for ``goal`` with ``config`` (default: its default preset), seeded by ``seed``."""
     factory = planner_factory(name)
     cfg = config if config is not None else preset(default_preset(name))
-    planner = factory(goal, cfg, np.random.default_rng(seed))
+    try:
+        planner = factory(goal, cfg, np.random.default_rng(seed))
+    except TypeError as e:
+        raise ValueError(f"planner {name!r} cannot be made as Class(goal, config, rng): {e}") from None
     if not isinstance(planner, Planner):
         raise ValueError(f"planner {name!r} lacks config, set_goal or step (controller.planner.Planner)")
     return planner
