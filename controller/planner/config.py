@@ -44,7 +44,8 @@ class RobotModel:
 
 @dataclass(frozen=True, slots=True)
 class FieldOptions:
-    """Where the field departs from eqs. 5-15 (docs/planner.md, "The field and the swarm"); the paper: every one 0 or off."""
+    """Where the field departs from eqs. 5-15 (docs/planner.md, "The field and the swarm"); the paper: each 0 or
+    off."""
 
     v_floor: float = 0.1  # m/s, floor of v_r in eq. 14 (a stopped robot still has a field)
     d_max_floor: float = 0.25  # m, floor of D_max in eq. 13 ahead
