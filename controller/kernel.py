@@ -107,10 +107,10 @@ def pack(
 
 
 @_jit
-def _particle(
-    c: FloatArray, pts: FloatArray, near: FloatArray, k_r: float, k_v: float, k_f: float, q: float, k_dmin: float
-) -> float:
-    """The fitness of one parameter vector X = [k_r, k_v, k_f, Q, k_dmin] (eqs. 4-18)."""
+def _force(
+    c: FloatArray, pts: FloatArray, k_r: float, k_v: float, k_f: float, q: float, k_dmin: float
+) -> tuple[float, float, float]:
+    """F_total (eq. 5 with the escape) and max_j |F_rep,j| for X = [k_r, k_v, k_f, Q, k_dmin] (eqs. 5, 8-15)."""
     # eqs. 8-9: F_att = Q towards the goal
     att_x = q * c[ATT_X]
     att_y = q * c[ATT_Y]
@@ -161,6 +161,15 @@ def _particle(
                 uy = rep_y / norm
             fx = -uy * side + c[AWAY] * ux
             fy = ux * side + c[AWAY] * uy
+    return fx, fy, max_rep
+
+
+@_jit
+def _particle(
+    c: FloatArray, pts: FloatArray, near: FloatArray, k_r: float, k_v: float, k_f: float, q: float, k_dmin: float
+) -> float:
+    """The fitness of one parameter vector X = [k_r, k_v, k_f, Q, k_dmin] (eqs. 4-18)."""
+    fx, fy, max_rep = _force(c, pts, k_r, k_v, k_f, q, k_dmin)
     # eq. 6: err = wrap(∠F_total − θ_t) in (−π, π] (0 for a zero force), ω clamped to w_max and the braking cap
     err = 0.0
     if fx != 0.0 or fy != 0.0:
