@@ -1,4 +1,5 @@
-"""``python -m controller``: ``drive`` one robot, ``run`` a scenario, ``suite`` a folder of scenarios (SPEC)."""
+"""``python -m controller``: ``drive`` one robot, ``run`` a scenario, ``suite`` a folder of scenarios; ``view``,
+``animate`` and ``export-rrd`` a recorded run (SPEC)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import sys
 from pathlib import Path
 
 from controller.drive import add_drive_arguments, run_drive
+from controller.viewer import VIEW_COMMANDS, add_view_commands, add_watch_arguments, run_view_command, watch_options
 
 __all__ = ["main"]
 
@@ -35,7 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--planner", nargs="+", choices=("dcf2", "dvsf2"), default=["dcf2"])
     s.add_argument("--processes", action="store_true")
     s.add_argument("--virtual-time", action="store_true", help="every run on a virtual clock (repeatable)")
-    for q in (d, r, s):
+    for q in (r, s):
+        add_watch_arguments(q)
+    for q in (d, r, s, *add_view_commands(sub)):
         q.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -49,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
             return asyncio.run(run_drive(args))
         except KeyboardInterrupt:
             return 0
+    if args.command in VIEW_COMMANDS:
+        return run_view_command(args)
     if args.virtual_time and args.processes:
         print("error: --virtual-time runs every controller in this process: it cannot go with --processes",
               file=sys.stderr)
@@ -60,9 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes,
-                              virtual_time=args.virtual_time)
+                              virtual_time=args.virtual_time, **watch_options(args))
             return 0 if run_scenario_file(args.scenario, args.out, opts).success else 1
-        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time)
+        opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time,
+                          **watch_options(args))
         runs = run_suite(args.folder, args.out, args.planner, opts)
         return 0 if all(m.success for m in runs) else 1
     except ScenarioError as e:

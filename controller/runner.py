@@ -30,8 +30,10 @@ import math
 import sys
 import tempfile
 import time
+from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,13 +42,20 @@ from arcos.clock import Clock, ManualClock, ScaledClock
 from controller.drive import drive
 from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
-from controller.planner import PlannerConfig
+from controller.planner import PlannerConfig, PlannerOutput
 from controller.plots import plot_run
+from controller.recording import write_recording
+from controller.stage import stage_writer
 from emulator.scenario import Scenario, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
+from emulator.view.scene import scenario_scene
 from emulator.world import World
 
-__all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"]
+if TYPE_CHECKING:
+    from emulator.view.http import ViewServer
+    from emulator.view.hub import ViewHub
+
+__all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file", "serve_recording"]
 
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
 # time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
@@ -65,6 +74,9 @@ class RunOptions:
     cycle_ms: float = 40.0
     planner_config: PlannerConfig | None = None  # None: the defaults (with processes, always the defaults)
     virtual_time: bool = False  # a ManualClock advanced as soon as everyone waits (_drive_virtual_clock)
+    view_port: int | None = None  # serve the live view on this port (0: a free one); emulator.view
+    record: bool = False  # keep recording.jsonl.gz in the output folder (controller.recording)
+    figure_format: str = "png"  # trajectory.<format>: png, svg or pdf
 
 
 def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
@@ -76,10 +88,15 @@ def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float
 
 
 async def _controller_task(port: int, goal: tuple[float, float], clock: Clock, opts: RunOptions,
-                           timeout: float, seed: int, stopper: _Stopper) -> LoopResult:
+                           timeout: float, seed: int, stopper: _Stopper,
+                           on_cycle: Callable[[float, PlannerOutput], None] | None = None) -> LoopResult:
+    def on_loop(lp: ControlLoop) -> None:
+        stopper.loops.append(lp)
+        lp.on_cycle = on_cycle
+
     async with connect_tcp("127.0.0.1", port, clock=clock, lost_after=LOST_AFTER_S) as client:
         return await drive(client, goal, planner=opts.planner, cycle_ms=opts.cycle_ms, timeout=timeout, seed=seed,
-                           config=opts.planner_config, on_loop=stopper.loops.append)
+                           config=opts.planner_config, on_loop=on_loop)
 
 
 class _Stopper:
@@ -124,8 +141,10 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
     return LoopResult(**d)
 
 
-async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
-    """Run one scenario; returns its metrics and the recorded ground truth."""
+async def run_scenario(scenario: Scenario, opts: RunOptions,
+                       recording: list[dict[str, Any]] | None = None) -> tuple[RunMetrics, Recorder]:
+    """Run one scenario; returns its metrics and the recorded ground truth. With ``recording`` (a list), the
+    scene and a frame every 0.1 simulated s are appended to it (controller.recording)."""
     rng = np.random.default_rng(opts.seed)
     world = World.from_scenario(scenario, rng)
     if opts.processes and opts.planner_config is not None:
@@ -142,7 +161,7 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     stopper = _Stopper()
     clock_timeout = 3.0 * scenario.time_limit_s + 10.0  # a backstop only: the limit is enforced on world.t
     done_t: dict[int, float] = {}  # world time each controller finished (fallback time to goal)
-    async with server:
+    async with server, _watch(server, scenario, opts, recording) as hub:
         tasks: list[asyncio.Task[LoopResult]] = []
         with tempfile.TemporaryDirectory(prefix="dcf2-run-") as tmpdir:
             for i, rc in enumerate(scenario.robots):
@@ -152,7 +171,8 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
                     coro = _controller_process(port, goal, clock, opts, clock_timeout, opts.seed + i,
                                                Path(tmpdir), stopper)
                 else:
-                    coro = _controller_task(port, goal, clock, opts, clock_timeout, opts.seed + i, stopper)
+                    coro = _controller_task(port, goal, clock, opts, clock_timeout, opts.seed + i, stopper,
+                                            None if hub is None else stage_writer(hub.stages, i))
                 task = asyncio.create_task(coro, name=f"controller-{rc.name}")
                 task.add_done_callback(functools.partial(_note_done, done_t, i, world))
                 tasks.append(task)
@@ -196,6 +216,39 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
 
 
+async def serve_recording(lines: list[str], port: int) -> ViewServer:
+    """``controller view``: the live view's page replaying a recording (its JSON lines) on 127.0.0.1:``port``;
+    prints ``view on http://127.0.0.1:<port>/``."""
+    from emulator.view.http import ViewServer, view_url
+
+    view = ViewServer(recording=lines)
+    got = await view.start(port)
+    print(f"view on {view_url(got)}", flush=True)
+    return view
+
+
+@contextlib.asynccontextmanager
+async def _watch(server: EmulatorServer, scenario: Scenario, opts: RunOptions,
+                 recording: list[dict[str, Any]] | None) -> AsyncIterator[ViewHub | None]:
+    """The live view (``opts.view_port``) and the recording, both fed by one hub; None when neither is asked."""
+    if opts.view_port is None and recording is None:
+        yield None
+        return
+    from emulator.view.live import attach_hub, start_view
+
+    hub = attach_hub(server, name=scenario.name, time_limit_s=scenario.time_limit_s,
+                     goal_tolerance_m=scenario.goal_tolerance_m,
+                     record=None if recording is None else recording.append)
+    if recording is not None:
+        recording.insert(0, hub.scene)
+    view = None if opts.view_port is None else await start_view(hub, opts.view_port)
+    try:
+        yield hub
+    finally:
+        if view is not None:
+            await view.close()
+
+
 async def _drive_virtual_clock(clock: ManualClock) -> None:
     """Virtual time: wake the earliest sleeper as soon as the loop has settled (``ManualClock.advance_to``
     lets the event loop run ``yields`` rounds after each wake-up, enough for a write on a loopback socket to
@@ -237,10 +290,13 @@ def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetr
     """Load, run and write ``metrics.json``, ``trajectories.csv`` and ``trajectory.png``. Raises ScenarioError."""
     scenario = load_scenario(path)
     t0 = time.perf_counter()
-    metrics, rec = asyncio.run(run_scenario(scenario, opts))
+    recording: list[dict[str, Any]] | None = [] if opts.record else None
+    metrics, rec = asyncio.run(run_scenario(scenario, opts, recording))
     out_dir = out if out is not None else Path("results") / scenario.name
     write_outputs(out_dir, metrics, rec.rows)
-    plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows, rec.contacts)
+    if recording is not None:
+        write_recording(out_dir, recording)
+    plot_run(out_dir / f"trajectory.{opts.figure_format}", scenario_scene(scenario), metrics, rec.rows, rec.contacts)
     if opts.progress:
         sys.stderr.write(f"\r{scenario.name} [{opts.planner}]: {'success' if metrics.success else 'FAILED'} in "
                          f"{metrics.sim_time_s:.1f} s simulated, {time.perf_counter() - t0:.1f} s wall -> "

@@ -9,6 +9,7 @@ import logging
 import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "with a log line and a map-changed reply (status -1); without the flag they are ignored")
     p.add_argument("--max-connections", type=int, default=256,
                    help="TCP connections held open at once over all ports; more are closed at once (default 256)")
+    p.add_argument("--view", type=int, nargs="?", const=0, default=None, metavar="PORT",
+                   help="serve a live view of the world on 127.0.0.1:PORT (a free port without PORT)")
     p.add_argument("-v", "--verbose", action="store_true", help="log every session event")
     return p
 
@@ -73,12 +76,25 @@ async def serve(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
             loop.add_signal_handler(sig, server.stop, 0)
+    view = None
     try:
         for ep in await server.start():
             print(ep.describe(), flush=True)
+        if args.view is not None:
+            view = await _start_view(server, args)
         return await server.run()
     finally:
+        if view is not None:
+            await view.close()
         await server.close()
+
+
+async def _start_view(server: EmulatorServer, args: argparse.Namespace) -> Any:
+    """``--view``: the live page (emulator.view), imported only when asked for."""
+    from emulator.view.live import attach_hub, start_view
+
+    name = args.scenario.stem if args.scenario is not None else ""
+    return await start_view(attach_hub(server, name=name), args.view)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--sip-ms must be 1..255 (CONFIG carries it in one byte)")
     if not 0 <= args.port <= 65535:
         parser.error("--port must be 0..65535")
+    if args.view is not None and not 0 <= args.view <= 65535:
+        parser.error("--view PORT must be 0..65535")
     if args.max_connections < 1:
         parser.error("--max-connections must be at least 1")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

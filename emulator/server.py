@@ -268,6 +268,8 @@ class EmulatorServer:
             for i in range(world.n)
         ]
         self.on_step: list[Callable[[World], None]] = []  # called after every world step (the runner records)
+        # called after every SIP round with the ranges the SIPs carried (the live view; emulator.view.hub)
+        self.on_sonar: list[Callable[[World, FloatArray], None]] = []
 
     # --- life cycle ------------------------------------------------------------------------------------
 
@@ -400,6 +402,8 @@ class EmulatorServer:
                 next_sip += sip_s
                 if sonar is not None:
                     self._send_sips(sonar)
+                    for sonar_cb in self.on_sonar:
+                        sonar_cb(world, sonar)
 
     def _log_late(self, behind: float) -> None:
         """A warning when ``steps_late`` grows (at most one a wall second): the machine cannot keep up."""
