@@ -10,7 +10,9 @@ polygons) and 5 movers, robots placed free. Two driving patterns, commands renew
 
 The last output line is a JSON object of the figures (simulated seconds per wall-clock second), followed by
 the SIP period jitter with 16 connected clients at speed 1 (``bench/emulator_sip.py``: ``sip_jitter_ms_p50``,
-``sip_jitter_ms_p99``, ``sip_jitter_ms_max`` and the machine's scheduling baseline).
+``sip_jitter_ms_p99``, ``sip_jitter_ms_max`` and the machine's scheduling baseline), measured side by side
+without and with two viewers on the live view (the same keys with ``_views``; one viewer reads every frame,
+the other is stalled: ``view_frames_per_s`` is what the reading one got), 2 x 10 s of each, alternated.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 
 import numpy as np
 
-from bench.emulator_sip import sip_jitter
+from bench.emulator_sip import sip_jitter_with_views
 from emulator.geometry import Box, Circle, Polygon, Shape, build_geometry, signed_distance
 from emulator.movers import Mover
 from emulator.world import RobotSpec, World
@@ -120,9 +122,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.no_sip:
         print(json.dumps(figures))
         return 0
-    jitter = sip_jitter(16, 20.0, 1.0)
-    print(f"  16 clients: |SIP period - 100 ms| p50 {jitter['sip_jitter_ms_p50']:.2f} ms, "
-          f"p99 {jitter['sip_jitter_ms_p99']:.2f} ms, max {jitter['sip_jitter_ms_max']:.2f} ms", flush=True)
+    jitter = sip_jitter_with_views(16, 40.0, views=2, rounds=2)
+    for tail, what in (("", "no viewer"), ("_views", "2 viewers")):
+        print(f"  16 clients, {what}: |SIP period - 100 ms| p50 {jitter['sip_jitter_ms_p50' + tail]:.2f} ms, "
+              f"p99 {jitter['sip_jitter_ms_p99' + tail]:.2f} ms, max {jitter['sip_jitter_ms_max' + tail]:.2f} ms, "
+              f"SIPs received {jitter['sip_received_ratio' + tail]:.3f}", flush=True)
+    print(f"  the reading viewer got {jitter['view_frames_per_s']:.1f} frames/s", flush=True)
     figures.update(jitter)
     print(json.dumps(figures))
     return 0

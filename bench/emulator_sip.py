@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import re
 import sys
@@ -34,6 +35,7 @@ from arcos.client import RobotClient, StateSnapshot, connect_tcp
 
 ROOT = Path(__file__).resolve().parents[1]
 LISTEN = re.compile(r"robot \d+ \S+ listening on 127\.0\.0\.1:(\d+)")
+VIEW = re.compile(r"view on (http://127\.0\.0\.1:\d+/)")
 NOMINAL_S = 0.1
 
 
@@ -52,21 +54,28 @@ class _Lateness(threading.Thread):
             self.late.append(time.perf_counter() - t - 0.01)
 
 
-async def _measure(n_clients: int, seconds: float, speed: float) -> dict[str, float]:
-    proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "emulator", "--port", "0", "--robots", str(n_clients), "--speed", str(speed),
-        cwd=ROOT, stdout=asyncio.subprocess.PIPE)
+async def _measure(n_clients: int, seconds: float, speed: float, views: int = 0) -> dict[str, float]:
+    cmd = [sys.executable, "-m", "emulator", "--port", "0", "--robots", str(n_clients), "--speed", str(speed)]
+    proc = await asyncio.create_subprocess_exec(*cmd, *(["--view"] if views else []), cwd=ROOT,
+                                                stdout=asyncio.subprocess.PIPE)
     clients: list[RobotClient] = []
+    watchers = _Watchers()
     try:
         assert proc.stdout is not None
         ports: list[int] = []
-        while len(ports) < n_clients:
+        url = ""
+        while len(ports) < n_clients or (views and not url):
             line = (await asyncio.wait_for(proc.stdout.readline(), 30.0)).decode()
             if not line:
                 raise RuntimeError("the emulator exited before listening")
             m = LISTEN.search(line)
             if m:
                 ports.append(int(m[1]))
+            v = VIEW.search(line)
+            if v:
+                url = v[1]
+        if views:
+            await watchers.start(url, views)
         arrivals: list[list[float]] = [[] for _ in range(n_clients)]
         for k, port in enumerate(ports):
             c = await connect_tcp("127.0.0.1", port)
@@ -87,6 +96,7 @@ async def _measure(n_clients: int, seconds: float, speed: float) -> dict[str, fl
         probe.done.set()
         probe.join()
     finally:
+        await watchers.close()  # the frame count covers its whole connection, a little more than the window
         for c in clients:
             await c.close()
         if proc.returncode is None:
@@ -107,12 +117,58 @@ async def _measure(n_clients: int, seconds: float, speed: float) -> dict[str, fl
         "sip_received_ratio": round(min(len(a) for a in window) / expected, 3),
         "sched_late_ms_p99": round(float(np.percentile(np.array(probe.late), 99)) * 1000.0, 3),
         "sched_late_ms_max": round(float(max(probe.late)) * 1000.0, 3),
+        **({"view_frames_per_s": round(watchers.frames / (t_end - t_start), 2)} if views else {}),
     }
 
 
-def sip_jitter(n_clients: int = 16, seconds: float = 20.0, speed: float = 1.0) -> dict[str, float]:
-    """SIP period jitter figures (module docstring), as a dict of JSON-ready numbers."""
-    return asyncio.run(_measure(n_clients, seconds, speed))
+class _Watchers:
+    """``bench/view_watchers.py`` in a subprocess: one viewer reading every frame, the others stalled."""
+
+    def __init__(self) -> None:
+        self.frames = 0
+        self._proc: asyncio.subprocess.Process | None = None
+
+    async def start(self, url: str, n: int) -> None:
+        self._proc = await asyncio.create_subprocess_exec(sys.executable, str(ROOT / "bench" / "view_watchers.py"),
+                                                          url, str(n), stdout=asyncio.subprocess.PIPE)
+        assert self._proc.stdout is not None
+        line = await asyncio.wait_for(self._proc.stdout.readline(), 30.0)
+        if line.strip() != b"ready":
+            raise RuntimeError("the viewers could not connect")
+
+    async def close(self) -> None:
+        if self._proc is None:
+            return
+        if self._proc.returncode is None:
+            self._proc.terminate()
+        out, _ = await self._proc.communicate()
+        with contextlib.suppress(ValueError, IndexError):
+            self.frames = int(json.loads(out.decode().strip().splitlines()[-1])["frames"])
+        self._proc = None
+
+
+def sip_jitter(n_clients: int = 16, seconds: float = 20.0, speed: float = 1.0, views: int = 0) -> dict[str, float]:
+    """SIP period jitter figures (module docstring), as a dict of JSON-ready numbers; with ``views``, that many
+    viewers watch the live view meanwhile (``_Watchers``)."""
+    return asyncio.run(_measure(n_clients, seconds, speed, views))
+
+
+def sip_jitter_with_views(n_clients: int = 16, seconds: float = 20.0, views: int = 2,
+                          rounds: int = 2) -> dict[str, float]:
+    """Side by side in one run: ``rounds`` alternations of ``seconds / rounds`` without and with ``views``
+    viewers; each key of :func:`sip_jitter` is the mean over its rounds, ``..._views`` for the runs watched."""
+    plain: list[dict[str, float]] = []
+    watched: list[dict[str, float]] = []
+    for _ in range(rounds):
+        plain.append(sip_jitter(n_clients, seconds / rounds))
+        watched.append(sip_jitter(n_clients, seconds / rounds, views=views))
+    out: dict[str, float] = {"sip_clients": n_clients, "sip_seconds": seconds, "views": views}
+    for key in ("sip_jitter_ms_p50", "sip_jitter_ms_p99", "sip_jitter_ms_max", "sip_within_5ms_ratio",
+                "sip_mean_period_ms", "sip_received_ratio", "sched_late_ms_p99"):
+        out[key] = round(float(np.mean([d[key] for d in plain])), 3)
+        out[key + "_views"] = round(float(np.mean([d[key] for d in watched])), 3)
+    out["view_frames_per_s"] = round(float(np.mean([d["view_frames_per_s"] for d in watched])), 2)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """``controller animate``: a recorded run as a GIF (matplotlib's Pillow writer) or an MP4 (ffmpeg).
 
 Each animation frame shows what the live page shows at one instant: obstacles and walls, the movers, each
-robot's footprint, heading, sonar rays and trail, the goals and the contacts so far, and the simulated
+robot's footprint, heading, sonar rays (those that hit) and trail, the goals and the contacts so far, and the simulated
 time. ``pace`` simulated seconds pass per second of animation (frames are taken from the recording at
 ``pace / fps`` s of simulated time apart).
 """
@@ -28,6 +28,7 @@ from controller.recording import Recording
 __all__ = ["AnimationError", "animate", "pick_frames"]
 
 DPI = 80
+GIF_COLOURS = 48
 
 
 class AnimationError(Exception):
@@ -47,10 +48,24 @@ def pick_frames(frames: list[dict[str, Any]], step_s: float) -> list[int]:
     return out
 
 
+class _SmallGif(animation.PillowWriter):
+    """Matplotlib's Pillow writer, with every frame mapped to one palette of ``GIF_COLOURS`` taken from the
+    first frame (a run's picture changes little) and Pillow's optimizer on: a fig5 GIF shrinks about tenfold."""
+
+    def finish(self) -> None:
+        from PIL import Image
+
+        frames: list[Image.Image] = [f.convert("RGB") for f in self._frames]  # type: ignore[attr-defined]
+        ref = frames[0].quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT)
+        small = [f.quantize(palette=ref, dither=Image.Dither.NONE) for f in frames]
+        small[0].save(self.outfile, save_all=True, append_images=small[1:], duration=int(1000 / self.fps), loop=0,
+                      optimize=True)
+
+
 def _writer(out: Path, fps: int) -> animation.AbstractMovieWriter:
     kind = out.suffix.lower()
     if kind == ".gif":
-        return animation.PillowWriter(fps=fps)
+        return _SmallGif(fps=fps)
     if kind == ".mp4":
         if shutil.which("ffmpeg") is None:
             raise AnimationError("MP4 needs ffmpeg on PATH (apt-get install ffmpeg); write a .gif instead")
@@ -110,15 +125,15 @@ def _move(art: Any, shape: dict[str, Any], x: float, y: float) -> None:
 
 def _sonar(rb: dict[str, Any], pose: tuple[float, float, float], ranges: list[float],
            segs: list[list[tuple[float, float]]], hits: list[tuple[float, float]]) -> None:
-    """Robot ``rb``'s rays from each transducer (reference §7) to its echo; echoes short of the maximum range
-    are hits."""
+    """Robot ``rb``'s rays that hit something (an echo short of the maximum range), from the transducer
+    (reference §7) to the echo."""
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)
     for (sx, sy, sth), d in zip(rb["sonar"], ranges, strict=True):
         ox, oy = x + c * sx - s * sy, y + s * sx + c * sy
         ex, ey = ox + d * math.cos(th + sth), oy + d * math.sin(th + sth)
-        segs.append([(ox, oy), (ex, ey)])
         if d < rb["sonar_max"] - 1e-6:
+            segs.append([(ox, oy), (ex, ey)])
             hits.append((ex, ey))
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import functools
 import json
 import logging
 import math
@@ -31,6 +32,7 @@ from arcos.clock import Clock, ScaledClock, WallClock
 from arcos.errors import ArcosError, ConnectError
 from controller.loop import ControlLoop, LoopResult, make_planner
 from controller.planner import PlannerConfig
+from controller.progress import DriveProgress
 
 __all__ = ["add_drive_arguments", "drive", "run_drive"]
 
@@ -173,7 +175,8 @@ async def run_drive(args: argparse.Namespace) -> int:
             running[0] = True
             try:
                 result = await drive(current, goal, planner=args.planner, cycle_ms=args.cycle_ms,
-                                     timeout=max(0.0, t_end - clock.now()), seed=args.seed, on_loop=controls.append)
+                                     timeout=max(0.0, t_end - clock.now()), seed=args.seed,
+                                     on_loop=functools.partial(_watch_loop, controls, getattr(args, "verbose", False)))
             finally:
                 running[0] = False
             if not (result.lost and args.reconnect) or signalled:
@@ -217,6 +220,13 @@ async def run_drive(args: argparse.Namespace) -> int:
         return EXIT_REACHED
     print(f"timeout after {args.timeout:.0f} s at ({x:.2f}, {y:.2f})", file=sys.stderr)
     return EXIT_TIMEOUT
+
+
+def _watch_loop(controls: list[ControlLoop], verbose: bool, lp: ControlLoop) -> None:
+    """Keep the loop for the signal handler; with ``-v``, report progress once a second."""
+    controls.append(lp)
+    if verbose:
+        lp.on_cycle = DriveProgress()
 
 
 def _result_dict(r: LoopResult) -> dict[str, object]:

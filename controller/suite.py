@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 from controller.metrics import RunMetrics
+from controller.progress import ProgressBar
 from controller.runner import RunOptions, run_scenario_file
 
 __all__ = ["results_table", "run_suite"]
@@ -26,7 +27,8 @@ def results_table(runs: list[tuple[RunMetrics, str]]) -> str:
             lines.append(
                 f"| {m.scenario} | {m.planner} | {r.name} | {'yes' if m.success else 'no'} | "
                 f"{_fmt(r.time_to_goal_s, 1)} | {_fmt(ratio)} | {_fmt(r.min_clearance_m)} | "
-                f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | [png]({fig}) |")
+                f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | "
+                f"[{fig.rsplit('.', 1)[-1]}]({fig}) |")
     return "\n".join(lines) + "\n"
 
 
@@ -34,14 +36,20 @@ def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions) ->
     """Run each ``*.toml`` of ``folder`` (sorted) with each planner; write ``out/README.md``."""
     files = sorted(folder.glob("*.toml"))
     runs: list[tuple[RunMetrics, str]] = []
+    bar = ProgressBar(len(files) * len(planners)) if opts.progress else None
     for planner in planners:
         for f in files:
-            o = dataclasses.replace(opts, planner=planner)  # every other option as given
+            # every other option as given; the bar replaces each run's own progress line
+            o = dataclasses.replace(opts, planner=planner, progress=opts.progress and bar is None)
             from emulator.scenario import load_scenario
 
             name = load_scenario(f).name
+            if bar is not None:
+                bar.show(f"{name} [{planner}]")
             m = run_scenario_file(f, out / planner / name, o)
-            runs.append((m, f"{planner}/{name}/trajectory.png"))
+            if bar is not None:
+                bar.advance(f"{name} [{planner}] {'ok' if m.success else 'FAILED'}")
+            runs.append((m, f"{planner}/{name}/trajectory.{opts.figure_format}"))
     out.mkdir(parents=True, exist_ok=True)
     ok = sum(m.success for m, _ in runs)
     clock = (f"on virtual time, seed {opts.seed} (repeatable)" if opts.virtual_time

@@ -11,7 +11,6 @@ A frame is ``{"type": "frame", "t": simulated s, "robots": [[x, y, th, v, w, sta
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -103,16 +102,12 @@ def frame_of(world: World, sonar: Any | None, stages: list[str | None],
     """What moves, now (module docstring). ``sonar``: the last (N, k) ranges cast for the SIPs, or None;
     ``contacts``: the list the caller keeps up to date (:func:`update_contacts`)."""
     poses = world.poses()
-    stalled = world.stalled_flags()
-    robots = []
-    for i in range(world.n):
-        v, w = world.velocity(i)
-        th = float(poses[i, 2])
-        robots.append([_r(poses[i, 0]), _r(poses[i, 1]), _r(th if math.isfinite(th) else 0.0), _r(v), _r(w),
-                       int(stalled[i])])
+    vel = np.stack([world.drive.v, world.drive.w], axis=1)
+    table = np.concatenate([np.nan_to_num(poses), vel, world.stalled_flags()[:, None]], axis=1).round(4).tolist()
+    robots = [[*row[:5], int(row[5])] for row in table]
     return {
         "type": "frame", "t": _r(world.t), "robots": robots,
-        "sonar": None if sonar is None else [[round(float(x), 3) for x in row] for row in sonar],
+        "sonar": None if sonar is None else np.asarray(sonar, dtype=np.float64).round(3).tolist(),
         "movers": [[_r(m.x), _r(m.y)] for m in world.mover_poses()],
         "stages": list(stages), "contacts": contacts,
     }

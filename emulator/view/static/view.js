@@ -5,7 +5,9 @@ const COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2
 const MOVER = "#d62728";
 const canvas = document.getElementById("world");
 const ctx = canvas.getContext("2d");
-const state = { scene: null, frame: null, trails: [], frames: 0, mode: null, replay: [], index: 0 };
+// frame: the newest frame; drawn: the frame on the canvas now; recent: the last frames by their time
+const state = { scene: null, frame: null, drawn: null, recent: new Map(), trails: [], frames: 0, mode: null, replay: [],
+  index: 0 };
 window.dcf2 = state;  // read by the browser test and handy in the console
 
 function colour(i) { return COLOURS[i % COLOURS.length]; }
@@ -30,8 +32,22 @@ function shapePath(T, sh, dx = 0, dy = 0) {
   }
 }
 
+function drawGrid(T) {
+  const [x0, y0, x1, y1] = state.scene.bounds;
+  ctx.strokeStyle = "#eee"; ctx.lineWidth = 1; ctx.fillStyle = "#aaa"; ctx.font = "11px system-ui";
+  for (let x = Math.ceil(x0); x <= x1; x++) {
+    ctx.beginPath(); ctx.moveTo(T.px(x), T.py(y0)); ctx.lineTo(T.px(x), T.py(y1)); ctx.stroke();
+    ctx.fillText(`${x} m`, T.px(x) + 2, T.py(y0) - 3);
+  }
+  for (let y = Math.ceil(y0); y <= y1; y++) {
+    ctx.beginPath(); ctx.moveTo(T.px(x0), T.py(y)); ctx.lineTo(T.px(x1), T.py(y)); ctx.stroke();
+    ctx.fillText(`${y} m`, T.px(x0) + 2, T.py(y) - 3);
+  }
+}
+
 function drawScene(T) {
   const sc = state.scene;
+  drawGrid(T);
   ctx.fillStyle = "#999"; ctx.strokeStyle = "#333"; ctx.lineWidth = 1;
   for (const o of sc.obstacles) {
     shapePath(T, o.shape);
@@ -68,7 +84,7 @@ function drawSonar(T, r, i, pose, ranges) {
   r.sonar.forEach(([sx, sy, sth], k) => {
     const ox = x + c * sx - s * sy, oy = y + s * sx + c * sy, a = th + sth, d = ranges[k];
     const hit = d < r.sonar_max - 1e-6;
-    ctx.strokeStyle = hit ? "rgba(0,150,0,0.45)" : "rgba(0,0,0,0.08)"; ctx.lineWidth = 1;
+    ctx.strokeStyle = hit ? "rgba(0,150,0,0.45)" : "rgba(0,0,0,0.05)"; ctx.lineWidth = 1;
     ctx.beginPath(); ctx.moveTo(T.px(ox), T.py(oy)); ctx.lineTo(T.px(ox + d * Math.cos(a)), T.py(oy + d * Math.sin(a)));
     ctx.stroke();
     if (hit) { ctx.fillStyle = "#0a0"; ctx.fillRect(T.px(ox + d * Math.cos(a)) - 2, T.py(oy + d * Math.sin(a)) - 2, 4, 4); }
@@ -123,30 +139,39 @@ function panel() {
 }
 
 function draw() {
-  if (!state.scene) return;
+  if (!state.scene || !state.frame) return;
   const dpr = window.devicePixelRatio || 1, rect = canvas.getBoundingClientRect();
   if (canvas.width !== Math.round(rect.width * dpr)) { canvas.width = Math.round(rect.width * dpr); canvas.height = Math.round(rect.height * dpr); }
   ctx.setTransform(1, 0, 0, 1, 0, 0); ctx.clearRect(0, 0, canvas.width, canvas.height);
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);  // draw in CSS pixels
   const T = transform();
   drawScene(T); drawFrame(T); panel();
+  state.drawn = state.frame;
 }
 
 function onMessage(msg) {
-  if (msg.type === "scene") { state.scene = msg; state.trails = msg.robots.map(() => []); }
+  if (msg.type === "scene") { state.scene = msg; state.frame = null; state.trails = msg.robots.map(() => []); }
   else if (msg.type === "trails") { state.trails = msg.trails; }
   else if (msg.type === "frame") {
     state.frame = msg; state.frames += 1;
+    state.recent.set(msg.t, msg.robots);
+    if (state.recent.size > 200) state.recent.delete(state.recent.keys().next().value);
     msg.robots.forEach((p, i) => { const tr = state.trails[i]; const last = tr[tr.length - 1];
       if (!last || Math.hypot(last[0] - p[0], last[1] - p[1]) > 0.02) tr.push([p[0], p[1]]); });
   }
 }
 
-function live() {
+function connect() {
   const ws = new WebSocket(`ws://${location.host}/ws`);
   ws.onopen = () => { document.getElementById("status").textContent = "live"; };
-  ws.onclose = () => { document.getElementById("status").textContent = "disconnected (the run has ended)"; };
+  // a run that ends closes the socket; a suite's next run serves the same port: try again every second
+  ws.onclose = () => { document.getElementById("status").textContent = "disconnected: waiting for a run";
+    setTimeout(connect, 1000); };
   ws.onmessage = (ev) => { onMessage(JSON.parse(ev.data)); };
+}
+
+function live() {
+  connect();
   const loop = () => { draw(); requestAnimationFrame(loop); };
   requestAnimationFrame(loop);
 }

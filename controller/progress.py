@@ -1,0 +1,59 @@
+"""Progress lines: ``drive -v`` once a clock second, and a plain progress bar for ``suite`` (stderr)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TextIO
+
+from controller.planner import PlannerOutput
+from controller.stage import stage_of
+
+__all__ = ["DriveProgress", "ProgressBar"]
+
+
+class DriveProgress:
+    """A ``ControlLoop.on_cycle`` callback printing the distance to the goal, the commanded speed and turn
+    rate and the planner's stage at most once per ``every_s`` of the loop's clock."""
+
+    def __init__(self, out: TextIO | None = None, every_s: float = 1.0) -> None:
+        self.out = out if out is not None else sys.stderr
+        self.every_s = every_s
+        self._t0: float | None = None
+        self._next = 0.0
+
+    def __call__(self, now: float, o: PlannerOutput) -> None:
+        if self._t0 is None:
+            self._t0 = now
+        if now + 1e-9 < self._next and not o.reached:
+            return
+        self._next = now + self.every_s
+        self.out.write(f"t = {now - self._t0:6.1f} s  to goal {o.goal_distance:6.2f} m  v {o.v:+.2f} m/s  "
+                       f"w {o.w:+.2f} rad/s  {stage_of(o)}\n")
+        self.out.flush()
+
+
+class ProgressBar:
+    """``[#####.....] 5/10 name  1.2 min`` on one stderr line, rewritten in place."""
+
+    WIDTH = 28
+
+    def __init__(self, total: int, out: TextIO | None = None) -> None:
+        self.total = max(total, 1)
+        self.out = out if out is not None else sys.stderr
+        self.t0 = time.monotonic()
+        self.done = 0
+
+    def show(self, label: str) -> None:
+        filled = round(self.WIDTH * self.done / self.total)
+        mins = (time.monotonic() - self.t0) / 60.0
+        self.out.write(f"\r[{'#' * filled}{'.' * (self.WIDTH - filled)}] {self.done}/{self.total} {label[:40]:<40} "
+                       f"{mins:4.1f} min")
+        self.out.flush()
+
+    def advance(self, label: str) -> None:
+        self.done += 1
+        self.show(label)
+        if self.done >= self.total:
+            self.out.write("\n")
+            self.out.flush()
