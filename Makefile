@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo bench seeds load fuzz lint venv clean
+.PHONY: test demo bench seeds load fuzz lint venv clean browser figures
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +20,11 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
-test: lint
+# the live view's browser test drives Debian's chromium through playwright (no browser download)
+browser:
+	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
+
+test: lint browser
 	$(PY) -m pytest -q
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
@@ -48,6 +52,12 @@ load: $(STAMP)
 fuzz: $(STAMP)
 	$(PY) -m pip install --quiet atheris
 	$(PY) bench/fuzz_atheris.py --seconds 60
+
+# the README's figure and animation of paper-fig5 (dcf2, seed 0, virtual time)
+figures: $(STAMP)
+	$(PY) -m controller run scenarios/paper-fig5.toml --virtual-time --record --out results/readme-fig5 || test $$? -eq 1
+	cp results/readme-fig5/trajectory.png docs/img/paper-fig5-dcf2.png
+	$(PY) -m controller animate results/readme-fig5 --out docs/img/paper-fig5-dcf2.gif --width 420 --pace 3
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache

@@ -5,7 +5,7 @@ by the runner or read from a recording) and the ground-truth rows, so this modul
 emulator. At ``SNAPSHOTS`` instants spread over the run, every robot's footprint (with its heading) and every
 mover are drawn where they were at that instant, labelled with the time and faded from light (early) to
 full colour (late): a footprint and a mover of the same shade are the same moment. Labels are placed where
-they overlap no other label and, where possible, no footprint or mover (``_LabelPlacer``). A robot-robot
+they overlap the fewest other labels and then the fewest footprints and movers (``_LabelPlacer``). A robot-robot
 contact, which the emulator records once for each robot, is drawn and counted once.
 """
 
@@ -103,40 +103,58 @@ def robot_contacts_once(contacts: Sequence[ContactMark], robots: set[str]) -> li
 
 
 class _LabelPlacer:
-    """Puts each label at the first of a ring of offsets around its point where it overlaps no label placed
-    before and no drawn disc (failing that, no label; failing that, the first offset). Works in display
-    coordinates on the final layout, so it must run after the axes' limits and position are fixed."""
+    """Puts each label just outside the disc it names, at the position of a ring around it that overlaps the
+    fewest labels placed before and then the fewest drawn shapes (the first such in ``GAPS`` x directions
+    order). Works in display coordinates on the final layout, so it must run after the axes' limits and
+    position are fixed."""
 
-    OFFSETS = ((9, 7), (9, -7), (-9, 7), (-9, -7), (0, 12), (0, -12), (14, 0), (-14, 0),
-               (18, 16), (18, -16), (-18, 16), (-18, -16), (0, 24), (0, -24), (28, 0), (-28, 0))
+    GAPS = (3.0, 10.0, 18.0, 28.0)  # points between the disc's edge and the label
+    DIRECTIONS = tuple((math.cos(math.pi / 4 + k * math.pi / 4), math.sin(math.pi / 4 + k * math.pi / 4))
+                       for k in range(8))
 
     def __init__(self, fig: Figure, ax: Axes, avoid: list[Artist]) -> None:
         self.fig, self.ax = fig, ax
         self.renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
         self.placed: list[Bbox] = []
-        self.avoid = [a.get_window_extent(self.renderer) for a in avoid]
+        self.discs: list[tuple[float, float, float]] = []  # circles in display pixels: x, y, radius
+        self.boxes: list[Bbox] = []  # any other shape, by its extent
+        for a in avoid:
+            if isinstance(a, patches.Circle):
+                (cx, cy), (ex, _) = ax.transData.transform([a.center, (a.center[0] + a.radius, a.center[1])])
+                self.discs.append((cx, cy, ex - cx))
+            else:
+                self.boxes.append(a.get_window_extent(self.renderer))
 
-    def place(self, text: str, xy: tuple[float, float], color: str) -> None:
-        best = None
-        for strict in (True, False):
-            for dx, dy in self.OFFSETS:
+    def _hits_shapes(self, box: Bbox) -> int:
+        n = sum(box.overlaps(b) for b in self.boxes)
+        for cx, cy, r in self.discs:
+            nx, ny = min(max(cx, box.x0), box.x1), min(max(cy, box.y0), box.y1)
+            n += math.hypot(nx - cx, ny - cy) < r
+        return n
+
+    def place(self, text: str, xy: tuple[float, float], color: str, radius_m: float = 0.0) -> None:
+        (x0, _), (x1, _) = self.ax.transData.transform([xy, (xy[0] + radius_m, xy[1])])
+        r_pt = (x1 - x0) * 72.0 / self.fig.dpi
+        best: tuple[tuple[int, int], Any, Bbox] | None = None
+        for gap in self.GAPS:
+            for ux, uy in self.DIRECTIONS:
+                dx, dy = (r_pt + gap) * ux, (r_pt + gap) * uy
                 ann = self.ax.annotate(text, xy, xytext=(dx, dy), textcoords="offset points", fontsize=LABEL_FONT,
-                                       color=color, ha="left" if dx > 0 else "right" if dx < 0 else "center",
-                                       va="bottom" if dy > 0 else "top" if dy < 0 else "center")
-                box = ann.get_window_extent(self.renderer).expanded(1.05, 1.1)
-                clash = any(box.overlaps(b) for b in self.placed) or (strict and any(box.overlaps(b)
-                                                                                    for b in self.avoid))
-                if not clash:
-                    self.placed.append(box)
+                                       color=color, ha="left" if ux > 0.1 else "right" if ux < -0.1 else "center",
+                                       va="bottom" if uy > 0.1 else "top" if uy < -0.1 else "center")
+                box = ann.get_window_extent(self.renderer)
+                score = (sum(box.overlaps(b) for b in self.placed), self._hits_shapes(box))
+                if best is None or score < best[0]:
                     if best is not None:
-                        best.remove()
-                    return
-                if best is None:
-                    best = ann
+                        best[1].remove()
+                    best = (score, ann, box)
                 else:
                     ann.remove()
+                if best[0] == (0, 0):
+                    self.placed.append(best[2])
+                    return
         assert best is not None
-        self.placed.append(best.get_window_extent(self.renderer))
+        self.placed.append(best[2])
 
 
 def _tracks(rows: list[TrajectoryRow]) -> dict[str, list[TrajectoryRow]]:
@@ -166,6 +184,16 @@ def _grouped(points: list[tuple[float, float, float]], near: float) -> list[tupl
     return groups
 
 
+Label = tuple[str, tuple[float, float], str, float]  # text, point, colour, radius (m) of the disc it names
+
+
+def _extent(shape: dict[str, Any]) -> float:
+    """Half the larger side of a shape's extent about its reference point (a circle's radius)."""
+    if shape["k"] == "circle":
+        return float(shape["r"]) + math.hypot(*shape["c"])
+    return float(max(max(abs(x), abs(y)) for x, y in shape["p"]))
+
+
 def _draw_static(ax: Axes, scene: dict[str, Any]) -> None:
     for o in scene["obstacles"]:
         draw_shape(ax, o["shape"], **OBSTACLE)
@@ -177,10 +205,10 @@ def _draw_static(ax: Axes, scene: dict[str, Any]) -> None:
 
 
 def _draw_snapshots(ax: Axes, scene: dict[str, Any], tracks: dict[str, list[TrajectoryRow]],
-                    instants: list[float]) -> tuple[list[Artist], list[tuple[str, tuple[float, float], str]]]:
+                    instants: list[float]) -> tuple[list[Artist], list[Label]]:
     """Movers and footprints at each instant, faded early to late; returns the discs drawn and the labels."""
     discs: list[Artist] = []
-    labels: list[tuple[str, tuple[float, float], str]] = []
+    labels: list[Label] = []
     n = len(instants)
     for m in scene["movers"]:
         tr = tracks.get(m["name"], [])
@@ -194,7 +222,7 @@ def _draw_snapshots(ax: Axes, scene: dict[str, Any], tracks: dict[str, list[Traj
                                     edgecolor="darkred"))
             snaps.append((r.x_m, r.y_m, t))
         for x, y, ts in _grouped(snaps, 0.15):
-            labels.append((f"t = {', '.join(_fmt_t(t) for t in ts)} s", (x, y), "darkred"))
+            labels.append((f"t = {', '.join(_fmt_t(t) for t in ts)} s", (x, y), "darkred", _extent(m["shape"])))
     for k, rb in enumerate(scene["robots"]):
         tr = tracks.get(rb["name"], [])
         if not tr:
@@ -210,7 +238,7 @@ def _draw_snapshots(ax: Axes, scene: dict[str, Any], tracks: dict[str, list[Traj
                     color=col, linewidth=1.2, alpha=a)
             snaps.append((r.x_m, r.y_m, t))
         for x, y, ts in _grouped(snaps, 0.05):
-            labels.append((f"{', '.join(_fmt_t(t) for t in ts)} s", (x, y), col))
+            labels.append((f"{', '.join(_fmt_t(t) for t in ts)} s", (x, y), col, rad))
     return discs, labels
 
 
@@ -270,7 +298,7 @@ def plot_run(path: Path, scene: dict[str, Any], metrics: RunMetrics, rows: list[
         for c in spots:
             ax.plot(c.x, c.y, marker="X", color="red", markersize=12, markeredgecolor="k", linestyle="none",
                     zorder=5)
-            labels.append((c.label, (c.x, c.y), "red"))
+            labels.append((c.label, (c.x, c.y), "red", 0.03))
         outcome = "success" if metrics.success else "FAILED"
         reached = sum(r.reached for r in metrics.robots)
         ax.set_title(f"{scene.get('name') or metrics.scenario} — {metrics.planner}: {outcome} ({reached}/"
@@ -289,8 +317,8 @@ def plot_run(path: Path, scene: dict[str, Any], metrics: RunMetrics, rows: list[
         ax.set_ylim(ax.get_ylim())
         fig.set_layout_engine("none")
         placer = _LabelPlacer(fig, ax, discs)
-        for text, xy, col in labels:
-            placer.place(text, xy, col)
+        for text, xy, col, radius in labels:
+            placer.place(text, xy, col, radius)
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, format=fmt, dpi=DPI)
         plt.close(fig)

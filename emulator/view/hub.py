@@ -80,8 +80,10 @@ class ViewHub:
         self.sim_rate = 0.0  # simulated s per wall s over the last second
         self._record = record
         self._record_every = record_every_s
-        self._next_record = world.t
+        self._next_record = world.t + record_every_s
         self._next_trail = world.t
+        if record is not None:
+            record(self.frame())  # the world as it starts
 
     # --- called by the world loop (never awaits) ------------------------------------------------------
 
