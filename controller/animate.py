@@ -49,14 +49,20 @@ def pick_frames(frames: list[dict[str, Any]], step_s: float) -> list[int]:
 
 
 class _SmallGif(animation.PillowWriter):
-    """Matplotlib's Pillow writer, with every frame mapped to one palette of ``GIF_COLOURS`` taken from the
-    first frame (a run's picture changes little) and Pillow's optimizer on: a fig5 GIF shrinks about tenfold."""
+    """Matplotlib's Pillow writer, with every frame mapped to one palette of ``GIF_COLOURS`` taken from eight
+    frames spread over the run (a run's picture changes little) and Pillow's optimizer on: a fig5 GIF shrinks
+    about tenfold."""
 
     def finish(self) -> None:
         from PIL import Image
 
         frames: list[Image.Image] = [f.convert("RGB") for f in self._frames]  # type: ignore[attr-defined]
-        ref = frames[0].quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT)
+        sample = frames[:: max(1, len(frames) // 8)]
+        w, h = frames[0].size
+        sheet = Image.new("RGB", (w, h * len(sample)))
+        for k, f in enumerate(sample):
+            sheet.paste(f, (0, k * h))
+        ref = sheet.quantize(colors=GIF_COLOURS, method=Image.Quantize.MEDIANCUT)
         small = [f.quantize(palette=ref, dither=Image.Dither.NONE) for f in frames]
         small[0].save(self.outfile, save_all=True, append_images=small[1:], duration=int(1000 / self.fps), loop=0,
                       optimize=True)
