@@ -97,4 +97,4 @@ def export_rrd(recording: Recording, out: Path) -> None:
     for f in recording.frames:
         _set_time(rr, rec, float(f["t"]))
         _log_frame(rr, rec, recording.scene, f, trails)
-    rec.flush(blocking=True)
+    rec.flush()
