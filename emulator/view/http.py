@@ -27,6 +27,7 @@ from emulator.view.hub import Viewer, ViewHub
 __all__ = ["ViewServer", "view_url"]
 
 HOST = "127.0.0.1"
+CLOSE_WAIT_S = 1.0  # wall seconds a browser gets to acknowledge the close, and handlers to finish
 _STATIC = {"/": ("index.html", "text/html"), "/view.js": ("view.js", "text/javascript")}
 
 
@@ -66,7 +67,8 @@ class ViewServer:
         return app
 
     async def start(self, port: int = 0) -> int:
-        self._runner = web.AppRunner(self._app(), handle_signals=False, access_log=None)
+        self._runner = web.AppRunner(self._app(), handle_signals=False, access_log=None,
+                                     shutdown_timeout=CLOSE_WAIT_S)
         await self._runner.setup()
         site = web.TCPSite(self._runner, HOST, port)
         await site.start()
@@ -75,9 +77,13 @@ class ViewServer:
         return self.port
 
     async def close(self) -> None:
+        """End every viewer's sender, close the sockets (a stalled browser gets ``CLOSE_WAIT_S``), stop."""
+        if self.hub is not None:
+            for v in list(self.hub.viewers):
+                v.close()
         for ws in list(self._sockets):
             with contextlib.suppress(Exception):
-                await ws.close()
+                await asyncio.wait_for(ws.close(), CLOSE_WAIT_S)
         if self._runner is not None:
             await self._runner.cleanup()
             self._runner = None
