@@ -5,6 +5,7 @@ trails so far, the scene)."""
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -119,3 +120,55 @@ def test_live_view_draws_moving_robots_and_a_late_viewer_sees_the_same_world(liv
             assert late[3] > 10, "the late viewer was not sent the trails so far"
         finally:
             browser.close()
+
+
+SHORT = """
+name = "short-replay"
+time_limit_s = 30
+[[robots]]
+name = "r1"
+start = [0.0, 0.0, 0.0]
+goal = [1.2, 0.5]
+"""
+
+
+def test_replay_page_scrubs_a_recorded_run(tmp_path: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    (tmp_path / "short.toml").write_text(SHORT)
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "controller", "run", str(tmp_path / "short.toml"), "--virtual-time",
+                          "--record", "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr[-400:]
+    proc = subprocess.Popen([sys.executable, "-m", "controller", "view", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert proc.stdout is not None
+        m = VIEW.match(proc.stdout.readline().strip())
+        assert m
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=_chromium(), args=["--no-sandbox"])
+            try:
+                page = browser.new_page(viewport={"width": 900, "height": 600})
+                page.goto(m[1])
+                page.wait_for_function("window.dcf2 && window.dcf2.replay.length > 10 && window.dcf2.drawn")
+                page.click("#play")  # pause
+                n = page.evaluate("window.dcf2.replay.length")
+                page.eval_on_selector("#slider", "(s, n) => { s.value = n - 1; s.dispatchEvent(new Event('input')); }",
+                                      n)
+                page.wait_for_function("window.dcf2.drawn === window.dcf2.replay[window.dcf2.replay.length - 1]")
+                end = _probe(page)[0]
+                _assert_drawn([end])
+                assert math.hypot(end["x"] - 1.2, end["y"] - 0.5) < 0.15
+                page.eval_on_selector("#slider", "s => { s.value = 0; s.dispatchEvent(new Event('input')); }")
+                page.wait_for_function("window.dcf2.drawn === window.dcf2.replay[0]")
+                start = _probe(page)[0]
+                _assert_drawn([start])
+                assert abs(start["x"]) < 1e-6 and abs(start["y"]) < 1e-6 and start["t"] == 0.0
+            finally:
+                browser.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(10) == 0
+        if proc.stdout is not None:
+            proc.stdout.close()
