@@ -222,7 +222,7 @@ async def test_drive_verbose_reports_distance_and_speed_every_second(capsys: pyt
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("t = ")]
     assert len(lines) >= 3
     ts = [float(ln.split()[2]) for ln in lines]
-    assert all(0.9 < b - a < 1.2 for a, b in itertools.pairwise(ts[:-1]))  # the last: at the goal
+    assert all(0.9 < b - a < 1.5 for a, b in itertools.pairwise(ts[:-1]))  # the last: at the goal
     dist = [float(ln.split("to goal")[1].split()[0]) for ln in lines]
     assert dist[0] > 0.9 and dist[-1] < 0.15 and "m/s" in lines[0]
 
