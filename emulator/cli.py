@@ -93,8 +93,10 @@ async def _start_view(server: EmulatorServer, args: argparse.Namespace) -> Any:
     """``--view``: the live page (emulator.view), imported only when asked for."""
     from emulator.view.live import attach_hub, start_view
 
-    name = args.scenario.stem if args.scenario is not None else ""
-    return await start_view(attach_hub(server, name=name), args.view)
+    sc = load_scenario(args.scenario) if args.scenario is not None else None
+    hub = attach_hub(server, name="" if sc is None else sc.name, time_limit_s=None if sc is None else sc.time_limit_s,
+                     goal_tolerance_m=None if sc is None else sc.goal_tolerance_m)
+    return await start_view(hub, args.view)
 
 
 def main(argv: list[str] | None = None) -> int:

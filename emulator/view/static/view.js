@@ -126,7 +126,9 @@ function panel() {
   document.getElementById("title").textContent = sc.name || "dcf2 emulator";
   if (!f) return;
   document.getElementById("time").textContent = f.t.toFixed(1);
-  document.getElementById("rate").textContent = f.rate === undefined ? "–" : f.rate.toFixed(2);
+  // live: simulated s per wall s as measured by the hub; replay: the pace chosen
+  document.getElementById("rate").textContent = f.rate !== undefined ? f.rate.toFixed(2)
+    : state.mode === "replay" ? document.getElementById("pace").value : "–";
   const rows = sc.robots.map((r, i) => {
     const p = f.robots[i];
     const dist = r.goal ? Math.hypot(r.goal[0] - p[0], r.goal[1] - p[1]).toFixed(2) : "–";
