@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import functools
 import json
 import logging
 import math
@@ -32,6 +33,7 @@ from arcos.errors import ArcosError, ConnectError
 from controller.loop import ControlLoop, LoopResult, make_planner
 from controller.planner import PlannerConfig, SettingsError
 from controller.planner_args import add_planner_arguments, effective_settings
+from controller.progress import DriveProgress
 
 __all__ = ["add_drive_arguments", "drive", "run_drive"]
 
@@ -180,7 +182,7 @@ async def run_drive(args: argparse.Namespace) -> int:
             try:
                 result = await drive(current, goal, planner=args.planner, cycle_ms=args.cycle_ms,
                                      timeout=max(0.0, t_end - clock.now()), seed=args.seed, config=config,
-                                     on_loop=controls.append)
+                                     on_loop=functools.partial(_watch_loop, controls, getattr(args, "verbose", False)))
             finally:
                 running[0] = False
             if not (result.lost and args.reconnect) or signalled:
@@ -224,6 +226,13 @@ async def run_drive(args: argparse.Namespace) -> int:
         return EXIT_REACHED
     print(f"timeout after {args.timeout:.0f} s at ({x:.2f}, {y:.2f})", file=sys.stderr)
     return EXIT_TIMEOUT
+
+
+def _watch_loop(controls: list[ControlLoop], verbose: bool, lp: ControlLoop) -> None:
+    """Keep the loop for the signal handler; with ``-v``, report progress once a second."""
+    controls.append(lp)
+    if verbose:
+        lp.on_cycle = DriveProgress()
 
 
 def _result_dict(r: LoopResult) -> dict[str, object]:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from controller.metrics import RunMetrics
 from controller.planner import default_preset
+from controller.progress import ProgressBar
 from controller.runner import RunOptions, run_scenario_file
 
 __all__ = ["results_table", "run_suite"]
@@ -31,7 +32,8 @@ def results_table(runs: list[tuple[RunMetrics, str]]) -> str:
             lines.append(
                 f"| {m.scenario} | {_variant(m)} | {r.name} | {'yes' if m.success else 'no'} | "
                 f"{_fmt(r.time_to_goal_s, 1)} | {_fmt(ratio)} | {_fmt(r.min_clearance_m)} | "
-                f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | [png]({fig}) |")
+                f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | "
+                f"[{fig.rsplit('.', 1)[-1]}]({fig}) |")
     return "\n".join(lines) + "\n"
 
 
@@ -52,12 +54,19 @@ def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions,
 
     files = sorted(folder.glob("*.toml"))
     runs: list[tuple[RunMetrics, str]] = []
-    for planner, preset, label in variants(planners, presets):
+    runs_of = variants(planners, presets)
+    bar = ProgressBar(len(files) * len(runs_of)) if opts.progress else None
+    for planner, preset, label in runs_of:
         for f in files:
-            o = dataclasses.replace(opts, planner=planner, preset=preset)  # every other option as given
+            # every other option as given; the bar replaces each run's own progress line
+            o = dataclasses.replace(opts, planner=planner, preset=preset, progress=opts.progress and bar is None)
             name = load_scenario(f).name
+            if bar is not None:
+                bar.show(f"{name} [{label}]")
             m = run_scenario_file(f, out / label / name, o)
-            runs.append((m, f"{label}/{name}/trajectory.png"))
+            if bar is not None:
+                bar.advance(f"{name} [{label}] {'ok' if m.success else 'FAILED'}")
+            runs.append((m, f"{label}/{name}/trajectory.{opts.figure_format}"))
     out.mkdir(parents=True, exist_ok=True)
     ok = sum(m.success for m, _ in runs)
     clock = (f"on virtual time, seed {opts.seed} (repeatable)" if opts.virtual_time
