@@ -1,4 +1,4 @@
-"""Shared fixtures: where the shared golden data lives, and a guard against leaked threads."""
+"""Shared fixtures: where the golden data lives (``tests/data``), and a guard against leaked threads."""
 
 from __future__ import annotations
 
@@ -8,14 +8,12 @@ from pathlib import Path
 
 import pytest
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+DATA = Path(__file__).resolve().parent / "data"  # recorded conversations and their map (data/vectors/README.md)
 
 
 @pytest.fixture
-def shared_dir() -> Path:
-    if not SHARED.is_dir():
-        pytest.skip(f"shared data not found at {SHARED}")
-    return SHARED
+def data_dir() -> Path:
+    return DATA
 
 
 @pytest.fixture(autouse=True)

@@ -15,15 +15,12 @@ from arcos.packets import Sip
 from arcos.params import P3DX
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
-NOMAP = SHARED / "vectors" / "aria-to-mobilesim-nomap.jsonl"
+NOMAP = Path(__file__).resolve().parent / "data" / "vectors" / "aria-to-mobilesim-nomap.jsonl"
 
 
 
 
 def load() -> list[tuple[float, str, bytes]]:
-    if not NOMAP.exists():
-        pytest.skip(f"shared vectors not found at {NOMAP}")
     rows = [json.loads(line) for line in NOMAP.read_text().splitlines() if line.strip()]
     return [(r["t"], r["dir"], bytes.fromhex(r["hex"])) for r in rows]
 

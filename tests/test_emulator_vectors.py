@@ -1,4 +1,4 @@
-"""The emulator against the recordings of real ARIA/AMRISim conversations in ../shared/vectors (issue 4).
+"""The emulator against the recordings of real ARIA/AMRISim conversations in tests/data/vectors.
 
 * With ``box.map`` loaded and the robot at the origin facing +x, the first SIP's sonar ranges agree with the
   real simulator's (listed in vectors/README.md) within 25 mm.
@@ -37,8 +37,8 @@ SPEED = 4.0  # replay 4x faster than recorded, the server's world running at the
 
 
 
-def box_world(shared: Path, with_map: bool = True) -> World:
-    m = load_map(shared / "vectors" / "box.map") if with_map else None
+def box_world(data: Path, with_map: bool = True) -> World:
+    m = load_map(data / "vectors" / "box.map") if with_map else None
     return World([RobotSpec("r1")], np.random.default_rng(0), map=m)
 
 
@@ -58,8 +58,8 @@ def test_reply_kinds_groups_sips() -> None:
     assert non_sip(kinds) == ["0x00", "0x01", "0x02", "0x20", "0x62"]
 
 
-async def test_first_sip_sonar_matches_real_simulator_in_box_map(shared_dir: Path) -> None:
-    world = box_world(shared_dir)
+async def test_first_sip_sonar_matches_real_simulator_in_box_map(data_dir: Path) -> None:
+    world = box_world(data_dir)
     async with running(world, speed=2.0) as srv:
         raw = await RawClient.open(srv.endpoints[0].port, world)
         try:
@@ -74,9 +74,9 @@ async def test_first_sip_sonar_matches_real_simulator_in_box_map(shared_dir: Pat
     assert max(abs(d) for d in diffs) <= 25, diffs
 
 
-async def test_first_recorded_sip_matches_the_readme(shared_dir: Path) -> None:
+async def test_first_recorded_sip_matches_the_readme(data_dir: Path) -> None:
     """The README's ranges are the recording's: the comparison above is against what AMRISim sent."""
-    frames = load(shared_dir / "vectors" / "aria-to-mobilesim-boxmap.jsonl")
+    frames = load(data_dir / "vectors" / "aria-to-mobilesim-boxmap.jsonl")
     sip = next(decode_robot_packet(f.body) for f in frames
                if f.direction == "r2c" and PacketType.is_sip_class(f.body[0]))
     assert [r.range for r in sip.sonar] == REAL_BOX_MAP_SONAR  # type: ignore[union-attr]
@@ -107,9 +107,9 @@ async def replay(port: int, world: World, frames: list[Frame]) -> RawClient:
 
 
 @pytest.mark.parametrize("name", RECORDINGS)
-async def test_recorded_conversation_gets_same_reply_types(shared_dir: Path, name: str) -> None:
-    frames = load(shared_dir / "vectors" / name)
-    world = box_world(shared_dir, with_map="boxmap" in name)
+async def test_recorded_conversation_gets_same_reply_types(data_dir: Path, name: str) -> None:
+    frames = load(data_dir / "vectors" / name)
+    world = box_world(data_dir, with_map="boxmap" in name)
     async with running(world, speed=SPEED) as srv:
         raw = await replay(srv.endpoints[0].port, world, frames)
         await raw.close()
@@ -126,14 +126,14 @@ async def test_recorded_conversation_gets_same_reply_types(shared_dir: Path, nam
     assert session.stats.sessions == 1 and srv.ports[0].writer is None  # CLOSE ended the session
 
 
-async def test_recorded_sim_commands_true_poses(shared_dir: Path) -> None:
+async def test_recorded_sim_commands_true_poses(data_dir: Path) -> None:
     """SIM_SET_POSE (-1000, 500, 45) then SIM_STAT 1 reports that pose, as AMRISim did; after SIM_RESET the
     robot is back at its start pose (AMRISim's: the origin)."""
     name = "simcommands-to-mobilesim-boxmap.jsonl"
-    frames = load(shared_dir / "vectors" / name)
+    frames = load(data_dir / "vectors" / name)
     recorded = [p for p in (decode_robot_packet(f.body) for f in frames if f.direction == "r2c")
                 if isinstance(p, SimStat)]
-    world = box_world(shared_dir)
+    world = box_world(data_dir)
     async with running(world, speed=SPEED) as srv:
         raw = await replay(srv.endpoints[0].port, world, frames)
         await raw.close()

@@ -10,8 +10,8 @@ from emulator.geometry import Box, Polygon, Segment
 from emulator.mapfile import MapError, load_map, parse_map
 
 
-def test_box_map(shared_dir: Path) -> None:
-    m = load_map(shared_dir / "vectors" / "box.map")
+def test_box_map(data_dir: Path) -> None:
+    m = load_map(data_dir / "vectors" / "box.map")
     assert len(m.lines) == 5
     assert m.lines[0] == Segment(-2.0, -1.5, 2.0, -1.5)
     assert m.lines[4] == Segment(0.8, -0.4, 0.8, 0.4)

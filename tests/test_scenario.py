@@ -77,9 +77,9 @@ def test_spec_example_loads(tmp_path: Path) -> None:
     assert w.robots[1].name == "r2" and w.mover_poses()[0].y == pytest.approx(-0.5)
 
 
-def test_map_relative_to_scenario(tmp_path: Path, shared_dir: Path) -> None:
+def test_map_relative_to_scenario(tmp_path: Path, data_dir: Path) -> None:
     (tmp_path / "maps").mkdir()
-    (tmp_path / "maps" / "box.map").write_bytes((shared_dir / "vectors" / "box.map").read_bytes())
+    (tmp_path / "maps" / "box.map").write_bytes((data_dir / "vectors" / "box.map").read_bytes())
     sc = load_scenario(write(tmp_path, 'name = "m"\ntime_limit_s = 5\nmap = "maps/box.map"\n'
                              '[[robots]]\nname = "r1"\nstart = [0, 0, 0]\ngoal = [1.5, 1]\n'))
     assert sc.map is not None and len(sc.map.lines) == 5

@@ -53,8 +53,8 @@ def test_other_robot_seen_not_own_body() -> None:
     assert np.allclose(w.all_sonar_ranges(), np.stack([ra, rb]))
 
 
-def test_box_map_matches_real_simulator(shared_dir: Path) -> None:
-    m = load_map(shared_dir / "vectors" / "box.map")
+def test_box_map_matches_real_simulator(data_dir: Path) -> None:
+    m = load_map(data_dir / "vectors" / "box.map")
     w = World([RobotSpec("r1")], np.random.default_rng(0), map=m)
     r_mm = w.sonar_ranges(0) * 1000.0
     assert np.abs(r_mm - np.array(BOX_MAP_RANGES_MM)).max() <= 25.0

@@ -1,4 +1,4 @@
-"""Every frame of ../shared/vectors decodes to a known packet and encodes back to the same bytes."""
+"""Every frame of tests/data/vectors decodes to a known packet and encodes back to the same bytes."""
 
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ FILES = ["aria-to-mobilesim-nomap.jsonl", "aria-to-mobilesim-boxmap.jsonl", "sim
 
 
 @pytest.mark.parametrize("name", FILES)
-def test_every_frame_round_trips(shared_dir: Path, name: str) -> None:
-    frames = load(shared_dir / "vectors" / name)
+def test_every_frame_round_trips(data_dir: Path, name: str) -> None:
+    frames = load(data_dir / "vectors" / name)
     assert frames
     stream = b"".join(f.data for f in frames)
     framer = Framer()
@@ -39,8 +39,8 @@ def test_every_frame_round_trips(shared_dir: Path, name: str) -> None:
             assert c.encode() == f.data
 
 
-def test_recorded_identity_and_config(shared_dir: Path) -> None:
-    frames = load(shared_dir / "vectors" / "aria-to-mobilesim-nomap.jsonl")
+def test_recorded_identity_and_config(data_dir: Path) -> None:
+    frames = load(data_dir / "vectors" / "aria-to-mobilesim-nomap.jsonl")
     packets = [decode_robot_packet(f.body) for f in frames if f.direction == "r2c"]
     assert packets[2] == SyncReply(2, "AMRISim", "Pioneer", "p3dx")
     config = next(p for p in packets if isinstance(p, ConfigPacket))
@@ -53,15 +53,15 @@ def test_recorded_identity_and_config(shared_dir: Path) -> None:
     assert [s.range for s in sip.sonar] == [5000] * 16 and sip.flags == 0x1F and sip.temperature == -127
 
 
-def test_recorded_simstat_true_pose(shared_dir: Path) -> None:
-    frames = load(shared_dir / "vectors" / "simcommands-to-mobilesim-boxmap.jsonl")
+def test_recorded_simstat_true_pose(data_dir: Path) -> None:
+    frames = load(data_dir / "vectors" / "simcommands-to-mobilesim-boxmap.jsonl")
     stats = [p for f in frames if f.direction == "r2c" and isinstance(p := decode_robot_packet(f.body), SimStat)]
     assert [(s.true_x, s.true_y, s.true_th) for s in stats][1] == (-1000, 500, 45)  # after SIM_SET_POSE
 
 
-def test_recorded_odometry_unwraps_backwards_motion(shared_dir: Path) -> None:
+def test_recorded_odometry_unwraps_backwards_motion(data_dir: Path) -> None:
     # VEL -150 with RVEL 20: the x counter goes 0 -> 65530 -> ...; unwrapped it is a few cm behind the start.
-    frames = load(shared_dir / "vectors" / "simcommands-to-mobilesim-boxmap.jsonl")
+    frames = load(data_dir / "vectors" / "simcommands-to-mobilesim-boxmap.jsonl")
     u = PoseUnwrapper(P3DX)
     sips = [p for f in frames if f.direction == "r2c" and isinstance(p := decode_robot_packet(f.body), Sip)]
     xs = [u.update(p.x, p.y)[0] for p in sips]

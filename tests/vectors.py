@@ -1,4 +1,4 @@
-"""Loading the recorded ARCOS conversations of ../shared/vectors."""
+"""Loading the recorded ARCOS conversations of tests/data/vectors."""
 
 from __future__ import annotations
 
