@@ -343,9 +343,10 @@ class RobotClient:
             got = await self._next_handshake_packet(sync.next_deadline, sync.state in _REPLY_WAITS)
             now = self.clock.now()
             if got is None:
-                reason = "no sync reply" if sync.identity is None and sync.state is ClientState.SYNC0 else \
-                    "bad replies"
-                raise ConnectError(reason, "the robot closed the connection during the handshake")
+                if sync.identity is None and sync.state is ClientState.SYNC0:
+                    raise ConnectError("busy", "the robot closed the connection before its first reply: its port "
+                                       "is taken by another client (one client per robot port)")
+                raise ConnectError("bad replies", "the robot closed the connection during the handshake")
             if got is not False:
                 assert not isinstance(got, bool)
                 sync.receive(got, now)
@@ -845,9 +846,9 @@ def connect_tcp(host: str = "127.0.0.1", port: int = 8101, *, clock: Clock | Non
                 sync_config: ClientSyncConfig | None = None, params: RobotParams | None = None,
                 on_lost: LostCallback | None = None, close_wait: float = 0.1,
                 first_sip_timeout: float = FIRST_SIP_TIMEOUT, wall_floor: float = WALL_FLOOR) -> _Connecting:
-    """Connect to a robot (emulator, MobileSim on 8101) over TCP. Raises ConnectError("refused" / "timeout" /
-    "no sync reply" / "bad replies"). ``timeout`` and ``first_sip_timeout`` are clock seconds, never less than
-    ``min(·, wall_floor)`` wall seconds."""
+    """Connect to a robot (emulator, MobileSim on 8101) over TCP. Raises ConnectError("unresolved" / "refused" /
+    "timeout" / "busy" / "no sync reply" / "bad replies"). ``timeout`` and ``first_sip_timeout`` are clock
+    seconds, never less than ``min(·, wall_floor)`` wall seconds."""
 
     async def make() -> RobotClient:
         clk = clock or WallClock()

@@ -5,7 +5,7 @@ that waits (handshake timeouts, the 500 ms keep-alive, the lost-connection time,
 so the same code runs on
 
 * ``WallClock``: ``time.monotonic``;
-* ``ScaledClock(speed)``: simulated time = ``speed`` × wall time since the clock was made, so that
+* ``ScaledClock(speed)``: simulated time = ``speed`` × wall time since its ``epoch`` (when it was made), so that
   ``--speed 10`` runs the emulator and the controllers' cycles ten times faster on one shared clock;
 * ``ManualClock``: time moves only when a test calls ``advance``; sleepers wake in deadline order.
 
@@ -61,19 +61,24 @@ class WallClock:
 
 
 class ScaledClock:
-    """Simulated time running ``speed`` times faster than the wall clock, starting at ``start`` (0)."""
+    """Simulated time running ``speed`` times faster than the wall clock, starting at ``start`` (0).
 
-    __slots__ = ("_t0", "speed", "start")
+    ``epoch`` is the ``time.monotonic()`` reading at which the clock reads ``start`` (by default the moment
+    it was made). CLOCK_MONOTONIC is system-wide on Linux, so two processes that build a ``ScaledClock`` with
+    the same ``speed``, ``start`` and ``epoch`` share one time line (the runner hands its epoch to controller
+    processes as ``drive --clock-epoch``)."""
 
-    def __init__(self, speed: float = 1.0, start: float = 0.0) -> None:
+    __slots__ = ("epoch", "speed", "start")
+
+    def __init__(self, speed: float = 1.0, start: float = 0.0, *, epoch: float | None = None) -> None:
         if not speed > 0.0:
             raise ValueError("speed must be positive")
         self.speed = float(speed)
         self.start = float(start)
-        self._t0 = time.monotonic()
+        self.epoch = time.monotonic() if epoch is None else float(epoch)
 
     def now(self) -> float:
-        return self.start + (time.monotonic() - self._t0) * self.speed
+        return self.start + (time.monotonic() - self.epoch) * self.speed
 
     async def sleep_until(self, t: float) -> None:
         await asyncio.sleep(max(0.0, (t - self.now()) / self.speed))

@@ -1,4 +1,4 @@
-"""``python -m controller drive``: connect to one robot and drive it to a goal with DC-F² (SPEC).
+"""``python -m controller drive``: connect to one robot and drive it to a goal with DC-F².
 
 Exit status: 0 goal reached, 1 timeout, 2 cannot connect or lost the connection.
 
@@ -29,6 +29,7 @@ from pathlib import Path
 from arcos.client import RobotClient, connect_serial, connect_tcp
 from arcos.clock import Clock, ScaledClock, WallClock
 from arcos.errors import ArcosError, ConnectError
+from controller.argtypes import at_least, finite_float, goal_point, positive_float, positive_int, seed, tcp_port
 from controller.loop import ControlLoop, LoopResult, make_planner
 from controller.planner import PlannerConfig, SettingsError
 from controller.planner_args import add_planner_arguments, effective_settings
@@ -41,41 +42,33 @@ EXIT_REACHED, EXIT_TIMEOUT, EXIT_NO_LINK = 0, 1, 2
 
 
 def add_drive_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--host", default="127.0.0.1", help="emulator or MobileSim host (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8101, help="robot TCP port (default 8101)")
+    p.add_argument("--host", default="127.0.0.1", help="emulator or MobileSim host")
+    p.add_argument("--port", type=tcp_port, default=8101, help="robot TCP port (1..65535)")
     p.add_argument("--serial", metavar="DEVICE", help="drive a real Pioneer on this serial port instead of TCP")
-    p.add_argument("--baud", type=int, default=9600, help="serial baud rate to sync at (default 9600)")
-    p.add_argument("--goal", required=True, help="X,Y in metres, in the robot's odometry frame")
+    p.add_argument("--baud", type=positive_int, default=9600, help="serial baud rate to sync at")
+    p.add_argument("--goal", required=True, type=goal_point, metavar="X,Y",
+                   help="goal in metres, in the robot's odometry frame (it starts at 0,0 facing +x)")
     add_planner_arguments(p)
-    p.add_argument("--cycle-ms", type=float, default=40.0, help="control period (default 40 ms, paper §IV)")
-    p.add_argument("--timeout", type=float, default=120.0, help="give up after this many seconds")
-    p.add_argument("--lost-after", type=float, default=1.0, help="no SIP for this long = connection lost (s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the PSO's random generator")
+    p.add_argument("--cycle-ms", type=positive_float, default=40.0, help="control period in ms (paper §IV)")
+    p.add_argument("--timeout", type=positive_float, default=120.0,
+                   help="give up (exit 1) after this many seconds, reconnections included")
+    p.add_argument("--lost-after", type=positive_float, default=1.0,
+                   help="seconds without a SIP after which the connection counts as lost")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the PSO's random generator")
     p.add_argument("--reconnect", action="store_true",
                    help="on a lost connection, reconnect (with backoff) and resume driving to the goal")
-    p.add_argument("--reconnect-timeout", type=float, default=30.0, metavar="S",
-                   help="with --reconnect: give up (exit 2) after this many seconds without a connection (30)")
-    p.add_argument("--speed", type=float, default=1.0, help=argparse.SUPPRESS)  # scaled clock (runner)
-    p.add_argument("--clock-epoch", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--reconnect-timeout", type=at_least(0.0), default=30.0, metavar="S",
+                   help="with --reconnect: give up (exit 2) after this many seconds without a connection")
+    p.add_argument("--speed", type=positive_float, default=1.0, help=argparse.SUPPRESS)  # scaled clock (runner)
+    p.add_argument("--clock-epoch", type=finite_float, default=None, help=argparse.SUPPRESS)
     p.add_argument("--result-json", type=Path, default=None, help=argparse.SUPPRESS)
-
-
-def parse_goal(text: str) -> tuple[float, float]:
-    try:
-        xs, ys = text.split(",")
-        return float(xs), float(ys)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--goal wants X,Y in metres, got {text!r}") from None
 
 
 def make_clock(speed: float, epoch: float | None) -> Clock:
     """Wall clock at speed 1; a scaled clock otherwise, sharing ``epoch`` (time.monotonic of sim t = 0)."""
     if speed == 1.0 and epoch is None:
         return WallClock()
-    clock = ScaledClock(speed)
-    if epoch is not None:
-        clock._t0 = epoch  # CLOCK_MONOTONIC is system-wide: every process shares one scaled time line
-    return clock
+    return ScaledClock(speed, epoch=epoch)  # CLOCK_MONOTONIC is system-wide: every process shares one time line
 
 
 async def drive(client: RobotClient, goal: tuple[float, float], *, planner: str = "dcf2", cycle_ms: float = 40.0,
@@ -138,7 +131,7 @@ async def reconnect(args: argparse.Namespace, clock: Clock, *, first_delay: floa
 
 
 async def run_drive(args: argparse.Namespace) -> int:
-    goal = parse_goal(args.goal)
+    goal: tuple[float, float] = args.goal
     try:
         _preset, config = effective_settings(args.planner, args.preset, {}, args.overrides)
     except SettingsError as e:

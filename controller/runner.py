@@ -1,4 +1,4 @@
-"""``python -m controller run``: a scenario end to end through the real protocol (SPEC, issue 6).
+"""``python -m controller run``: a scenario end to end through the real protocol.
 
 The runner is the one place that starts an emulator. It builds the world from the scenario, serves every
 robot on its own free loopback port (``emulator.server``), and starts one independent controller per robot:
@@ -27,6 +27,7 @@ import contextlib
 import functools
 import json
 import math
+import signal
 import sys
 import tempfile
 import time
@@ -48,7 +49,16 @@ from emulator.scenario import Scenario, ScenarioError, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
 
-__all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"]
+__all__ = [
+    "RunInterrupted",
+    "RunOptions",
+    "Scenario",
+    "ScenarioError",
+    "goal_in_odometry",
+    "load_scenario",
+    "run_scenario",
+    "run_scenario_file",
+]
 
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
 # time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
@@ -125,7 +135,7 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
            "--goal", f"{goal[0]!r},{goal[1]!r}", "--planner", opts.planner, "--preset", "dcf2", *sets,
            "--cycle-ms", str(opts.cycle_ms),
            "--timeout", str(timeout), "--seed", str(seed), "--lost-after", str(LOST_AFTER_S),
-           "--speed", str(clock.speed), "--clock-epoch", repr(clock._t0), "--result-json", str(out)]
+           "--speed", str(clock.speed), "--clock-epoch", repr(clock.epoch), "--result-json", str(out)]
     proc = await asyncio.create_subprocess_exec(*cmd, stdout=asyncio.subprocess.DEVNULL,
                                                 stderr=asyncio.subprocess.PIPE)
     stopper.procs.append(proc)
@@ -143,8 +153,10 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
     return LoopResult(**d)
 
 
-async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
-    """Run one scenario; returns its metrics and the recorded ground truth."""
+async def run_scenario(scenario: Scenario, opts: RunOptions,
+                       interrupt: asyncio.Event | None = None) -> tuple[RunMetrics, Recorder]:
+    """Run one scenario; returns its metrics and the recorded ground truth. Setting ``interrupt`` ends the run
+    early as the time limit does (every controller stops its robot; the metrics cover the run so far)."""
     preset_name, config = run_settings(scenario, opts)
     rng = np.random.default_rng(opts.seed)
     world = World.from_scenario(scenario, rng)
@@ -175,7 +187,8 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
                 task.add_done_callback(functools.partial(_note_done, done_t, i, world))
                 tasks.append(task)
             progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
-            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock))
+            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock,
+                                                     interrupt))
             aux_tasks = [progress, watch]
             if isinstance(clock, ManualClock):
                 aux_tasks.append(asyncio.create_task(_drive_virtual_clock(clock)))
@@ -191,7 +204,8 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
         sim_end = world.t
     for i, r in enumerate(results):
         if not r.reached and opts.progress:
-            why = "lost its connection" if r.lost else "timed out"
+            why = "lost its connection" if r.lost else \
+                "was stopped by a signal" if interrupt is not None and interrupt.is_set() else "timed out"
             sys.stderr.write(f"\n{scenario.name} [{opts.planner}]: {scenario.robots[i].name} {why} at world "
                              f"t = {done_t.get(i, sim_end):.1f} s\n")
         if r.reached:
@@ -231,11 +245,11 @@ def _note_done(done_t: dict[int, float], i: int, world: World, _task: object) ->
 
 
 async def _time_limit(world: World, limit: float, tasks: list[asyncio.Task[LoopResult]],
-                      stopper: _Stopper, clock: Clock) -> None:
-    """Polls ``world.t`` every 10 ms of the clock (on virtual time a wall-clock poll would make the instant
-    the limit is seen depend on the machine)."""
+                      stopper: _Stopper, clock: Clock, interrupt: asyncio.Event | None = None) -> None:
+    """Polls ``world.t`` (and ``interrupt``) every 10 ms of the clock (on virtual time a wall-clock poll would
+    make the instant the limit is seen depend on the machine)."""
     while not all(t.done() for t in tasks):
-        if world.t >= limit:
+        if world.t >= limit or (interrupt is not None and interrupt.is_set()):
             stopper.stop()
             return
         await clock.sleep(0.01)
@@ -253,17 +267,53 @@ async def _progress(world: World, tasks: list[asyncio.Task[LoopResult]], scenari
         await asyncio.sleep(0.5)
 
 
+class RunInterrupted(Exception):
+    """SIGINT or SIGTERM ended a run early; its outputs (covering the run so far) were written to ``out_dir``."""
+
+    def __init__(self, metrics: RunMetrics, out_dir: Path) -> None:
+        super().__init__(f"interrupted at t = {metrics.sim_time_s:.1f} s simulated")
+        self.metrics = metrics
+        self.out_dir = out_dir
+
+
+async def _run_until_signal(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder, bool]:
+    """``run_scenario`` with SIGINT and SIGTERM ending it early (robots stopped, outputs kept); a second signal
+    cancels the run. Returns whether a signal came."""
+    loop = asyncio.get_running_loop()
+    interrupt = asyncio.Event()
+    main = asyncio.current_task()
+
+    def on_signal() -> None:
+        if interrupt.is_set() and main is not None:
+            main.cancel()
+        interrupt.set()
+
+    signals = (signal.SIGINT, signal.SIGTERM)
+    for sig in signals:
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, on_signal)
+    try:
+        metrics, rec = await run_scenario(scenario, opts, interrupt)
+    finally:
+        for sig in signals:
+            with contextlib.suppress(NotImplementedError, RuntimeError):
+                loop.remove_signal_handler(sig)
+    return metrics, rec, interrupt.is_set()
+
+
 def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetrics:
-    """Load, run and write ``metrics.json``, ``trajectories.csv`` and ``trajectory.png``. Raises ScenarioError."""
+    """Load, run and write ``metrics.json``, ``trajectories.csv`` and ``trajectory.png``. Raises ScenarioError;
+    RunInterrupted (after writing the outputs so far) when SIGINT or SIGTERM ended the run."""
     scenario = load_scenario(path)
     t0 = time.perf_counter()
-    metrics, rec = asyncio.run(run_scenario(scenario, opts))
+    metrics, rec, interrupted = asyncio.run(_run_until_signal(scenario, opts))
     out_dir = out if out is not None else Path("results") / scenario.name
     write_outputs(out_dir, metrics, rec.rows)
     plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows, rec.contacts)
+    if interrupted:
+        raise RunInterrupted(metrics, out_dir)
     if opts.progress:
         sys.stderr.write(f"\r{scenario.name} [{opts.planner}]: {'success' if metrics.success else 'FAILED'} in "
                          f"{metrics.sim_time_s:.1f} s simulated, {time.perf_counter() - t0:.1f} s wall -> "
                          f"{out_dir}{' ' * 10}\n")
     return metrics
-

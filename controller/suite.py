@@ -1,4 +1,10 @@
-"""``python -m controller suite``: every scenario of a folder with each planner, and ``OUT/README.md``."""
+"""``python -m controller suite``: every scenario of a folder with each planner (and preset), and
+``OUT/README.md``.
+
+Layout: the run of variant ``V`` and scenario ``S`` writes what ``run`` writes under ``OUT/V/S/`` (``run`` alone
+writes ``results/S/``: one variant, no variant level); ``V`` is the planner's name, with ``--preset`` the
+preset's, or ``planner+preset`` when there are several planners (``variants``). ``OUT/README.md`` indexes every
+run of the suite."""
 
 from __future__ import annotations
 
@@ -7,9 +13,13 @@ from pathlib import Path
 
 from controller.metrics import RunMetrics
 from controller.planner import default_preset
-from controller.runner import RunOptions, run_scenario_file
+from controller.runner import RunInterrupted, RunOptions, load_scenario, run_scenario_file
 
-__all__ = ["results_table", "run_suite"]
+__all__ = ["SuiteError", "results_table", "run_suite", "scenario_files", "variants"]
+
+
+class SuiteError(ValueError):
+    """The suite's folder does not exist, is not a folder or holds no scenario file (nothing was run)."""
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:
@@ -20,18 +30,22 @@ def _variant(m: RunMetrics) -> str:
     return m.planner if m.preset == default_preset(m.planner) else f"{m.planner} {m.preset}"
 
 
-def results_table(runs: list[tuple[RunMetrics, str]]) -> str:
-    """Markdown table, one row per robot of each run, with a link to the run's figure."""
-    head = ("| scenario | planner | robot | success | time to goal (s) | path / straight line | min clearance (m) "
-            "| min robot separation (m) | collisions | cycle p99 (ms) | figure |")
-    lines = [head, "|" + "---|" * 11]
+def results_table(runs: list[tuple[RunMetrics, str | None]]) -> str:
+    """Markdown table, one row per robot of each run; with a ``figure`` column linking each run's figure
+    unless every figure is None."""
+    links = any(fig is not None for _, fig in runs)
+    cols = ["scenario", "planner", "robot", "success", "time to goal (s)", "path / straight line",
+            "min clearance (m)", "min robot separation (m)", "collisions", "cycle p99 (ms)"]
+    cols += ["figure"] if links else []
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for m, fig in runs:
         for r in m.robots:
             ratio = r.path_length_m / r.straight_line_m if r.straight_line_m > 0 else None
-            lines.append(
-                f"| {m.scenario} | {_variant(m)} | {r.name} | {'yes' if m.success else 'no'} | "
-                f"{_fmt(r.time_to_goal_s, 1)} | {_fmt(ratio)} | {_fmt(r.min_clearance_m)} | "
-                f"{_fmt(r.min_robot_separation_m)} | {r.collisions} | {_fmt(r.cycle_ms_p99)} | [png]({fig}) |")
+            cells = [m.scenario, _variant(m), r.name, "yes" if m.success else "no", _fmt(r.time_to_goal_s, 1),
+                     _fmt(ratio), _fmt(r.min_clearance_m), _fmt(r.min_robot_separation_m), str(r.collisions),
+                     _fmt(r.cycle_ms_p99)]
+            cells += [f"[png]({fig})" if fig is not None else ""] if links else []
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -45,27 +59,56 @@ def variants(planners: list[str], presets: list[str] | None) -> list[tuple[str, 
     return [(p, q, f"{p.replace(':', '-')}+{q}") for p in planners for q in presets]
 
 
+def scenario_files(folder: Path) -> list[Path]:
+    """The ``*.toml`` files of ``folder``, sorted, each loaded once to check it (ScenarioError names the bad
+    one); SuiteError when there is nothing to run."""
+    if not folder.exists():
+        raise SuiteError(f"{folder}: no such folder")
+    if not folder.is_dir():
+        raise SuiteError(f"{folder}: not a folder (suite runs every *.toml of a folder; run takes one file)")
+    files = sorted(folder.glob("*.toml"))
+    if not files:
+        raise SuiteError(f"{folder}: no scenario file (*.toml) in this folder")
+    for f in files:
+        load_scenario(f)
+    return files
+
+
 def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions,
               presets: list[str] | None = None) -> list[RunMetrics]:
-    """Run each ``*.toml`` of ``folder`` (sorted) with each planner (and preset); write ``out/README.md``."""
-    from emulator.scenario import load_scenario
+    """Run each ``*.toml`` of ``folder`` (sorted) with each planner (and preset); write ``out/README.md``.
+    Raises SuiteError or ScenarioError before anything runs; RunInterrupted after writing the index of the
+    runs so far."""
+    files = scenario_files(folder)
+    todo = variants(planners, presets)
+    runs: list[tuple[RunMetrics, str | None]] = []
+    try:
+        for planner, preset, label in todo:
+            for f in files:
+                o = dataclasses.replace(opts, planner=planner, preset=preset)  # every other option as given
+                name = load_scenario(f).name
+                try:
+                    m = run_scenario_file(f, out / label / name, o)
+                except RunInterrupted as e:
+                    runs.append((e.metrics, f"{label}/{name}/trajectory.png"))
+                    raise
+                runs.append((m, f"{label}/{name}/trajectory.png"))
+    finally:
+        if runs:
+            _write_index(out, folder, runs, opts, complete=len(runs) == len(files) * len(todo))
+    return [m for m, _ in runs]
 
-    files = sorted(folder.glob("*.toml"))
-    runs: list[tuple[RunMetrics, str]] = []
-    for planner, preset, label in variants(planners, presets):
-        for f in files:
-            o = dataclasses.replace(opts, planner=planner, preset=preset)  # every other option as given
-            name = load_scenario(f).name
-            m = run_scenario_file(f, out / label / name, o)
-            runs.append((m, f"{label}/{name}/trajectory.png"))
+
+def _write_index(out: Path, folder: Path, runs: list[tuple[RunMetrics, str | None]], opts: RunOptions,
+                 complete: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
     ok = sum(m.success for m, _ in runs)
-    clock = (f"on virtual time, seed {opts.seed} (repeatable)" if opts.virtual_time
+    clock = (f"on virtual time, seed {opts.seed} (repeatable with the same software)" if opts.virtual_time
              else f"on the wall clock at --speed {opts.speed:g}, seed {opts.seed}")
+    partial = "" if complete else " The suite was interrupted: the last run is partial and later runs are missing."
     text = [f"# Results: {folder}", "", f"{ok} of {len(runs)} runs succeeded (every robot at its goal, zero "
             f"collisions), {clock}. Metrics from the emulator's ground truth; cycle times are the controllers' "
-            "wall-clock compute time per 40 ms cycle.", "", results_table(runs), ""]
+            f"wall-clock compute time per 40 ms cycle.{partial}", "", results_table(runs), ""]
     for m, fig in runs:
         text += [f"## {m.scenario} — {m.planner}", "", f"![{m.scenario} {m.planner}]({fig})", ""]
     (out / "README.md").write_text("\n".join(text))
-    return [m for m, _ in runs]

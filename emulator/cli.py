@@ -1,11 +1,14 @@
-"""``python -m emulator``: the MobileSim-compatible emulator (SPEC "python -m emulator")."""
+"""dcf2's emulator: a MobileSim-compatible robot server, one TCP port (or pseudo-terminal) per robot."""
 
 from __future__ import annotations
 
 import argparse
 import asyncio
 import contextlib
+import errno
 import logging
+import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -20,16 +23,36 @@ from emulator.world import RobotSpec, World
 
 __all__ = ["main"]
 
+EPILOG = ("exit status: 0 on SIGINT/SIGTERM or an allowed SIM_EXIT's code; 2 for bad arguments, a bad scenario or "
+          "map file, or a port or file descriptors that cannot be had. Each robot prints 'robot <index> <name> "
+          "listening on <host>:<port>' (with --serial: 'robot <index> <name> serial on <device>') once it is up")
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m emulator", description=__doc__)
-    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's help, with each option's default shown unless it is None or False (nothing to show)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def program_name(argv0: str) -> str:
+    """The name the command was started by: ``python -m emulator`` or the console script's name."""
+    base = os.path.basename(argv0)
+    return "python -m emulator" if base in ("__main__.py", "-m", "") else base
+
+
+def build_parser(prog: str = "python -m emulator") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__, epilog=EPILOG,
+                                formatter_class=_DefaultsFormatter)
+    p.add_argument("--host", default="127.0.0.1", help="address to bind")
     p.add_argument("--port", type=int, default=8101, help="first robot's TCP port; 0 picks free ports")
     p.add_argument("--robots", type=int, default=None, help="N robots in an empty world (without --scenario)")
     p.add_argument("--scenario", type=Path, help="scenario file (TOML): obstacles, movers, robot start poses")
     p.add_argument("--map", type=Path, help="MobileSim .map file whose lines become walls")
     p.add_argument("--speed", type=float, default=1.0, help="simulated time runs this many times the wall clock")
-    p.add_argument("--sip-ms", type=int, default=100, help="SIP period in simulated ms (default 100)")
+    p.add_argument("--sip-ms", type=int, default=100, help="SIP period in simulated ms")
     p.add_argument("--seed", type=int, default=0, help="seed of the random generator (sonar noise)")
     p.add_argument("--sonar-noise", type=float, default=0.0, help="uniform sonar noise half-width in m")
     p.add_argument("--sonar-rays", type=int, default=1, help="rays per sonar beam (1 = MobileSim's single ray)")
@@ -40,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="consider SIM_CTRL map loads (ops 1/2); the world cannot swap maps, so they are refused "
                         "with a log line and a map-changed reply (status -1); without the flag they are ignored")
     p.add_argument("--max-connections", type=int, default=256,
-                   help="TCP connections held open at once over all ports; more are closed at once (default 256)")
+                   help="TCP connections held open at once over all ports; more are closed at once")
     p.add_argument("-v", "--verbose", action="store_true", help="log every session event")
     return p
 
@@ -84,12 +107,18 @@ async def serve(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run the emulator until SIGINT/SIGTERM (exit 0) or an allowed SIM_EXIT (its code); 2 for bad arguments,
     a bad scenario or map file (the message names the file and the key or line) or a port that cannot be had."""
-    parser = build_parser()
+    parser = build_parser(program_name(sys.argv[0]))
     args = parser.parse_args(argv)
     if args.robots is not None and args.robots < 1:
         parser.error("--robots must be at least 1")
-    if not args.speed > 0:
-        parser.error("--speed must be > 0")
+    if not (args.speed > 0 and math.isfinite(args.speed)):
+        parser.error("--speed must be a finite number > 0")
+    if args.seed < 0:
+        parser.error("--seed must be an integer >= 0")
+    if not (args.sonar_noise >= 0 and math.isfinite(args.sonar_noise)):
+        parser.error("--sonar-noise must be a finite number >= 0")
+    if args.sonar_rays < 1:
+        parser.error("--sonar-rays must be at least 1")
     if not 1 <= args.sip_ms <= 255:
         parser.error("--sip-ms must be 1..255 (CONFIG carries it in one byte)")
     if not 0 <= args.port <= 65535:
@@ -104,5 +133,5 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {e.strerror if e.errno == errno.EMFILE else e}", file=sys.stderr)
         return 2

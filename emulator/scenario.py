@@ -12,7 +12,8 @@ bad values (names ``[a-z0-9-]+`` and unique across robots, obstacles and movers;
 speed >= 0; time limit > 0; paths >= 2 points; polygons >= 3 points; segments exactly 2 points; mover
 shape not ``segment``; robot model known to :mod:`arcos.params`), a robot whose start footprint (a circle
 of the model's ``radius``) overlaps a static obstacle, the map, a mover at t = 0 or another robot's
-footprint, and a goal inside a static obstacle or the map's cells.
+footprint, and a goal inside a static obstacle or the map's cells, or so close to one that the footprint
+cannot come within ``goal_tolerance_m`` of it (nearer than ``radius - goal_tolerance_m``).
 
 A ``[planner]`` table (SPEC "Planner settings") is kept as read (``Scenario.planner``); the controller checks
 its keys (``controller.planner.overrides``).
@@ -357,7 +358,8 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
 
 
 def _check_placement(sc: Scenario) -> None:
-    """Start footprints free of obstacles, the map, movers at t = 0 and each other; goals not inside."""
+    """Start footprints free of obstacles, the map, movers at t = 0 and each other; goals reachable by the
+    footprint (no nearer a static obstacle than radius - goal_tolerance_m)."""
     file = str(sc.source)
     shapes: list[Shape] = [o.shape for o in sc.obstacles]
     labels = [f"obstacle {o.name!r}" for o in sc.obstacles]
@@ -386,6 +388,13 @@ def _check_placement(sc: Scenario) -> None:
                 j = int(np.argmin(d_goal[k, :n_static]))
                 if d_goal[k, j] <= 0.0:
                     raise ScenarioError(file, f"robots[{k}].goal", f"the goal is inside {labels[j]}")
+                need = r.params.radius - sc.goal_tolerance_m
+                if d_goal[k, j] < need:
+                    raise ScenarioError(
+                        file, f"robots[{k}].goal",
+                        f"the robot's footprint (radius {r.params.radius} m) cannot reach the goal: it is "
+                        f"{d_goal[k, j]:.3f} m from {labels[j]}, and the robot's centre must come within "
+                        f"goal_tolerance_m = {sc.goal_tolerance_m} m of it (needs >= {need:.3f} m)")
     for k, a in enumerate(sc.robots):
         for j in range(k):
             b = sc.robots[j]

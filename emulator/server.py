@@ -39,8 +39,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import errno
 import logging
 import os
+import resource
 import time
 from collections import deque
 from collections.abc import Callable
@@ -94,6 +96,11 @@ class Endpoint:
         if self.device:
             return f"robot {self.index} {self.name} serial on {self.device}"
         return f"robot {self.index} {self.name} listening on {self.host}:{self.port}"
+
+
+def _fd_limit() -> int:
+    """The process's soft limit on open file descriptors."""
+    return resource.getrlimit(resource.RLIMIT_NOFILE)[0]
 
 
 SIP_TIMES_KEPT = 100_000  # the newest wall times of SIP writes kept for jitter figures (about 2.8 h at 10 Hz)
@@ -283,6 +290,10 @@ class EmulatorServer:
             srv = await loop.create_server(lambda p=port: _TcpConnection(p), cfg.host, want,  # type: ignore[misc]
                                            backlog=cfg.listen_backlog)
             self._servers.append(srv)
+            if not srv.sockets:  # asyncio skips an address whose socket() failed (EMFILE: out of descriptors)
+                raise OSError(errno.EMFILE, f"cannot open a listening socket for robot {i + 1} of {len(self.ports)} "
+                              f"on {cfg.host}:{want}: out of file descriptors (ulimit -n {_fd_limit()}); serve "
+                              "fewer robots or raise the limit")
             got = srv.sockets[0].getsockname()[1]
             self.endpoints.append(Endpoint(i + 1, port.name, cfg.host, got))
         self._loop_task = asyncio.create_task(self._world_loop(), name="emulator-world")

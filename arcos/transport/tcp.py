@@ -30,7 +30,8 @@ class TcpTransport(Transport):
     @classmethod
     async def connect(cls, host: str, port: int, *, timeout: float = 5.0,
                       write_timeout: float = DEFAULT_WRITE_TIMEOUT) -> TcpTransport:
-        """Open a connection; ConnectError("refused") / ("timeout") when it cannot be made."""
+        """Open a connection; ConnectError("unresolved") for a host name that does not resolve, ("refused") /
+        ("timeout") when the connection cannot be made."""
         try:
             async with asyncio.timeout(timeout):
                 reader, writer = await asyncio.open_connection(host, port)
@@ -38,6 +39,8 @@ class TcpTransport(Transport):
             raise ConnectError("timeout", f"TCP connect to {host}:{port} took over {timeout:.1f} s") from None
         except ConnectionRefusedError as e:
             raise ConnectError("refused", f"{host}:{port}: {e.strerror or e}") from None
+        except socket.gaierror as e:
+            raise ConnectError("unresolved", f"cannot resolve host {host!r}: {e.strerror or e}") from None
         except OSError as e:
             raise ConnectError("refused", f"{host}:{port}: {e}") from None
         sock = writer.get_extra_info("socket")
