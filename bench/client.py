@@ -22,12 +22,17 @@ import os
 import platform
 import sys
 import time
+from pathlib import Path
+
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the project root, for ``tests.simple_robot``
 
 from arcos.client import RobotClient
 from arcos.clock import WallClock
 from arcos.cycle import TaskCycle, Tick, percentile
-from arcos.simple_robot import SimpleRobot
 from arcos.transport.memory import memory_pair
+from tests.simple_robot import SimpleRobot
 
 
 def _ms(x: float) -> float:

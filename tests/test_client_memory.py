@@ -15,10 +15,10 @@ from arcos.constants import Command
 from arcos.framing import encode_frame
 from arcos.packets import SyncReply
 from arcos.params import P3DX
-from arcos.simple_robot import SimpleRobot
 from arcos.sync import ClientSyncConfig
 from arcos.transport import memory_pair
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
+from tests.simple_robot import SimpleRobot
 
 
 async def start(robot: SimpleRobot | None = None, **kw):

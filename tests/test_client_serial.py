@@ -10,9 +10,9 @@ import pytest
 
 from arcos import connect_serial
 from arcos.constants import Command
-from arcos.simple_robot import SimpleRobot
 from arcos.transport.serial import PtyRobotEnd
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
+from tests.simple_robot import SimpleRobot
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs os.openpty")
 

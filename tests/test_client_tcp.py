@@ -9,8 +9,8 @@ import pytest
 
 from arcos import ConnectError, connect_tcp
 from arcos.constants import Command
-from arcos.simple_robot import SimpleRobot, SimpleRobotServer
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
+from tests.simple_robot import SimpleRobot, SimpleRobotServer
 
 
 def free_port() -> int:

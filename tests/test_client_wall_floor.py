@@ -14,9 +14,9 @@ import pytest
 from arcos import ConnectError, ManualClock, RobotClient, ScaledClock, WallClock
 from arcos.client import connect_tcp
 from arcos.clock import WALL_FLOOR, wall_floor_extra, wall_timeout
-from arcos.simple_robot import SimpleRobot, SimpleRobotServer
 from arcos.transport import memory_pair
 from arcos.transport.base import Transport
+from tests.simple_robot import SimpleRobot, SimpleRobotServer
 
 SPEED = 50.0  # the client's 1 s reply wait is 20 ms of wall time, its 2 s first-SIP wait 40 ms
 DELAY = 0.2  # wall seconds every robot write takes to arrive

@@ -1,0 +1,105 @@
+"""The layers' import directions, read from every module's syntax tree (imports under ``if TYPE_CHECKING:`` are
+for the type checker only and are not counted):
+
+* ``arcos`` imports neither ``emulator`` nor ``controller``; ``emulator`` does not import ``controller``;
+* ``controller`` imports ``emulator`` only in the scenario runner (``runner.py``, and ``plots.py``, which draws
+  the runner's figure of the emulator's shapes);
+* ``arcos``'s protocol core imports only the core and the standard library's pure modules: no asyncio, sockets,
+  serial ports, threads or processes, and ``import arcos.codec`` loads no asyncio at run time.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ("checksum", "constants", "errors", "framing", "commands", "packets", "codec", "units", "params", "sync")
+IO_MODULES = ("asyncio", "socket", "serial", "selectors", "ssl", "subprocess", "threading", "multiprocessing",
+              "termios", "tty", "pty")
+RUNNER_SIDE = ("controller/runner.py", "controller/plots.py")
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def runtime_imports(path: Path) -> set[str]:
+    """Every module ``path`` imports at run time (absolute names; relative imports resolved)."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
+            found.add(base)
+            found.update(f"{base}.{a.name}" for a in node.names)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
+def modules(package: str) -> list[Path]:
+    return sorted((ROOT / package).rglob("*.py"))
+
+
+def _top(names: set[str]) -> set[str]:
+    return {n.split(".")[0] for n in names}
+
+
+def test_the_walker_sees_imports_and_skips_type_checking() -> None:
+    f = ROOT / "controller" / "metrics.py"
+    assert "emulator.world" not in runtime_imports(f)  # World is imported for annotations only
+    assert "emulator.scenario" in runtime_imports(ROOT / "controller" / "runner.py")
+    assert "asyncio" in runtime_imports(ROOT / "arcos" / "client.py")
+
+
+@pytest.mark.parametrize("path", modules("arcos"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_arcos_imports_neither_emulator_nor_controller(path: Path) -> None:
+    assert not _top(runtime_imports(path)) & {"emulator", "controller"}
+
+
+@pytest.mark.parametrize("path", modules("emulator"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_emulator_does_not_import_controller(path: Path) -> None:
+    assert "controller" not in _top(runtime_imports(path))
+
+
+@pytest.mark.parametrize("path", modules("controller"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_controller_reaches_the_emulator_only_through_the_runner(path: Path) -> None:
+    if str(path.relative_to(ROOT)) in RUNNER_SIDE:
+        return
+    assert "emulator" not in _top(runtime_imports(path)), sorted(runtime_imports(path))
+
+
+@pytest.mark.parametrize("name", CORE)
+def test_arcos_core_does_no_io(name: str) -> None:
+    found = runtime_imports(ROOT / "arcos" / f"{name}.py")
+    assert not _top(found) & set(IO_MODULES), sorted(found)
+    inside = {n for n in found if n.startswith("arcos.")}
+    assert all(n.split(".")[1] in CORE for n in inside), sorted(inside)  # the core imports only the core
+
+
+def test_importing_the_codec_loads_no_asyncio() -> None:
+    code = ("import sys, arcos.codec, arcos.sync, arcos.units\n"
+            f"bad = sorted(m for m in {IO_MODULES!r} if m in sys.modules)\n"
+            "print(bad); raise SystemExit(1 if bad else 0)")
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       check=False)
+    assert p.returncode == 0, p.stdout + p.stderr
