@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo bench seeds load fuzz lint venv clean
+.PHONY: test demo bench seeds readme load fuzz lint venv clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,8 @@ test: lint
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
 # 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
-# everyone waits): the same table on every machine, in about 35 s on this 2-core VM.
+# everyone waits): the same seed gives the same table on the same machine (README "Results" says what can differ
+# on another CPU).
 demo: $(STAMP)
 	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 
@@ -36,11 +37,18 @@ bench: $(STAMP)
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
 
-# every paper scenario with seeds 0-39 on virtual time, two at a time (about 5.5 min): success, contacts, time-outs
+# every paper scenario with seeds 0-39 on virtual time, two at a time, with each planner: success, contacts,
+# time-outs; every run's record in results/seeds/<planner>.jsonl
 seeds: $(STAMP)
-	$(PY) bench/seeds.py --seeds 0-39
+	mkdir -p results/seeds
+	$(PY) bench/seeds.py --seeds 0-39 --runs-out results/seeds/dcf2.jsonl
+	$(PY) bench/seeds.py --seeds 0-39 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
 
-# 64 robots, 64 clients commanding every 40 ms, for 60 s (issue 7)
+# README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
+readme: demo seeds
+	$(PY) -m controller.readme --results results --seeds results/seeds --readme README.md
+
+# 64 robots, 64 clients commanding every 40 ms, for 60 s
 load: $(STAMP)
 	$(PY) bench/load.py --seconds 60
 

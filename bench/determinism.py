@@ -11,12 +11,16 @@ Variants (each one environment setting, read when the process starts):
 * ``libm-no-fma``: ``GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA``: glibc's libm (behind numba's and numpy's
   scalar sin, cos, exp, log, atan2) takes its SSE2 variants instead of its FMA ones;
 * ``blas-prescott``: ``OPENBLAS_CORETYPE=Prescott``: numpy's OpenBLAS (the ``@`` products) takes its
-  oldest kernels instead of this CPU's.
+  oldest kernels instead of this CPU's;
+* ``portable``: the three settings that pin numpy, libm and OpenBLAS to code every x86-64-v2 CPU runs alike
+  (the Makefile's ``PORTABLE``), and ``portable-numba-generic`` the same with generic numba kernels: compare
+  them with ``--reference portable``.
 
 Wall time per run is measured too (variants interleaved, each scenario once per variant after one warm-up
 run per variant), since virtual-time runs are bound by computation. Prints one JSON object on the last line.
 
     .venv/bin/python bench/determinism.py [SCENARIO.toml ...] [--seeds 0-1] [--planner dcf2]
+                                          [--variants NAME ...] [--reference default]
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ VARIANTS: dict[str, dict[str, str]] = {
     "libm-no-fma": {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA"},
     "blas-prescott": {"OPENBLAS_CORETYPE": "Prescott"},
 }
+PORTABLE = {**VARIANTS["numpy-baseline"], "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4",
+            **VARIANTS["blas-prescott"]}  # what `make demo` and `make seeds` set (Makefile PORTABLE)
+VARIANTS["portable"] = PORTABLE
+VARIANTS["portable-numba-generic"] = {**PORTABLE, **VARIANTS["numba-generic"]}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -66,9 +74,12 @@ def main() -> None:
     ap.add_argument("scenarios", nargs="*", type=Path, default=PAPER)
     ap.add_argument("--seeds", type=parse_seeds, default=[0])
     ap.add_argument("--planner", choices=("dcf2", "dvsf2"), default="dcf2")
-    ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS))
+    ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS)[:5])
+    ap.add_argument("--reference", choices=sorted(VARIANTS), default="default",
+                    help="the variant the others are compared with")
     args = ap.parse_args()
-    names = ["default", *[v for v in args.variants if v != "default"]]
+    ref = args.reference
+    names = [ref, *[v for v in args.variants if v != ref]]
     digests: dict[str, dict[str, str]] = {v: {} for v in names}
     walls: dict[str, float] = dict.fromkeys(names, 0.0)
     with tempfile.TemporaryDirectory(prefix="dcf2-determinism-") as tmp:
@@ -81,17 +92,17 @@ def main() -> None:
                     digest, wall = run_once(sc, seed, args.planner, VARIANTS[v], Path(tmp) / v / key)
                     digests[v][key] = digest
                     walls[v] += wall
-                same = [v for v in names if digests[v][key] == digests["default"][key]]
-                print(f"{key}: same as default: {', '.join(same)}", file=sys.stderr, flush=True)
-    runs = len(digests["default"])
-    differ = {v: sorted(k for k in digests[v] if digests[v][k] != digests["default"][k]) for v in names[1:]}
+                same = [v for v in names if digests[v][key] == digests[ref][key]]
+                print(f"{key}: same as {ref}: {', '.join(same)}", file=sys.stderr, flush=True)
+    runs = len(digests[ref])
+    differ = {v: sorted(k for k in digests[v] if digests[v][k] != digests[ref][k]) for v in names[1:]}
     print(json.dumps({
         "machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
-        "planner": args.planner, "runs_per_variant": runs,
-        "runs_differing_from_default": {v: len(d) for v, d in differ.items()},
+        "planner": args.planner, "reference": ref, "runs_per_variant": runs,
+        "runs_differing_from_reference": {v: len(d) for v, d in differ.items()},
         "differing": differ,
         "wall_s": {v: round(w, 1) for v, w in walls.items()},
-        "wall_ratio_to_default": {v: round(walls[v] / walls["default"], 3) for v in names[1:]},
+        "wall_ratio_to_reference": {v: round(walls[v] / walls[ref], 3) for v in names[1:]},
     }))
 
 

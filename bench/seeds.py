@@ -69,7 +69,7 @@ def run_one(path: str, seed: int, overrides: dict[str, str], real: bool, speed: 
     hits = sorted({("robot" if c.other in robots else "mover" if c.other in movers else "static")
                    for c in rec.contacts})
     return {
-        "scenario": scenario.name, "seed": seed, "success": metrics.success, "contacts": hits,
+        "scenario": scenario.name, "planner": planner, "preset": preset, "seed": seed, "success": metrics.success, "contacts": hits,
         "timed_out": [r.name for r in metrics.robots if not r.reached],
         "time_to_goal_s": [r.time_to_goal_s for r in metrics.robots],
         "min_clearance_m": min((r.min_clearance_m for r in metrics.robots if r.min_clearance_m is not None),
@@ -97,12 +97,14 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("scenarios", nargs="*", type=Path, default=PAPER)
-    p.add_argument("--seeds", type=parse_seeds, default=list(range(20)))
-    p.add_argument("-j", "--jobs", type=int, default=2)
+    p.add_argument("scenarios", nargs="*", type=Path, default=PAPER,
+                   help="scenario files (default: the eight scenarios/paper-*.toml)")
+    p.add_argument("--seeds", type=parse_seeds, default=list(range(20)), help="seeds A-B, inclusive (default 0-19)")
+    p.add_argument("-j", "--jobs", type=int, default=2, help="runs at a time, one process each (default 2)")
     p.add_argument("--planner", default="dcf2", help="dcf2, dvsf2 or package.module:Class")
     p.add_argument("--preset", default=None, help="paper, paper-dvsf2, dcf2 or dvsf2 (default: the planner's)")
-    p.add_argument("--set", dest="overrides", type=parse_override, action="append", default=[])
+    p.add_argument("--set", dest="overrides", type=parse_override, action="append", default=[], metavar="KEY=VALUE",
+                   help="override one planner setting for this sweep (repeatable; docs/planner.md lists the keys)")
     p.add_argument("--real", action="store_true", help="the scaled wall clock instead of virtual time")
     p.add_argument("--speed", type=float, default=3.0, help="with --real (default 3)")
     p.add_argument("--runs-out", type=Path, default=None, help="write every run's record here (JSON lines)")
