@@ -23,12 +23,18 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest -q
 
+# numpy's ufuncs, glibc's libm and OpenBLAS pick their code by CPU at run time, and the picks round differently
+# (bench/determinism.py shows runs that change with each): these settings make each take what every x86-64-v2
+# CPU runs (numpy's baseline loops: new and old feature names, unknown ones are ignored; libm without FMA; the
+# oldest OpenBLAS kernels), so that a virtual-time run depends on the software, not on the CPU.
+PORTABLE := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX AVX2 FMA3 F16C AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL" \
+	GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4 OPENBLAS_CORETYPE=Prescott
+
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
 # 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
-# everyone waits): the same seed gives the same table on the same machine (README "Results" says what can differ
-# on another CPU).
+# everyone waits) and PORTABLE: the same seed gives the same table with the same software (README "Results").
 demo: $(STAMP)
-	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
+	$(PORTABLE) $(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
@@ -41,8 +47,8 @@ bench: $(STAMP)
 # time-outs; every run's record in results/seeds/<planner>.jsonl
 seeds: $(STAMP)
 	mkdir -p results/seeds
-	$(PY) bench/seeds.py --seeds 0-39 --runs-out results/seeds/dcf2.jsonl
-	$(PY) bench/seeds.py --seeds 0-39 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-39 --runs-out results/seeds/dcf2.jsonl
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-39 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
 
 # README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
 readme: demo seeds

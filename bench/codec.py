@@ -1,6 +1,6 @@
 """Codec benchmark: framer + decode of a 16-sonar MobileSim SIP, and encode of common commands.
 
-Pinned to one core. Prints its figures as one JSON object on the last line. Target (issue 2): >= 20,000 SIP
+Pinned to one core. Prints its figures as one JSON object on the last line. Target: >= 20,000 SIP
 decodes per second (100 robots at 10 Hz under 5 % of a core).
 """
 

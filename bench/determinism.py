@@ -46,7 +46,8 @@ VARIANTS: dict[str, dict[str, str]] = {
     "libm-no-fma": {"GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA"},
     "blas-prescott": {"OPENBLAS_CORETYPE": "Prescott"},
 }
-PORTABLE = {**VARIANTS["numpy-baseline"], "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4",
+PORTABLE = {"NPY_DISABLE_CPU_FEATURES": f"{ABOVE_BASELINE} AVX AVX2 FMA3 F16C AVX512F AVX512CD AVX512_SKX AVX512_CLX "
+                                        "AVX512_CNL", "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4",
             **VARIANTS["blas-prescott"]}  # what `make demo` and `make seeds` set (Makefile PORTABLE)
 VARIANTS["portable"] = PORTABLE
 VARIANTS["portable-numba-generic"] = {**PORTABLE, **VARIANTS["numba-generic"]}

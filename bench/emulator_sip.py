@@ -1,4 +1,4 @@
-"""SIP period jitter of the emulator with many connected clients (issue 4 "Speed").
+"""SIP period jitter of the emulator with many connected clients.
 
 ``python -m emulator --port 0 --robots N --speed 1`` runs in a subprocess, as a user would start it; N
 ``arcos`` clients connect from this process, one per robot port, and record the arrival time of every SIP

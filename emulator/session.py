@@ -70,7 +70,7 @@ __all__ = ["EMULATOR_NAME", "RobotSession", "SessionStats", "config_packet"]
 
 log = logging.getLogger("emulator.session")
 
-EMULATOR_NAME = "dcf2-emulator"  # the SYNC2 reply names the emulator honestly (issue 4)
+EMULATOR_NAME = "dcf2-emulator"  # the SYNC2 reply names the emulator honestly
 EMULATOR_VERSION = "0.1"
 RECEIVE_MAX_COUNT = 204  # MobileSim: 202 data bytes + 2 checksum (ClientPacketReceiver.h)
 _SIM_CTRL_SIMINFO = 6

@@ -151,12 +151,11 @@ async def test_second_client_on_a_busy_port_is_told_the_port_is_taken() -> None:
             assert line.startswith("error: cannot connect: busy: ") and "taken by another client" in line, line
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-async def test_run_on_a_signal_stops_writes_and_exits_0(sig: signal.Signals, tmp_path: Path) -> None:
-    out = tmp_path / "out"
+async def _interrupt_after_a_second(sig: signal.Signals, *args: str) -> tuple[int, str]:
+    """Start ``python -m controller ARGS``, send ``sig`` once a simulated second has passed; (status, stderr)."""
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, "-m", "controller", "run", "scenarios/paper-fig5.toml", "--out", str(out), cwd=ROOT,
-        stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE)
+        sys.executable, "-m", "controller", *args, cwd=ROOT, stdout=asyncio.subprocess.DEVNULL,
+        stderr=asyncio.subprocess.PIPE)
     assert proc.stderr is not None
     seen = b""
     try:
@@ -171,14 +170,35 @@ async def test_run_on_a_signal_stops_writes_and_exits_0(sig: signal.Signals, tmp
         if proc.returncode is None:
             proc.kill()
             await proc.wait()
-    assert proc.returncode == 0
-    err = (seen + rest).decode()
+    assert proc.returncode is not None
+    return proc.returncode, (seen + rest).decode()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+async def test_run_on_a_signal_stops_writes_and_exits_0(sig: signal.Signals, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    code, err = await _interrupt_after_a_second(sig, "run", "scenarios/paper-fig5.toml", "--out", str(out))
+    assert code == 0
     assert "Traceback" not in err, err
     last = [ln for ln in err.replace("\r", "\n").splitlines() if ln.strip()][-1]
     assert re.fullmatch(rf"interrupted at t = \d+\.\d s simulated: robots stopped, outputs so far in {out}", last)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["success"] is False and 1.0 <= metrics["sim_time_s"] < 40.0
     assert (out / "trajectories.csv").stat().st_size > 0 and (out / "trajectory.png").exists()
+
+
+async def test_suite_on_a_signal_writes_the_index_of_what_ran(tmp_path: Path) -> None:
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    for name in ("paper-fig2a", "paper-fig5"):
+        (folder / f"{name}.toml").write_bytes((SCENARIOS / f"{name}.toml").read_bytes())
+    out = tmp_path / "out"
+    code, err = await _interrupt_after_a_second(signal.SIGTERM, "suite", str(folder), "--out", str(out))
+    assert code == 0 and "Traceback" not in err, err
+    index = (out / "README.md").read_text()
+    assert "0 of 1 runs succeeded" in index and "The suite was interrupted" in index, index
+    assert (out / "dcf2" / "paper-fig2a" / "metrics.json").exists()
+    assert not (out / "dcf2" / "paper-fig5").exists()
 
 
 def _robot(name: str) -> RobotMetrics:

@@ -1,4 +1,4 @@
-"""``controller drive --reconnect`` (issue 7 "Faults"): the emulator goes away mid-drive and comes back on the same
+"""``controller drive --reconnect``: the emulator goes away mid-drive and comes back on the same
 port; the drive reconnects, re-expresses its goal in the new session's odometry frame and reaches it. Without an
 emulator to come back to, it exits 2 after ``--reconnect-timeout``.
 

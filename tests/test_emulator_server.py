@@ -1,4 +1,4 @@
-"""The emulator server over real TCP on 127.0.0.1 (issue 4 "Tests"): handshake, SIPs, motion, sonar, watchdog,
+"""The emulator server over real TCP on 127.0.0.1: handshake, SIPs, motion, sonar, watchdog,
 contacts, simulator commands, bad input, connection life cycle.
 
 Times are counted in simulated seconds of the server's world (``speed`` > 1 keeps the tests quick); a client

@@ -103,3 +103,19 @@ def test_importing_the_codec_loads_no_asyncio() -> None:
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
                        check=False)
     assert p.returncode == 0, p.stdout + p.stderr
+
+
+def test_scaled_clock_epoch_is_public_and_shared() -> None:
+    import time
+
+    from arcos.clock import ScaledClock
+    from controller.drive import make_clock
+
+    a = ScaledClock(10.0)
+    b = ScaledClock(10.0, epoch=a.epoch)
+    assert b.epoch == a.epoch and abs(a.now() - b.now()) < 0.05
+    c = make_clock(10.0, a.epoch)  # what a controller process builds from --clock-epoch
+    assert isinstance(c, ScaledClock) and c.epoch == a.epoch
+    assert ScaledClock(2.0, epoch=time.monotonic() - 1.0).now() >= 2.0
+    for path in modules("controller"):
+        assert "._t0" not in path.read_text(), path  # nobody reaches into the clock's insides

@@ -1,4 +1,4 @@
-"""The scenario runner end to end (issue 6): paper scenarios, metrics vs trajectories, --processes, the scaled
+"""The scenario runner end to end: paper scenarios, metrics vs trajectories, --processes, the scaled
 clock, bad scenario files, and ``controller drive``'s exit codes.
 
 The scenario runs are subprocesses (``python -m controller run``), two at a time on this 2-core machine, all
