@@ -69,7 +69,8 @@ def run_one(path: str, seed: int, overrides: dict[str, str], real: bool, speed: 
     hits = sorted({("robot" if c.other in robots else "mover" if c.other in movers else "static")
                    for c in rec.contacts})
     return {
-        "scenario": scenario.name, "planner": planner, "preset": preset, "seed": seed, "success": metrics.success, "contacts": hits,
+        "scenario": scenario.name, "planner": planner, "preset": preset, "seed": seed, "success": metrics.success,
+        "contacts": hits,
         "timed_out": [r.name for r in metrics.robots if not r.reached],
         "time_to_goal_s": [r.time_to_goal_s for r in metrics.robots],
         "min_clearance_m": min((r.min_clearance_m for r in metrics.robots if r.min_clearance_m is not None),

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from controller.metrics import RobotMetrics, RunMetrics
+from controller.planner import default_preset
 from controller.suite import results_table
 
 __all__ = ["BEGIN", "END", "SeedRates", "load_runs", "load_seed_rates", "main", "render", "replace_section"]
@@ -41,7 +42,7 @@ PLANNER_ORDER = ("dcf2", "dvsf2")
 
 def _robot(d: dict[str, Any]) -> RobotMetrics:
     keys = RobotMetrics.__dataclass_fields__
-    return RobotMetrics(**{k: d[k] for k in keys})
+    return RobotMetrics(**{k: d[k] for k in keys if k in d})
 
 
 def load_runs(results: Path) -> list[RunMetrics]:
@@ -50,7 +51,7 @@ def load_runs(results: Path) -> list[RunMetrics]:
     for f in results.glob("*/*/metrics.json"):
         d = json.loads(f.read_text())
         runs.append(RunMetrics(d["scenario"], d["planner"], d["seed"], d["success"], d["sim_time_s"],
-                               [_robot(r) for r in d["robots"]]))
+                               [_robot(r) for r in d["robots"]], d.get("preset", default_preset(d["planner"]))))
 
     def order(m: RunMetrics) -> tuple[int, str, str]:
         rank = PLANNER_ORDER.index(m.planner) if m.planner in PLANNER_ORDER else len(PLANNER_ORDER)

@@ -17,7 +17,7 @@ def _write_run(results: Path, planner: str, scenario: str, success: bool) -> Non
     r = RobotMetrics("r1", success, 10.0 if success else None, 3.0, 2.0, 0.2, None, 0 if success else 1, 0.4, 0.9, 0)
     out = results / planner / scenario
     out.mkdir(parents=True)
-    (out / "metrics.json").write_text(RunMetrics(scenario, planner, 0, success, 12.0, [r]).to_json())
+    (out / "metrics.json").write_text(RunMetrics(scenario, planner, 0, success, 12.0, [r], planner).to_json())
 
 
 def _fixture(tmp_path: Path) -> tuple[Path, Path, Path]:

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "scenarios.md"
 KEYS = ("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles", "movers", "model",
         "start", "goal", "shape", "center", "radius", "size", "angle", "points", "path", "speed", "mode",
-        "start_delay_s", "circle", "box", "polygon", "segment", "pingpong", "loop", "once")
+        "start_delay_s", "circle", "box", "polygon", "segment", "pingpong", "loop", "once", "planner", "preset")
 
 
 def _blocks() -> list[str]:
@@ -25,6 +25,15 @@ def test_the_complete_example_loads() -> None:
     sc = parse_scenario(tomllib.loads(_blocks()[0]), DOC)
     assert sc.name == "doc-example" and len(sc.robots) == 2 and len(sc.obstacles) == 4 and len(sc.movers) == 1
     assert sc.map is not None and sc.movers[0].start_delay_s == 2.0
+    assert sc.planner == {"preset": "dcf2", "pso": {"particles": 16}}
+
+
+def test_the_planner_table_of_the_example_is_valid() -> None:
+    from controller.planner_args import effective_settings
+
+    sc = parse_scenario(tomllib.loads(_blocks()[0]), DOC)
+    name, config = effective_settings("dcf2", None, sc.planner, ())
+    assert name == "dcf2" and config.pso.particles == 16
 
 
 def test_every_key_is_documented() -> None:
