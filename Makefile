@@ -43,12 +43,12 @@ bench: $(STAMP)
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
 
-# every paper scenario with seeds 0-39 on virtual time, two at a time, with each planner: success, contacts,
+# every paper scenario with seeds 0-19 on virtual time, two at a time, with each planner: success, contacts,
 # time-outs; every run's record in results/seeds/<planner>.jsonl
 seeds: $(STAMP)
 	mkdir -p results/seeds
-	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-39 --runs-out results/seeds/dcf2.jsonl
-	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-39 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --runs-out results/seeds/dcf2.jsonl
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
 
 # README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
 readme: demo seeds

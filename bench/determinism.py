@@ -21,6 +21,7 @@ run per variant), since virtual-time runs are bound by computation. Prints one J
 
     .venv/bin/python bench/determinism.py [SCENARIO.toml ...] [--seeds 0-1] [--planner dcf2]
                                           [--variants NAME ...] [--reference default]
+    .venv/bin/python bench/determinism.py --cycles 2000 --variants default portable   # the planner's cost
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ import hashlib
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = sorted((ROOT / "scenarios").glob("paper-*.toml"))
@@ -70,6 +73,36 @@ def run_once(scenario: Path, seed: int, planner: str, env: dict[str, str], out: 
     return hashlib.sha256((out / "trajectories.csv").read_bytes()).hexdigest(), wall
 
 
+CYCLE_CODE = """
+import os, statistics
+os.sched_setaffinity(0, {0})
+from bench.planner import _cycle_times
+from controller.planner import PlannerConfig
+_cycle_times(PlannerConfig(), 50)
+print(statistics.median(_cycle_times(PlannerConfig(), CYCLES)) * 1e3)
+"""
+
+
+def cycle_ms(env: dict[str, str], cycles: int) -> float:
+    """Median wall ms of one planner cycle (``bench/planner.py``'s synthetic sonar), one core, in a fresh
+    process with ``env``."""
+    p = subprocess.run([sys.executable, "-c", CYCLE_CODE.replace("CYCLES", str(cycles))], cwd=ROOT,
+                       env={**os.environ, **env}, capture_output=True, text=True, check=True)
+    return float(p.stdout.split()[-1])
+
+
+def speed(names: list[str], rounds: int, cycles: int) -> dict[str, Any]:
+    """Planner cycle time per variant, the variants alternating ``rounds`` times (medians of the rounds)."""
+    got: dict[str, list[float]] = {v: [] for v in names}
+    for _ in range(rounds):
+        for v in names:
+            got[v].append(cycle_ms(VARIANTS[v], cycles))
+    med = {v: statistics.median(x) for v, x in got.items()}
+    return {"cycle_ms_median": {v: round(m, 4) for v, m in med.items()},
+            "cycle_ratio_to_reference": {v: round(med[v] / med[names[0]], 3) for v in names[1:]},
+            "rounds": rounds, "cycles": cycles}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenarios", nargs="*", type=Path, default=PAPER)
@@ -78,9 +111,16 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS)[:5])
     ap.add_argument("--reference", choices=sorted(VARIANTS), default="default",
                     help="the variant the others are compared with")
+    ap.add_argument("--cycles", type=int, default=0,
+                    help="instead of runs: time this many planner cycles per process, variants alternating")
+    ap.add_argument("--rounds", type=int, default=5, help="with --cycles: processes per variant")
     args = ap.parse_args()
     ref = args.reference
     names = [ref, *[v for v in args.variants if v != ref]]
+    if args.cycles:
+        print(json.dumps({"machine": f"{platform.machine()} {os.cpu_count()} cores",
+                          **speed(names, args.rounds, args.cycles)}))
+        return
     digests: dict[str, dict[str, str]] = {v: {} for v in names}
     walls: dict[str, float] = dict.fromkeys(names, 0.0)
     with tempfile.TemporaryDirectory(prefix="dcf2-determinism-") as tmp:
