@@ -14,10 +14,6 @@ from arcos.transport.serial import PtyRobotEnd
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 from tests.simple_robot import SimpleRobot
 
-pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs os.openpty")
-
-
-
 
 @contextlib.asynccontextmanager
 async def pty_robot(robot: SimpleRobot):

@@ -80,7 +80,6 @@ async def test_tcp_listening_lines_client_and_clean_exit(sig: signal.Signals) ->
 
 
 async def test_serial_mode_over_a_pty() -> None:
-    pytest.importorskip("serial")
     async with emulator("--serial", "--robots", "1", "--speed", "2") as proc:
         (line,) = await read_lines(proc, 1)
         m = SERIAL.match(line)

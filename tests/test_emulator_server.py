@@ -536,15 +536,18 @@ async def test_two_robots_on_two_ports_are_independent() -> None:
 
 
 async def test_consecutive_ports_from_base() -> None:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        base = s.getsockname()[1]
-    try:
-        async with running(World.empty(3), speed=SPEED, port=base) as srv:
-            assert [e.port for e in srv.endpoints] == [base, base + 1, base + 2]
-            assert srv.endpoints[1].describe() == f"robot 2 r2 listening on 127.0.0.1:{base + 1}"
-    except OSError:
-        pytest.skip("a port after the free base port is taken")
+    for _ in range(20):  # another program may hold a port just after a free one: try another base
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            base = s.getsockname()[1]
+        try:
+            async with running(World.empty(3), speed=SPEED, port=base) as srv:
+                assert [e.port for e in srv.endpoints] == [base, base + 1, base + 2]
+                assert srv.endpoints[1].describe() == f"robot 2 r2 listening on 127.0.0.1:{base + 1}"
+                return
+        except OSError:
+            continue
+    pytest.fail("no three consecutive free ports in 20 tries")
 
 
 async def test_handshake_timeout_drops_a_client_that_never_syncs() -> None:
