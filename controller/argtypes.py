@@ -21,10 +21,11 @@ __all__ = [
 
 
 class DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """argparse's help, with each option's default shown unless it is None or False (nothing to show)."""
+    """argparse's help, with each option's default shown unless there is nothing to show (None, False, an
+    empty list) or the help already names it."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.default is None or action.default is False:
+        if action.default in (None, False, []) or "default" in (action.help or ""):
             return action.help
         return super()._get_help_string(action)
 
