@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo bench seeds load fuzz lint venv clean browser figures
+.PHONY: test demo bench seeds readme load fuzz lint venv clean browser figures
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -27,11 +27,18 @@ browser:
 test: lint browser
 	$(PY) -m pytest -q
 
+# numpy's ufuncs, glibc's libm and OpenBLAS pick their code by CPU at run time, and the picks round differently
+# (bench/determinism.py shows runs that change with each): these settings make each take what every x86-64-v2
+# CPU runs (numpy's baseline loops: new and old feature names, unknown ones are ignored; libm without FMA; the
+# oldest OpenBLAS kernels), so that a virtual-time run depends on the software, not on the CPU.
+PORTABLE := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX AVX2 FMA3 F16C AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL" \
+	GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4 OPENBLAS_CORETYPE=Prescott
+
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
 # 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
-# everyone waits): the same table on every machine, in about 35 s on this 2-core VM.
+# everyone waits) and PORTABLE: the same seed gives the same table with the same software (README "Results").
 demo: $(STAMP)
-	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
+	$(PORTABLE) $(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
@@ -40,11 +47,18 @@ bench: $(STAMP)
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
 
-# every paper scenario with seeds 0-39 on virtual time, two at a time (about 5.5 min): success, contacts, time-outs
+# every paper scenario with seeds 0-19 on virtual time, two at a time, with each planner: success, contacts,
+# time-outs; every run's record in results/seeds/<planner>.jsonl
 seeds: $(STAMP)
-	$(PY) bench/seeds.py --seeds 0-39
+	mkdir -p results/seeds
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --runs-out results/seeds/dcf2.jsonl
+	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
 
-# 64 robots, 64 clients commanding every 40 ms, for 60 s (issue 7)
+# README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
+readme: demo seeds
+	$(PY) -m controller.readme --results results --seeds results/seeds --readme README.md
+
+# 64 robots, 64 clients commanding every 40 ms, for 60 s
 load: $(STAMP)
 	$(PY) bench/load.py --seconds 60
 

@@ -19,16 +19,16 @@ class DriveProgress:
     def __init__(self, out: TextIO | None = None, every_s: float = 1.0) -> None:
         self.out = out if out is not None else sys.stderr
         self.every_s = every_s
-        self._t0: float | None = None
+        self._start: float | None = None
         self._next = 0.0
 
     def __call__(self, now: float, o: PlannerOutput) -> None:
-        if self._t0 is None:
-            self._t0 = now
+        if self._start is None:
+            self._start = now
         if now + 1e-9 < self._next and not o.reached:
             return
         self._next = now + self.every_s
-        self.out.write(f"t = {now - self._t0:6.1f} s  to goal {o.goal_distance:6.2f} m  v {o.v:+.2f} m/s  "
+        self.out.write(f"t = {now - self._start:6.1f} s  to goal {o.goal_distance:6.2f} m  v {o.v:+.2f} m/s  "
                        f"w {o.w:+.2f} rad/s  {stage_of(o)}\n")
         self.out.flush()
 

@@ -10,13 +10,9 @@ import pytest
 
 from arcos import connect_serial
 from arcos.constants import Command
-from arcos.simple_robot import SimpleRobot
 from arcos.transport.serial import PtyRobotEnd
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
-
-pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs os.openpty")
-
-
+from tests.simple_robot import SimpleRobot
 
 
 @contextlib.asynccontextmanager
