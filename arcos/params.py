@@ -1,8 +1,9 @@
-"""Robot subtype parameters: conversion factors, geometry and sonar ring (reference §6-§7).
+"""Robot subtype parameters: conversion factors, geometry, sonar ring and laser (reference §6-§7).
 
-The SYNC2 reply names the robot's subtype ("p3dx", "p3dx-sh"); the subtype picks the conversion factors
-between robot units on the wire and SI units above the protocol (pitfall 9). Values follow ARIA's
-``params/p3dx.p`` / ``p3dx-sh.p`` and MobileSim's ``PioneerRobotModels.world.inc``.
+The SYNC2 reply names the robot's subtype ("p3dx", "p3at-sh", "amigo", ...); the subtype picks the conversion
+factors between robot units on the wire and SI units above the protocol (pitfall 9). The facts of every model
+come from ARIA's ``params/<subtype>.p`` and MobileSim's ``PioneerRobotModels.world.inc`` (``arcos.models``);
+this module turns them into ``RobotParams`` in SI units.
 """
 
 from __future__ import annotations
@@ -11,8 +12,11 @@ import math
 from dataclasses import dataclass
 
 from arcos.errors import ArcosError
+from arcos.models import MODEL_FACTS, LaserMount, ModelFacts, SonarUnit
 
-__all__ = ["P3DX", "P3DX_SH", "ROBOT_PARAMS", "RobotParams", "SonarPose", "params_for"]
+__all__ = [
+    "LMS200", "P3DX", "P3DX_SH", "ROBOT_PARAMS", "LaserSpec", "RobotParams", "SonarPose", "from_facts", "params_for",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,13 +32,31 @@ class SonarPose:
         return cls(x_mm / 1000.0, y_mm / 1000.0, math.radians(th_deg))
 
 
-# Reference §7 table (ARIA p3dx.p, p3dx-sh.p, ArRobotP3DX and MobileSim agree): (x mm, y mm, th deg).
-_P3DX_SONAR_MM_DEG: tuple[tuple[int, int, int], ...] = (
-    (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
-    (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),
-    (-157, -136, -90), (-203, -119, -130), (-237, -78, -150), (-255, -27, -170),
-    (-255, 27, 170), (-237, 78, 150), (-203, 119, 130), (-157, 136, 90),
-)
+@dataclass(frozen=True, slots=True)
+class LaserSpec:
+    """A simulated laser range finder: its mount on the robot (SI) and its scan (reference §5.9, §7).
+
+    Defaults are MobileSim's SICK LMS-200 (``sicklms200``): 181 readings over 180°, 0-32.767 m, uniform range
+    noise of ±5 mm and reading-angle noise of ±0.0007 rad. ``reverse``: readings run right to left.
+    """
+
+    x: float = 0.0  # m
+    y: float = 0.0  # m
+    th: float = 0.0  # rad
+    reverse: bool = False
+    fov_deg: float = 180.0
+    resolution_deg: float = 1.0
+    min_range: float = 0.0  # m
+    max_range: float = 32.767  # m
+    range_noise: float = 0.005  # m, half-width
+    angle_noise: float = 0.0007  # rad, half-width
+
+    @classmethod
+    def mounted(cls, mount: LaserMount) -> LaserSpec:
+        return cls(mount.x_mm / 1000.0, mount.y_mm / 1000.0, math.radians(mount.th_deg), mount.reverse)
+
+
+LMS200 = LaserSpec()
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,36 +92,46 @@ class RobotParams:
     trans_vel_max_default: float  # m/s, CONFIG TransVelMax (session value)
     rot_vel_max_default: float  # rad/s, CONFIG RotVelMax (session value)
     watchdog_s: float  # s, CONFIG Watchdog
+    sim_sonar_poses: tuple[SonarPose, ...] = ()  # MobileSim's transducers (the emulator casts these); () = same
+    sim_sonar_fixed: tuple[int, ...] = ()  # MobileSim transducers that always read the maximum range
+    abs_max_vel: float = 2.2  # m/s, ARIA MaxVelocity
+    abs_max_rot_vel: float = math.radians(500.0)  # rad/s, ARIA MaxRVelocity
+    laser: LaserSpec | None = None  # ARIA's Laser_1 mount, as a client places the scan
+    sim_laser: LaserSpec | None = None  # MobileSim's laser (the emulator's)
+
+    @property
+    def emulated_sonar(self) -> tuple[SonarPose, ...]:
+        """The transducers a MobileSim-like simulator casts from (its own table where it differs from ARIA's)."""
+        return self.sim_sonar_poses or self.sonar_poses
 
 
-_COMMON: dict[str, object] = dict(
-    robot_class="Pioneer",
-    angle_conv=2.0 * math.pi / 4096.0,
-    vel_conv=1.0,
-    range_conv=1.0,
-    diff_conv=0.0056,
-    vel2_divisor=20.0,
-    radius=0.250,
-    width=0.425,
-    length=0.511,
-    sonar_poses=tuple(SonarPose.from_mm_deg(*p) for p in _P3DX_SONAR_MM_DEG),
-    sonar_min_range=0.1,
-    sonar_max_range=5.0,
-    max_vel=1.0,
-    max_rot_vel=1.74,
-    trans_accel=0.3,
-    trans_decel=0.3,
-    rot_accel=math.radians(100.0),
-    rot_decel=math.radians(100.0),
-    trans_vel_max_default=3.0,
-    rot_vel_max_default=math.radians(150.0),
-    watchdog_s=2.0,
-)
+def _poses(units: tuple[SonarUnit, ...]) -> tuple[SonarPose, ...]:
+    return tuple(SonarPose.from_mm_deg(*u) for u in units)
 
-P3DX = RobotParams(subtype="p3dx", dist_conv=0.485, **_COMMON)  # type: ignore[arg-type]
-P3DX_SH = RobotParams(subtype="p3dx-sh", dist_conv=1.0, **_COMMON)  # type: ignore[arg-type]
 
-ROBOT_PARAMS: dict[str, RobotParams] = {p.subtype: p for p in (P3DX, P3DX_SH)}
+def from_facts(f: ModelFacts) -> RobotParams:
+    """A model's ``RobotParams``: ARIA's facts for the client, MobileSim's for the emulator (``arcos.models``).
+
+    Session defaults are MobileSim's for every model (EmulatePioneer: TransVelMax 3000 mm/s, TransAccel and
+    TransDecel 300 mm/s², RotVelMax 150 deg/s, RotAccel and RotDecel 100 deg/s², watchdog 2 s, reference §5.2).
+    """
+    return RobotParams(
+        subtype=f.subtype, robot_class="Pioneer", dist_conv=f.dist_conv, angle_conv=2.0 * math.pi / 4096.0,
+        vel_conv=f.vel_conv, range_conv=1.0, diff_conv=f.diff_conv, vel2_divisor=20.0, radius=f.radius_mm / 1000.0,
+        width=f.width_mm / 1000.0, length=f.length_mm / 1000.0, sonar_poses=_poses(f.sonar), sonar_min_range=0.1,
+        sonar_max_range=5.0, max_vel=f.sim_max_speed[0], max_rot_vel=f.sim_max_speed[1], trans_accel=0.3,
+        trans_decel=0.3, rot_accel=math.radians(100.0), rot_decel=math.radians(100.0), trans_vel_max_default=3.0,
+        rot_vel_max_default=math.radians(150.0), watchdog_s=2.0,
+        sim_sonar_poses=() if f.sim_sonar == f.sonar else _poses(f.sim_sonar), sim_sonar_fixed=f.sim_sonar_fixed,
+        abs_max_vel=f.max_vel_mm / 1000.0, abs_max_rot_vel=math.radians(f.max_rot_vel_deg),
+        laser=None if f.laser is None else LaserSpec.mounted(f.laser),
+        sim_laser=None if f.sim_laser is None else LaserSpec.mounted(f.sim_laser),
+    )
+
+
+ROBOT_PARAMS: dict[str, RobotParams] = {f.subtype: from_facts(f) for f in MODEL_FACTS}
+P3DX = ROBOT_PARAMS["p3dx"]
+P3DX_SH = ROBOT_PARAMS["p3dx-sh"]
 
 
 def params_for(subtype: str) -> RobotParams:

@@ -9,6 +9,13 @@ task waits, so a run takes what its computation takes and the same seed gives th
 variants are then compared on the very same situations, seed by seed. ``--real`` runs on the scaled wall clock
 instead (``--speed``), as ``controller run`` does, where the timing of the machine makes every run differ.
 
+``--odom-error-mode MODE`` runs every scenario with that odometry error (``emulator.odometry``: ``none``,
+``constant`` (MobileSim's command-line default), ``random_init``, ``random_each_update``) instead of the
+file's ``odom_error_mode``. The runner counts a robot as arrived when its controller says so, from its
+odometry; each record also keeps ``truth_missed``, the robots that arrived by their odometry but whose true
+centre never came within the goal tolerance + 2 cm, and ``final_goal_dist_m``, each robot's true distance
+from its goal at the end.
+
 ``--set KEY=VALUE`` overrides a ``PlannerConfig`` field (bools true/false, numbers, inf) for a variant;
 ``--set bounds=1,2,1,1,0.1/6,3,30,20,0.6`` the PSO's bounds (lower/upper of k_r, k_v, k_f, Q, k_dmin).
 
@@ -22,6 +29,7 @@ import argparse
 import asyncio
 import dataclasses
 import json
+import math
 import multiprocessing
 import sys
 import time
@@ -78,13 +86,16 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: float,
-            planner: str = "dcf2") -> dict[str, Any]:
+            planner: str = "dcf2", odom_error_mode: str | None = None) -> dict[str, Any]:
     """One run in a worker process; a plain dict of what the sweep counts."""
     from controller.planner import PlannerConfig
     from controller.runner import RunOptions, run_scenario
+    from emulator.odometry import OdomErrorMode
     from emulator.scenario import load_scenario
 
     scenario = load_scenario(Path(path))
+    if odom_error_mode is not None:
+        scenario = dataclasses.replace(scenario, odom_error_mode=OdomErrorMode(odom_error_mode))
     config = dataclasses.replace(PlannerConfig(), **overrides) if overrides else None
     opts = RunOptions(planner=planner, speed=speed if real else 1.0, seed=seed, progress=False, planner_config=config,
                       virtual_time=not real)
@@ -95,8 +106,15 @@ def run_one(path: str, seed: int, overrides: dict[str, Any], real: bool, speed: 
     movers = {m.name for m in scenario.movers}
     hits = sorted({("robot" if c.other in robots else "mover" if c.other in movers else "static")
                    for c in rec.contacts})
+    last = {row.robot: row for row in rec.rows}
+    goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
+    final = [math.hypot(last[rc.name].x_m - g[0], last[rc.name].y_m - g[1]) for rc, g in zip(scenario.robots, goals,
+                                                                                            strict=True)]
     return {
-        "scenario": scenario.name, "seed": seed, "success": metrics.success, "contacts": hits,
+        "scenario": scenario.name, "seed": seed, "odom_error_mode": scenario.odom_error_mode.value,
+        "success": metrics.success, "contacts": hits,
+        "truth_missed": [r.name for r, t in zip(metrics.robots, rec.goal_time, strict=True) if r.reached and t is None],
+        "final_goal_dist_m": [round(d, 4) for d in final],
         "timed_out": [r.name for r in metrics.robots if not r.reached],
         "time_to_goal_s": [r.time_to_goal_s for r in metrics.robots],
         "min_clearance_m": min((r.min_clearance_m for r in metrics.robots if r.min_clearance_m is not None),
@@ -109,8 +127,9 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
     per: dict[str, dict[str, int]] = {}
     for r in runs:
         s = per.setdefault(r["scenario"], {"runs": 0, "successes": 0, "contact_runs": 0, "timeouts": 0,
-                                           "static": 0, "mover": 0, "robot": 0})
+                                           "static": 0, "mover": 0, "robot": 0, "truth_missed": 0})
         s["runs"] += 1
+        s["truth_missed"] += len(r.get("truth_missed", ()))
         s["successes"] += int(r["success"])
         if r["contacts"]:
             s["contact_runs"] += 1
@@ -118,7 +137,8 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
                 s[kind] += 1
         elif r["timed_out"]:
             s["timeouts"] += 1
-    total = {k: sum(s[k] for s in per.values()) for k in ("runs", "successes", "contact_runs", "timeouts")}
+    total = {k: sum(s[k] for s in per.values()) for k in ("runs", "successes", "contact_runs", "timeouts",
+                                                         "truth_missed")}
     return {**total, "per_scenario": per}
 
 
@@ -131,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", dest="overrides", type=parse_override, action="append", default=[])
     p.add_argument("--real", action="store_true", help="the scaled wall clock instead of virtual time")
     p.add_argument("--speed", type=float, default=3.0, help="with --real (default 3)")
+    p.add_argument("--odom-error-mode", choices=("none", "constant", "random_init", "random_each_update"),
+                   default=None, help="odometry error for every scenario instead of the file's odom_error_mode")
     p.add_argument("--runs-out", type=Path, default=None, help="write every run's record here (JSON lines)")
     args = p.parse_args(argv)
     overrides = dict(args.overrides)
@@ -138,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     runs: list[dict[str, Any]] = []
     with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed, args.planner)
+        futures = [pool.submit(run_one, path, seed, overrides, args.real, args.speed, args.planner,
+                               args.odom_error_mode)
                    for path, seed in jobs]
         for f in futures:
             r = f.result()
@@ -150,13 +173,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.runs_out is not None:
         args.runs_out.write_text("".join(json.dumps(r) + "\n" for r in runs))
     summary = summarize(runs)
-    print(f"{'scenario':<16}{'ok':>4}{'of':>4}{'contact':>9}{'static':>8}{'mover':>7}{'robot':>7}{'timeout':>9}")
+    print(f"{'scenario':<16}{'ok':>4}{'of':>4}{'contact':>9}{'static':>8}{'mover':>7}{'robot':>7}{'timeout':>9}"
+          f"{'missed':>8}")
     for name, s in summary["per_scenario"].items():
         print(f"{name:<16}{s['successes']:>4}{s['runs']:>4}{s['contact_runs']:>9}{s['static']:>8}{s['mover']:>7}"
-              f"{s['robot']:>7}{s['timeouts']:>9}")
+              f"{s['robot']:>7}{s['timeouts']:>9}{s['truth_missed']:>8}")
     print(f"{'all':<16}{summary['successes']:>4}{summary['runs']:>4}{summary['contact_runs']:>9}"
-          f"{'':>22}{summary['timeouts']:>9}")
+          f"{'':>22}{summary['timeouts']:>9}{summary['truth_missed']:>8}")
     figures = {"planner": args.planner, "mode": "real" if args.real else "virtual",
+               "odom_error_mode": args.odom_error_mode or "scenario file",
                "speed": args.speed if args.real else None, "overrides": overrides,
                "seeds": [min(args.seeds), max(args.seeds), len(args.seeds)],
                **summary, "wall_s": round(wall, 1)}

@@ -133,7 +133,8 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     if opts.virtual_time and opts.processes:
         raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
     clock: Clock = ManualClock(yields=VIRTUAL_YIELDS) if opts.virtual_time else ScaledClock(opts.speed, start=0.0)
-    server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed), clock=clock)
+    server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed, odom_error_mode=scenario.odom_error_mode),
+                            clock=clock)
     goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
     # Odometry and truth may differ by a few mm when the controller declares the goal: 2 cm of slack.
     recorder = Recorder(world, goals=goals, tolerance=scenario.goal_tolerance_m + 0.02)

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from arcos.params import P3DX
+from arcos.params import P3DX, ROBOT_PARAMS
 from emulator.mapfile import MapError, load_map
+from emulator.odometry import OdomErrorMode
 from emulator.scenario import ScenarioError, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import RobotSpec, World
@@ -26,6 +27,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8101, help="first robot's TCP port; 0 picks free ports")
     p.add_argument("--robots", type=int, default=None, help="N robots in an empty world (without --scenario)")
+    p.add_argument("-r", "--robot", dest="robot_models", action="append", default=[], metavar="MODEL[:NAME]",
+                   help="one robot of this model (p3dx, p3dx-sh, p3at, p3at-sh, amigo, amigo-sh, peoplebot-sh, "
+                        "powerbot, patrolbot-sh), on the next port; repeat for more (as MobileSim's -r)")
+    p.add_argument("--odom-error-mode", choices=[m.value for m in OdomErrorMode], default=None,
+                   help="odometry error as MobileSim's (default constant; with --scenario the file's "
+                        "odom_error_mode, which defaults to none)")
+    p.add_argument("--no-error", action="store_true", help="no odometry error (--odom-error-mode none)")
     p.add_argument("--scenario", type=Path, help="scenario file (TOML): obstacles, movers, robot start poses")
     p.add_argument("--map", type=Path, help="MobileSim .map file whose lines become walls")
     p.add_argument("--speed", type=float, default=1.0, help="simulated time runs this many times the wall clock")
@@ -45,27 +53,67 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def make_world(args: argparse.Namespace) -> World:
-    """The world the command line describes: a scenario or N robots, plus an optional map."""
+def parse_robot(text: str) -> tuple[str, str | None]:
+    """``MODEL[:NAME]`` -> (model, name or None); ValueError for an unknown model or a bad name."""
+    model, sep, name = text.partition(":")
+    model = model.lower()
+    if model not in ROBOT_PARAMS:
+        raise ValueError(f"unknown robot model {model!r} (known: {', '.join(sorted(ROBOT_PARAMS))})")
+    if sep and not name:
+        raise ValueError(f"-r {text}: empty robot name after ':'")
+    return model, (name if sep else None)
+
+
+def robots_of_models(texts: list[str]) -> list[RobotSpec]:
+    """One robot per ``-r MODEL[:NAME]``: named NAME (default ``r1``, ``r2``, ...), side by side along +y from
+    the origin, each one footprint plus 0.5 m from the previous one, facing +x."""
+    robots: list[RobotSpec] = []
+    y = 0.0
+    for k, text in enumerate(texts):
+        model, name = parse_robot(text)
+        params = ROBOT_PARAMS[model]
+        if robots:
+            y += robots[-1].params.radius + params.radius + 0.5
+        robots.append(RobotSpec(name or f"r{k + 1}", params, (0.0, y, 0.0)))
+    return robots
+
+
+def odom_error_mode(args: argparse.Namespace, scenario_mode: OdomErrorMode | None) -> OdomErrorMode:
+    """--no-error, else --odom-error-mode, else the scenario file's mode, else MobileSim's default (constant)."""
+    if args.no_error:
+        return OdomErrorMode.NONE
+    if args.odom_error_mode is not None:
+        return OdomErrorMode(args.odom_error_mode)
+    return scenario_mode if scenario_mode is not None else OdomErrorMode.CONSTANT
+
+
+def make_world(args: argparse.Namespace) -> tuple[World, OdomErrorMode]:
+    """The world the command line describes (a scenario, ``-r`` models or N robots, plus an optional map) and
+    the odometry error mode (:func:`odom_error_mode`)."""
     rng = np.random.default_rng(args.seed)
     extra_map = load_map(args.map) if args.map is not None else None
     if args.scenario is not None:
         sc = load_scenario(args.scenario)
+        scenario_mode: OdomErrorMode | None = sc.odom_error_mode
         robots = [RobotSpec(r.name, r.params, r.start, r.goal) for r in sc.robots]
         obstacles = [(o.name, o.shape) for o in sc.obstacles]
         movers = [m.to_mover() for m in sc.movers]
         the_map = extra_map or sc.map
+    elif args.robot_models:
+        robots = robots_of_models(args.robot_models)
+        obstacles, movers, the_map, scenario_mode = [], [], extra_map, None
     else:
         n = args.robots or 1
         robots = [RobotSpec(f"r{k + 1}", P3DX, (0.0, float(k), 0.0)) for k in range(n)]
-        obstacles, movers, the_map = [], [], extra_map
-    return World(robots, rng, obstacles=obstacles, movers=movers, map=the_map, sonar_noise=args.sonar_noise,
-                 sonar_rays=args.sonar_rays)
+        obstacles, movers, the_map, scenario_mode = [], [], extra_map, None
+    world = World(robots, rng, obstacles=obstacles, movers=movers, map=the_map, sonar_noise=args.sonar_noise,
+                  sonar_rays=args.sonar_rays)
+    return world, odom_error_mode(args, scenario_mode)
 
 
 async def serve(args: argparse.Namespace) -> int:
-    world = make_world(args)
-    cfg = ServerConfig(host=args.host, port=args.port, sip_ms=args.sip_ms, speed=args.speed,
+    world, mode = make_world(args)
+    cfg = ServerConfig(odom_error_mode=mode, host=args.host, port=args.port, sip_ms=args.sip_ms, speed=args.speed,
                        watchdog="warn" if args.watchdog_warn else "stop", allow_sim_exit=args.allow_sim_exit,
                        serial=args.serial, allow_map_load=args.allow_map_load, max_connections=args.max_connections)
     server = EmulatorServer(world, cfg)
@@ -96,6 +144,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--port must be 0..65535")
     if args.max_connections < 1:
         parser.error("--max-connections must be at least 1")
+    if args.robot_models and (args.robots is not None or args.scenario is not None):
+        parser.error("-r/--robot cannot be combined with --robots or --scenario")
+    for text in args.robot_models:
+        try:
+            parse_robot(text)
+        except ValueError as e:
+            parser.error(str(e))
+    if args.no_error and args.odom_error_mode not in (None, "none"):
+        parser.error("--no-error contradicts --odom-error-mode " + args.odom_error_mode)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:

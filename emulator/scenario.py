@@ -14,6 +14,9 @@ shape not ``segment``; robot model known to :mod:`arcos.params`), a robot whose 
 of the model's ``radius``) overlaps a static obstacle, the map, a mover at t = 0 or another robot's
 footprint, and a goal inside a static obstacle or the map's cells.
 
+``odom_error_mode`` (optional, top level) chooses MobileSim's odometry error for every robot (``none``,
+``constant``, ``random_init``, ``random_each_update``; :mod:`emulator.odometry`); the default is ``none``.
+
 Additions to the SPEC form, both optional: ``name`` on obstacles and movers (defaults ``obstacle1``...,
 ``mover1``..., used in contact events and trajectories). A mover's shape is given around its reference
 point, which follows ``path``: ``radius`` (circle), ``size`` and ``angle`` (box, centred), or ``points``
@@ -35,6 +38,7 @@ from arcos.params import ROBOT_PARAMS, RobotParams, params_for
 from emulator.geometry import Box, Circle, Polygon, Segment, Shape, build_geometry, signed_distance
 from emulator.mapfile import MapError, MobileSimMap, load_map
 from emulator.movers import MODES, Mover
+from emulator.odometry import OdomErrorMode
 
 __all__ = [
     "DEFAULT_GOAL_TOLERANCE_M",
@@ -115,6 +119,7 @@ class Scenario:
     movers: tuple[MoverConfig, ...]
     source: Path
     map: MobileSimMap | None = None
+    odom_error_mode: OdomErrorMode = OdomErrorMode.NONE  # emulator.odometry (the file's key; default none)
 
     def robot_index(self, name: str) -> int:
         for k, r in enumerate(self.robots):
@@ -255,7 +260,7 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
     file = str(source)
     top = _Reader(file, data, "")
     top.check_keys(("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles",
-                    "movers"))
+                    "movers", "odom_error_mode"))
     name = _name(top, "name", None)
     description = top.string("description", required=False)
     time_limit = top.number("time_limit_s")
@@ -264,6 +269,11 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
     tol = top.number("goal_tolerance_m", required=False, default=DEFAULT_GOAL_TOLERANCE_M)
     if tol <= 0.0:
         raise top.fail("goal_tolerance_m", f"must be > 0, got {tol}")
+
+    odom_mode = top.string("odom_error_mode", required=False, default=OdomErrorMode.NONE.value)
+    if odom_mode not in {m.value for m in OdomErrorMode}:
+        known = ", ".join(m.value for m in OdomErrorMode)
+        raise top.fail("odom_error_mode", f"unknown mode {odom_mode!r} (known: {known})")
 
     map_path: Path | None = None
     the_map: MobileSimMap | None = None
@@ -344,7 +354,7 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
         movers.append(MoverConfig(mname, kind, shape, path, speed, mode, delay))
 
     scenario = Scenario(name, description, time_limit, tol, map_path, tuple(robots), tuple(obstacles),
-                        tuple(movers), source, the_map)
+                        tuple(movers), source, the_map, OdomErrorMode(odom_mode))
     _check_placement(scenario)
     return scenario
 

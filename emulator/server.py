@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arcos.clock import Clock, ScaledClock
+from emulator.odometry import OdomErrorMode
 from emulator.session import RobotSession
 from emulator.world import World
 
@@ -80,6 +81,7 @@ class ServerConfig:
     listen_backlog: int = 16  # per listening socket: connections the kernel queues before we accept them
     interbyte_timeout_s: float = 0.1  # wall seconds: a partial frame is dropped after this long without a byte
     allow_map_load: bool = False  # SIM_CTRL ops 1/2: see emulator.session (the world cannot swap maps)
+    odom_error_mode: OdomErrorMode = OdomErrorMode.NONE  # emulator.odometry; the CLI's default is "constant"
 
 
 @dataclass(frozen=True, slots=True)
@@ -263,7 +265,8 @@ class EmulatorServer:
             _Port(self, RobotSession(world, i, sip_ms=self.config.sip_ms, watchdog=self.config.watchdog,
                                      allow_sim_exit=self.config.allow_sim_exit, on_sim_exit=self._sim_exit,
                                      allow_map_load=self.config.allow_map_load,
-                                     interbyte_timeout_s=self.config.interbyte_timeout_s),
+                                     interbyte_timeout_s=self.config.interbyte_timeout_s,
+                                     odom_error_mode=self.config.odom_error_mode),
                   world.robots[i].name)
             for i in range(world.n)
         ]

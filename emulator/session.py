@@ -8,10 +8,16 @@ watchdog. The world (``emulator.world.World``) owns the physics; all times are t
 Behaviour, as MobileSim unless said otherwise:
 
 * Every new client session starts with odometry at (0, 0, 0) while the true pose stays (§8), with the motors
-  disabled (as a real robot after OPEN; MobileSim's recording shows FLAGS 0x1E before ENABLE) and the sonar on.
-* SIPs are type 0x32 with all 16 sonar readings, positions as 16-bit counters of odometry ÷ DistConvFactor
-  (the client keeps 15 bits), the stall bits 0 and 8 set while in contact, FLAGS bit 0 for the motors and
-  bits 1-4 for the sonar, and MobileSim's trailing fields (DIGIN/DIGOUT 0xFF, temperature -127) (§5.1).
+  disabled (as a real robot after OPEN; MobileSim's recording shows FLAGS 0x1E before ENABLE), the sonar on
+  and the laser off. The odometry carries the error of the server's mode (``emulator.odometry``); SIMSTAT
+  reports the true pose and that error.
+* The model (``RobotParams``) sets the conversion factors, the sonar ring MobileSim casts (its fixed
+  placeholders read the maximum range) and the laser: SIM_LRF_* and SRISim's 35-38 drive it, and each SIP is
+  followed by a full sweep in 0x60 / 0x61 packets while it is on (``emulator.laser``).
+* SIPs are type 0x32 with every sonar reading of the model (16 for a P3-DX), positions as 16-bit counters
+  of odometry ÷ DistConvFactor (the client keeps 15 bits), the stall bits 0 and 8 set while in contact,
+  FLAGS bit 0 for the motors and bits 1-4 for the sonar, and MobileSim's trailing fields (DIGIN/DIGOUT 0xFF,
+  temperature -127) (§5.1).
 * SIM_STAT 1 sends one SIMSTAT after the next SIP (as the recording shows), SIM_STAT 2 one before every SIP.
 * Watchdog (§4.3, pitfall 12): by default like a real robot: no packet for the watchdog time (2 s) holds the
   robot stopped and the next command releases it; ``watchdog="warn"`` only logs, like MobileSim.
@@ -43,6 +49,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
+import numpy as np
+import numpy.typing as npt
+
 from arcos.codec import encode_robot_packet
 from arcos.commands import CommandPacket, decode_command
 from arcos.constants import ArgKind, Command, arg_kind
@@ -61,7 +70,9 @@ from arcos.packets import (
 )
 from arcos.params import RobotParams
 from arcos.sync import Closed, CommandReceived, HandshakeFailed, Opened, RobotSync, SessionStarted
-from arcos.units import Units, wrap_angle
+from arcos.units import Units
+from emulator.laser import LaserStream, laser_packets, scan_mm
+from emulator.odometry import OdomErrorMode, Odometry
 
 if TYPE_CHECKING:
     from emulator.world import World
@@ -69,6 +80,7 @@ if TYPE_CHECKING:
 __all__ = ["EMULATOR_NAME", "RobotSession", "SessionStats", "config_packet"]
 
 log = logging.getLogger("emulator.session")
+FloatArray = npt.NDArray[np.float64]
 
 EMULATOR_NAME = "dcf2-emulator"  # the SYNC2 reply names the emulator honestly (issue 4)
 EMULATOR_VERSION = "0.1"
@@ -76,6 +88,16 @@ RECEIVE_MAX_COUNT = 204  # MobileSim: 202 data bytes + 2 checksum (ClientPacketR
 _SIM_CTRL_SIMINFO = 6
 _SIM_CTRL_LOAD_MAPS = (1, 2)  # load map, master load map
 INTERBYTE_TIMEOUT = 0.1  # s, ARIA's inter-byte timeout inside a packet (§4.4)
+# SRISim's laser numbers, which MobileSim accepts by default and ARIA's ArSimulatedLaser sends (§3)
+_OLD_LRF_ENABLE, _OLD_LRF_CFG_START, _OLD_LRF_CFG_END, _OLD_LRF_CFG_INC = 35, 36, 37, 38
+_LASER_COMMANDS = frozenset((Command.SIM_LRF_ENABLE, Command.SIM_LRF_SET_FOV_START, Command.SIM_LRF_SET_FOV_END,
+                             Command.SIM_LRF_SET_RES, _OLD_LRF_ENABLE, _OLD_LRF_CFG_START, _OLD_LRF_CFG_END,
+                             _OLD_LRF_CFG_INC))
+
+
+def _i16(v: float) -> int:
+    """A value rounded and clamped into a signed 16-bit field."""
+    return max(-32768, min(32767, round(v)))
 
 
 def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max: int, rot_vel_max: int,
@@ -140,7 +162,8 @@ class RobotSession:
     def __init__(self, world: World, index: int, *, sip_ms: int = 100, watchdog: Literal["stop", "warn"] = "stop",
                  allow_sim_exit: bool = False, on_sim_exit: Callable[[int], None] | None = None,
                  allow_map_load: bool = False, interbyte_timeout_s: float = INTERBYTE_TIMEOUT,
-                 wall: Callable[[], float] = time.monotonic) -> None:
+                 wall: Callable[[], float] = time.monotonic, odom_error_mode: OdomErrorMode = OdomErrorMode.NONE
+                 ) -> None:
         self.world = world
         self.index = index
         self.params: RobotParams = world.params(index)
@@ -158,7 +181,9 @@ class RobotSession:
         self.framer = Framer(max_count=RECEIVE_MAX_COUNT)
         self.sync = RobotSync(self.identity)
         self.closed = False  # CLOSE received: the server ends the connection
-        self._odom_origin = (0.0, 0.0, 0.0)  # true pose at which the odometry reads (0, 0, 0)
+        self.odom = Odometry(odom_error_mode, world.rng)  # this robot's odometry frame and error
+        self.laser = LaserStream(self.params.sim_laser)
+        self._n_sonar = len(self.params.emulated_sonar)
         self._sonar_on = True
         self._sim_stat_mode = 0
         self._sim_stat_once = False
@@ -235,8 +260,8 @@ class RobotSession:
 
     def _start_session(self) -> None:
         self.stats.sessions += 1
-        x, y, th = self.world.pose(self.index)
-        self._odom_origin = (x, y, th)
+        self.odom.reset(self.world.pose(self.index))
+        self.laser = LaserStream(self.params.sim_laser)
         self._sonar_on = True
         self._sim_stat_mode = 0
         self.world.drive.enable(self.index, False)
@@ -271,6 +296,8 @@ class RobotSession:
             out.append(self._frame(self.sim_stat()))
         out.append(self._frame(self.sip(sonar_m)))
         self.stats.sips_sent += 1
+        if self.laser.active:
+            out += [self._frame(p) for p in self.laser_sweep()]
         if self._sim_stat_once:
             self._sim_stat_once = False
             out.append(self._frame(self.sim_stat()))
@@ -294,12 +321,22 @@ class RobotSession:
         return encode_frame(encode_robot_packet(p))
 
     def odometry(self) -> tuple[float, float, float]:
-        """The pose in this client's odometry frame (SI)."""
-        x, y, th = self.world.pose(self.index)
-        ox, oy, oth = self._odom_origin
-        dx, dy = x - ox, y - oy
-        c, s = math.cos(oth), math.sin(oth)
-        return (c * dx + s * dy, -s * dx + c * dy, wrap_angle(th - oth))
+        """The pose in this client's odometry frame (SI), with the odometry error of its mode."""
+        return self.odom.read(self.world.pose(self.index))
+
+    def laser_sweep(self) -> list[RobotPacket]:
+        """One sweep of the laser as 0x60 or 0x61 packets (``emulator.laser``), from the true pose."""
+        spec = self.laser.spec
+        assert spec is not None
+        i = self.index
+
+        def cast(ox: FloatArray, oy: FloatArray, angle: FloatArray) -> FloatArray:
+            return self.world.cast_rays(ox, oy, angle, i)
+
+        readings = scan_mm(cast, self.world.pose(i), spec, self.laser.config, self.world.rng)
+        x, y, th = self.odometry()
+        pose_mm_deg = (_i16(x * 1000.0), _i16(y * 1000.0), _i16(math.degrees(th)))
+        return list(laser_packets(readings, extended=self.laser.mode == 2, odometry_mm_deg=pose_mm_deg))
 
     def sip(self, sonar_m: list[float] | None) -> Sip:
         u = self.units
@@ -311,7 +348,9 @@ class RobotSession:
         flags = (0x01 if drive.enabled[self.index] else 0) | (0x1E if self._sonar_on else 0)
         sonar: tuple[SonarReading, ...] = ()
         if self._sonar_on and sonar_m is not None:
-            sonar = tuple(SonarReading(i, u.range_raw(r)) for i, r in enumerate(sonar_m))
+            fixed, top = self.params.sim_sonar_fixed, self.params.sonar_max_range
+            sonar = tuple(SonarReading(i, u.range_raw(top if i in fixed else r))
+                          for i, r in enumerate(sonar_m[: self._n_sonar]))
         return Sip(
             x=u.position_raw(x), y=u.position_raw(y), th=u.heading_raw(th), left_vel=left, right_vel=right,
             battery=130, stall_bumpers=0x0101 if stalled else 0, control=0, flags=flags, compass=0, sonar=sonar,
@@ -322,9 +361,10 @@ class RobotSession:
     def sim_stat(self) -> SimStat:
         x, y, th = self.world.pose(self.index)
         step = self.sip_ms
-        return SimStat(flags=0, sim_interval=step, real_interval=step, last_interval=step,
+        flags, ex, ey, eth = self.odom.simstat()
+        return SimStat(flags=flags, sim_interval=step, real_interval=step, last_interval=step,
                        true_x=round(x * 1000), true_y=round(y * 1000), true_z=0, true_th=round(math.degrees(th)),
-                       gps_dop=-1)
+                       gps_dop=-1, odom_error_x=ex, odom_error_y=ey, odom_error_th=eth)
 
     # --- commands --------------------------------------------------------------------------------------
 
@@ -344,7 +384,7 @@ class RobotSession:
         elif c in (Command.RVEL, Command.ROTATE):
             drive.set_rot_vel(i, math.radians(v))
         elif c == Command.HEAD:
-            drive.set_heading(i, math.radians(v) + self._odom_origin[2])
+            drive.set_heading(i, self.odom.true_heading(math.radians(v), self.world.pose(i)))
         elif c == Command.DHEAD:
             drive.delta_heading(i, math.radians(v))
         elif c == Command.MOVE:
@@ -368,7 +408,7 @@ class RobotSession:
         elif c == Command.SETRA:
             self._set_accel(v, drive.set_rot_accel, drive.set_rot_decel, "rot", 180.0 / math.pi)
         elif c == Command.SETO:
-            self._odom_origin = self.world.pose(i)
+            self.odom.reset(self.world.pose(i))
         elif c == Command.BUMPSTALL:
             self._bump_stall = v
         elif c == Command.CONFIG:
@@ -377,10 +417,12 @@ class RobotSession:
             odom = self.odometry()
             px, py, pth = cmd.pose
             self.world.set_pose(i, px / 1000.0, py / 1000.0, math.radians(pth))
-            self._keep_odometry(odom)
+            self.odom.keep_through_jump(odom, self.world.pose(i))
         elif c == Command.SIM_RESET:
             self.world.reset_robot(i)
-            self._odom_origin = self.world.pose(i)
+            self.odom.reset(self.world.pose(i))
+        elif c in _LASER_COMMANDS:
+            self._laser_command(c, v)
         elif c == Command.SIM_STAT:
             if v == 1:
                 self._sim_stat_once = True
@@ -411,13 +453,18 @@ class RobotSession:
             decel(self.index, -v / per_si)
             self._config_limits[f"{key}_decel"] = -v
 
-    def _keep_odometry(self, odom: tuple[float, float, float]) -> None:
-        """After SIM_SET_POSE the odometry is unchanged (§3): move the origin so it still reads ``odom``."""
-        x, y, th = self.world.pose(self.index)
-        ox, oy, oth = odom
-        o_th = wrap_angle(th - oth)
-        c, s = math.cos(o_th), math.sin(o_th)
-        self._odom_origin = (x - (c * ox - s * oy), y - (s * ox + c * oy), o_th)
+    def _laser_command(self, c: int, v: int) -> None:
+        """SIM_LRF_* (230-233) and SRISim's 35-38 (``emulator.laser``); ignored on a model without a laser."""
+        if self.laser.spec is None:
+            self._ignore(c, f"the {self.params.subtype} model has no laser")
+        elif c in (Command.SIM_LRF_ENABLE, _OLD_LRF_ENABLE):
+            self.laser.enable(v)
+        elif c in (Command.SIM_LRF_SET_FOV_START, _OLD_LRF_CFG_START):
+            self.laser.set_start(v)
+        elif c in (Command.SIM_LRF_SET_FOV_END, _OLD_LRF_CFG_END):
+            self.laser.set_end(v)
+        else:
+            self.laser.set_resolution(v)
 
     def _map_load(self, cmd: CommandPacket) -> list[bytes]:
         """SIM_CTRL 1/2 (u16 length + file name): never carried out (the world cannot swap maps at run time)."""

@@ -1,6 +1,6 @@
 """The Pioneer sonar ring with MobileSim's model (reference §7 "MobileSim sonar model").
 
-Each transducer (pose from ``arcos.params``, robot frame) casts one ray along its axis (Stage's
+Each transducer (MobileSim's pose, ``RobotParams.emulated_sonar``, robot frame) casts one ray along its axis (Stage's
 ``projection_type "single"``); the range is measured from the transducer, limited to
 ``[sonar_min_range, sonar_max_range]`` (0.1-5 m): nothing hit within range -> max range, a hit closer than the
 minimum -> the minimum. Optional uniform noise ``U(-noise, +noise)`` m, drawn from the world's generator,
@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from arcos.params import RobotParams
+from arcos.params import RobotParams, SonarPose
 from emulator.geometry import Geometry, ray_circles, ray_segments
 
 __all__ = ["BEAM_WIDTH_RAD", "CULL_MOVE", "CULL_TURN", "SonarRing"]
@@ -45,7 +45,7 @@ _CULL_EPS = 1e-6  # m of slack on every culling distance (rounding)
 
 
 class SonarRing:
-    """The sonar rings of N robots (all of the same transducer count)."""
+    """The sonar rings of N robots (models may differ in their transducer counts: ``counts``)."""
 
     def __init__(self, params: Sequence[RobotParams], *, rays: int = 1, noise: float = 0.0,
                  rng: np.random.Generator | None = None) -> None:
@@ -55,16 +55,16 @@ class SonarRing:
             raise ValueError("noise must be >= 0")
         if noise > 0.0 and rng is None:
             raise ValueError("sonar noise needs a numpy Generator")
-        counts = {len(p.sonar_poses) for p in params}
-        if len(counts) > 1:
-            raise ValueError("all robots must have the same number of transducers")
+        self.counts = tuple(len(p.emulated_sonar) for p in params)  # each robot's own transducer count
         self.n_robots = len(params)
-        self.n_sonar = counts.pop() if counts else 0
+        self.n_sonar = max(self.counts, default=0)
         self.rays = rays
         self.noise = noise
         self.rng = rng
-        self.local = np.array([[(s.x, s.y, s.th) for s in p.sonar_poses] for p in params],
-                              dtype=np.float64).reshape(self.n_robots, self.n_sonar, 3)
+        # a robot with fewer transducers than the largest ring repeats its last one (ranges past its count
+        # are cast but never reported)
+        self.local = np.array([[(s.x, s.y, s.th) for s in _padded_ring(p.emulated_sonar, self.n_sonar)]
+                               for p in params], dtype=np.float64).reshape(self.n_robots, self.n_sonar, 3)
         self.min_range = np.array([p.sonar_min_range for p in params], dtype=np.float64)
         self.max_range = np.array([p.sonar_max_range for p in params], dtype=np.float64)
         self.offsets = (np.linspace(-BEAM_WIDTH_RAD / 2, BEAM_WIDTH_RAD / 2, rays) if rays > 1
@@ -174,6 +174,12 @@ class SonarRing:
         b[~valid] = np.nan
         return _ray_circles_t(ox.reshape(n_sel, per, 1), oy.reshape(n_sel, per, 1), dx.reshape(n_sel, per, 1),
                               dy.reshape(n_sel, per, 1), b[:, None, :, 0], b[:, None, :, 1], b[:, None, :, 2])
+
+
+def _padded_ring(ring: Sequence[SonarPose], n: int) -> list[SonarPose]:
+    """``ring`` extended to ``n`` transducers by repeating its last one (an empty ring by a dummy at the centre)."""
+    poses = list(ring) or [SonarPose(0.0, 0.0, 0.0)]
+    return poses + [poses[-1]] * (n - len(ring)) if n > len(ring) else poses[:n]
 
 
 def _padded(mask: npt.NDArray[np.bool_]) -> tuple[IntArray, npt.NDArray[np.bool_]]:

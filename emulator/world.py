@@ -53,6 +53,8 @@ from emulator.geometry import (
     Shape,
     build_geometry,
     point_segment_distance,
+    ray_cast,
+    ray_circles,
     translate_shape,
 )
 from emulator.kinematics import Drive, wrap_angle
@@ -222,13 +224,27 @@ class World:
         return float(self.drive.v[i]), float(self.drive.w[i])
 
     def sonar_ranges(self, i: int) -> FloatArray:
-        """Robot i's sonar ranges (m), one per transducer (16 for a P3-DX)."""
+        """Robot i's sonar ranges (m), one per transducer of its model (16 for a P3-DX)."""
         out: FloatArray = self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._mover_geoms(),
                                             self.radius, np.array([i], dtype=np.intp), static=self.static)[0]
-        return out
+        return out[: self.sonar.counts[i]]
+
+    def cast_rays(self, ox: FloatArray, oy: FloatArray, angle: FloatArray, exclude: int) -> FloatArray:
+        """Distance (m) from each origin along each angle (rad) to the nearest surface the sonar also sees:
+        static obstacles and the map, the movers, and every robot's body but robot ``exclude``'s (``inf``
+        when nothing is hit). The laser (``emulator.laser``) casts with it."""
+        dist = ray_cast(ox, oy, angle, self.static)
+        for g in self._mover_geoms():
+            dist = np.minimum(dist, ray_cast(ox, oy, angle, g))
+        others = np.flatnonzero(np.arange(self.n) != exclude)
+        if len(others):
+            bodies = np.stack([self.drive.x[others], self.drive.y[others], self.radius[others]], axis=1)
+            dist = np.minimum(dist, ray_circles(ox, oy, np.cos(angle), np.sin(angle), bodies))
+        return dist
 
     def all_sonar_ranges(self) -> FloatArray:
-        """(N, 16) sonar ranges (m) of every robot, in one vectorized cast."""
+        """(N, S) sonar ranges (m) of every robot, in one vectorized cast; S is the largest ring's count and
+        robot i's own ranges are the first ``sonar.counts[i]`` of its row."""
         return self.sonar.ranges(self.drive.x, self.drive.y, self.drive.th, self._mover_geoms(), self.radius,
                                  static=self.static)
 
