@@ -20,6 +20,7 @@ set_trans_accel/decel  SETA +/−round(a·1000) mm/s²                 1 mm/s²
 set_rot_accel/decel    SETRA +/−round(deg(a)) deg/s²               1 deg/s²
 set_max_vel / rot      SETV mm/s, SETRV deg/s                      1 mm/s, 1 deg/s
 sim_set_pose(x,y,th)   SIM_SET_POSE round mm, mm, deg              1 mm, 1 deg
+laser_on(...)          SIM_LRF_* limits round deg, step 0.01 deg   1 deg, 0.01 deg
 =====================  ==========================================  ==================================
 
 Keep-alive: a PULSE goes out whenever nothing was sent for ``keepalive`` (0.5 s, §4.3). Lost connection: no
@@ -42,6 +43,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import math
 import time
@@ -57,7 +59,18 @@ from arcos.commands import CommandPacket
 from arcos.constants import Command, PacketType
 from arcos.errors import ConnectError, ConnectionLost
 from arcos.framing import Framer
-from arcos.packets import ConfigPacket, RawPacket, RobotPacket, SimStat, Sip, StallBumperBits, SyncReply
+from arcos.laser import LaserScan, ScanAssembler
+from arcos.packets import (
+    ConfigPacket,
+    ExtendedLaserPacket,
+    LaserPacket,
+    RawPacket,
+    RobotPacket,
+    SimStat,
+    Sip,
+    StallBumperBits,
+    SyncReply,
+)
 from arcos.params import P3DX, RobotParams, SonarPose, params_for
 from arcos.sync import ClientState, ClientSync, ClientSyncConfig
 from arcos.transport.base import Transport
@@ -83,6 +96,11 @@ FIRST_SIP_TIMEOUT = 2.0  # s after the handshake
 _RATE_WINDOW = 20  # SIPs in the measured-rate window
 _I16 = 32767
 _REPLY_WAITS = frozenset({ClientState.SYNC0, ClientState.SYNC1, ClientState.SYNC2, ClientState.CONFIG_WAIT})
+
+
+def _indexed(command: Command, value: int, index: int) -> CommandPacket:
+    """A SIM_LRF_* command: an int, then the laser's index as one byte (§3, pitfall 19)."""
+    return dataclasses.replace(CommandPacket.build(command, value), extra=bytes((index & 0xFF,)))
 
 
 def _clamp(v: int, lo: int, hi: int) -> int:
@@ -246,6 +264,9 @@ class RobotClient:
         self._hs_queue: asyncio.Queue[RobotPacket | None] = asyncio.Queue()
         self._sip_waiters: list[asyncio.Future[StateSnapshot]] = []
         self._simstat_waiters: list[asyncio.Future[SimTruth]] = []
+        self._scanner = ScanAssembler(mount=self.params.laser)
+        self._scan: LaserScan | None = None
+        self._scan_waiters: list[asyncio.Future[LaserScan]] = []
         self._sip_callbacks: list[SipCallback] = []
         self._lost_callbacks: list[LostCallback] = [on_lost] if on_lost else []
         self._packet_callbacks: list[Callable[[RobotPacket], object]] = []
@@ -378,6 +399,7 @@ class RobotClient:
         self.units = Units(params)
         self._unwrapper = PoseUnwrapper(params)
         self._sonar = [None] * len(params.sonar_poses)
+        self._scanner = ScanAssembler(mount=params.laser)
 
     async def _await_first_sip(self) -> None:
         if self._state is not None:
@@ -453,6 +475,8 @@ class RobotClient:
             self._on_simstat(pkt)
         elif isinstance(pkt, ConfigPacket):
             self.config = pkt
+        elif isinstance(pkt, (LaserPacket, ExtendedLaserPacket)):
+            self._on_laser(pkt)
         elif isinstance(pkt, RawPacket):
             if pkt.ptype in (PacketType.RESET_NOTICE, PacketType.RESET_NOTICE_DATA) and not self._closing:
                 t = asyncio.get_running_loop().create_task(self._go_lost("the robot's microcontroller reset"))
@@ -514,6 +538,17 @@ class RobotClient:
                     f.set_result(st)
         for cb in self._sip_callbacks:
             cb(st)
+
+    def _on_laser(self, p: LaserPacket | ExtendedLaserPacket) -> None:
+        scan = self._scanner.feed(p, self.clock.now())
+        if scan is None:
+            return
+        self._scan = scan
+        if self._scan_waiters:
+            waiters, self._scan_waiters = self._scan_waiters, []
+            for f in waiters:
+                if not f.done():
+                    f.set_result(scan)
 
     def _on_simstat(self, s: SimStat) -> None:
         truth = SimTruth(s.true_x / 1000.0, s.true_y / 1000.0, wrap_angle(math.radians(s.true_th)),
@@ -590,6 +625,11 @@ class RobotClient:
         return self._sim
 
     @property
+    def laser_scan(self) -> LaserScan | None:
+        """The latest finished laser sweep (None before the first; see ``laser_on``)."""
+        return self._scan
+
+    @property
     def stats(self) -> ClientStats:
         return self._stats()
 
@@ -641,6 +681,11 @@ class RobotClient:
         """The state after the next SIP. TimeoutError after ``timeout`` clock seconds; ConnectionLost."""
         st: StateSnapshot = await self._wait(self._sip_waiters, timeout)
         return st
+
+    async def wait_scan(self, timeout: float | None = None) -> LaserScan:
+        """The next finished laser sweep. TimeoutError after ``timeout`` clock seconds; ConnectionLost."""
+        scan: LaserScan = await self._wait(self._scan_waiters, timeout)
+        return scan
 
     async def wait_lost(self) -> ConnectionLost:
         await self.lost_event.wait()
@@ -773,6 +818,22 @@ class RobotClient:
             raise
         truth: SimTruth = await fut_wait
         return truth
+
+    async def laser_on(self, *, extended: bool = False, start_deg: float = -90.0, end_deg: float = 90.0,
+                       resolution_deg: float = 1.0, index: int = 0) -> None:
+        """Start MobileSim's simulated laser (§3 SIM_LRF_*, §5.9): the limits (whole degrees), the step (sent in
+        hundredths of a degree), then SIM_LRF_ENABLE 1 (0x60 packets) or 2 (0x61, with reflectance). Each
+        finished sweep lands in ``laser_scan`` (``arcos.laser``)."""
+        start, end, res = round(start_deg), round(end_deg), round(resolution_deg * 100.0)
+        self._scanner = ScanAssembler(start_deg=start, end_deg=end, mount=self.params.laser)
+        await self.send(_indexed(Command.SIM_LRF_SET_FOV_START, start, index),
+                        _indexed(Command.SIM_LRF_SET_FOV_END, end, index),
+                        _indexed(Command.SIM_LRF_SET_RES, res, index),
+                        _indexed(Command.SIM_LRF_ENABLE, 2 if extended else 1, index))
+
+    async def laser_off(self, index: int = 0) -> None:
+        """SIM_LRF_ENABLE 0: no more laser packets."""
+        await self.send(_indexed(Command.SIM_LRF_ENABLE, 0, index))
 
     async def sim_message(self, text: str) -> None:
         await self.send(CommandPacket.build(Command.SIM_MESSAGE, text))
