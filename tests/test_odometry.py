@@ -48,7 +48,7 @@ def test_none_integrated_arc_matches_truth() -> None:
 
 def test_constant_scales_distance_and_turn() -> None:
     odo = Odometry(OdomErrorMode.CONSTANT)
-    (tx, ty, tth), (x, y, th) = drive_arc(odo, 0.5, 0.0, 2.0)
+    (tx, _, _), (x, y, th) = drive_arc(odo, 0.5, 0.0, 2.0)
     assert tx == pytest.approx(1.0) and x == pytest.approx(1.0075) and y == pytest.approx(0.0, abs=1e-12)
     _, (_, _, th) = drive_arc(odo, 0.0, math.radians(10), 3.0)
     assert math.degrees(th) == pytest.approx(30.0 * 1.0075)
