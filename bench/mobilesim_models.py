@@ -155,6 +155,7 @@ async def observe(port: int, laser: bool) -> dict[str, Any]:
     async with await connect_tcp("127.0.0.1", port, timeout=15.0) as c:
         assert c.sync_reply is not None and c.config is not None
         first = (await c.wait_sip(2.0)).raw
+        assert first is not None
         await c.sim_set_pose(0.0, 0.0, 0.0)
         for _ in range(3):
             await c.wait_sip(2.0)
