@@ -13,7 +13,8 @@ prints the comparison table of docs/emulator.md against that file. Per model, wi
   MobileSim's defaults (median of 5 sweeps, mm, SIM_LRF_ENABLE 1);
 * SIMSTAT's flags and odometry-error fields with ``--odom-error-mode constant``;
 * with ``--probe`` (``ariaprobe``, ../shared/peers), ARIA's own client driving the robot in an empty world
-  (``--nomap``) with odometry error off (``--no-error``): its final pose and SIP rate.
+  (``--nomap``) with odometry error off (``--no-error``): its final pose and SIP rate, three runs one after
+  the other (each a new session, so odometry starts at 0 again) and their median.
 
 The last line of ``compare`` is one JSON object: per model the largest differences.
 """
@@ -46,6 +47,7 @@ BOX_MAP = ROOT / "tests" / "golden" / "box.map"
 MODELS = ("p3dx", "p3dx-sh", "p3at", "p3at-sh", "amigo", "amigo-sh", "peoplebot-sh", "powerbot", "patrolbot-sh")
 PROBE_RE = re.compile(r"final pose x=(-?[\d.]+) y=(-?[\d.]+) th=(-?[\d.]+)\s+sips_per_sec=([\d.]+)")
 CONFIG_SKIP = ("extra",)
+PROBE_RUNS = 3  # ARIA's end pose varies by one SIP cycle from run to run: keep the median of three
 
 
 def free_port() -> int:
@@ -211,7 +213,9 @@ def measure(start: Any, model: str, probe_path: Path | None, aria: Path | None) 
     if probe_path is not None and aria is not None:
         port = free_port()
         with start(model, port, ["--nomap", "--no-error"]):
-            rec["probe"] = probe(probe_path, aria, port)
+            runs = [probe(probe_path, aria, port) for _ in range(PROBE_RUNS)]
+        rec["probe_runs"] = runs
+        rec["probe"] = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     return rec
 
 

@@ -1,19 +1,25 @@
-"""Against a real MobileSim / AMRISim, when one is installed (marked ``mobilesim``).
+"""Against a real MobileSim / AMRISim and ARIA, when they are installed (marked ``mobilesim``).
 
 The binary is the one named by MOBILESIM, else ``MobileSim`` or ``AMRISim`` on PATH. It is started headless on
 a free port with one p3dx robot (``--nogui --nomap -r p3dx:robot1 -p PORT``); AMRISim also needs an X display,
 so it runs under ``xvfb-run`` (or an existing DISPLAY). The client connects, drives forward 0.5 m and checks
 the odometry.
+
+ARIA's probe (``ariaprobe``, ../shared/peers) drives the emulator serving each model and must end where it ends
+on AMRISim (tests/golden/amrisim-models.json, recorded with ``bench/mobilesim_models.py record``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import os
+import re
 import shutil
 import socket
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -95,3 +101,48 @@ async def test_drive_forward_half_a_metre(simulator: int):
         st = client.state
         assert 0.5 <= st.x - start < 0.8
         assert abs(st.y) < 0.05 and abs(st.th) < 0.05
+
+
+# --- ARIA's own client on every model (the peers of ../shared/peers) ---------------------------------------------
+
+GOLDEN_MODELS = json.loads((Path(__file__).resolve().parent / "golden" / "amrisim-models.json").read_text())
+PROBE_LINE = re.compile(r"final pose x=(-?[\d.]+) y=(-?[\d.]+) th=(-?[\d.]+)\s+sips_per_sec=([\d.]+)")
+
+
+def find_probe() -> tuple[str, str] | None:
+    """``ariaprobe`` and the AriaCoda folder it loads libAria from: ARIAPROBE and ARIA, else ../peers."""
+    peers = Path(__file__).resolve().parents[2] / "peers"
+    probe = os.environ.get("ARIAPROBE") or str(peers / "ariaprobe" / "ariaprobe")
+    aria = os.environ.get("ARIA") or str(peers / "AriaCoda")
+    if Path(probe).is_file() and (Path(aria) / "lib" / "libAria.so").is_file():
+        return probe, aria
+    return None
+
+
+@pytest.mark.parametrize("model", sorted(m for m in GOLDEN_MODELS if "probe" in GOLDEN_MODELS[m]))
+async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
+    """ARIA (ariaprobe: 200 mm/s and 10 deg/s for 3 s, stop) against ``python -m emulator -r MODEL --no-error``
+    ends within 20 mm and 1 degree of where it ends on AMRISim (golden file), at AMRISim's SIP rate."""
+    found = find_probe()
+    if found is None:
+        pytest.skip("no ariaprobe: set ARIAPROBE and ARIA, or build ../peers (../shared/peers/README.md)")
+    probe, aria = found
+    port = free_port()
+    emu = subprocess.Popen([sys.executable, "-m", "emulator", "-r", f"{model}:robot1", "--port", str(port),
+                            "--no-error"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                           start_new_session=True)
+    try:
+        assert emu.stdout is not None
+        assert "listening on" in emu.stdout.readline()
+        run = await asyncio.to_thread(subprocess.run, [probe, "127.0.0.1", str(port), "3", "25"],
+                                      env=dict(os.environ, ARIA=aria), capture_output=True, text=True, timeout=60)
+    finally:
+        os.killpg(emu.pid, 15)
+        emu.wait(10.0)
+    m = PROBE_LINE.search(run.stdout)
+    assert m is not None, (run.returncode, run.stdout, run.stderr[-500:])
+    x, y, th, rate = (float(g) for g in m.groups())
+    gold = GOLDEN_MODELS[model]["probe"]
+    assert ((x - gold["x"]) ** 2 + (y - gold["y"]) ** 2) ** 0.5 <= 20.0, ((x, y, th), gold)
+    assert abs(th - gold["th"]) <= 1.0, ((x, y, th), gold)
+    assert abs(rate - gold["sips_per_sec"]) <= 0.5
