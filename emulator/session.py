@@ -184,6 +184,7 @@ class RobotSession:
         self.odom = Odometry(odom_error_mode, world.rng)  # this robot's odometry frame and error
         self.laser = LaserStream(self.params.sim_laser)
         self._n_sonar = len(self.params.emulated_sonar)
+        self._sip_odom = (0.0, 0.0, 0.0)  # the odometry the last SIP carried
         self._sonar_on = True
         self._sim_stat_mode = 0
         self._sim_stat_once = False
@@ -334,13 +335,13 @@ class RobotSession:
             return self.world.cast_rays(ox, oy, angle, i)
 
         readings = scan_mm(cast, self.world.pose(i), spec, self.laser.config, self.world.rng)
-        x, y, th = self.odometry()
+        x, y, th = self._sip_odom  # the pose of the SIP this sweep follows
         pose_mm_deg = (_i16(x * 1000.0), _i16(y * 1000.0), _i16(math.degrees(th)))
         return list(laser_packets(readings, extended=self.laser.mode == 2, odometry_mm_deg=pose_mm_deg))
 
     def sip(self, sonar_m: list[float] | None) -> Sip:
         u = self.units
-        x, y, th = self.odometry()
+        x, y, th = self._sip_odom = self.odometry()
         v, w = self.world.velocity(self.index)
         left, right = u.wheels_raw(v, w)
         stalled = self.world.stalled(self.index)
