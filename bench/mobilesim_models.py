@@ -26,6 +26,7 @@ import asyncio
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import re
 import shutil
@@ -219,6 +220,13 @@ def measure(start: Any, model: str, probe_path: Path | None, aria: Path | None) 
     return rec
 
 
+def nearest_probe(runs: list[dict[str, float]], pose: dict[str, float]) -> tuple[float, float]:
+    """Distance (mm) and heading difference (deg) from ``pose`` to the nearest of AMRISim's probe runs: its own
+    runs end up to two SIP cycles apart (ARIA drives for 3 s of wall time), more than the tolerance."""
+    best = min(runs, key=lambda r: math.hypot(r["x"] - pose["x"], r["y"] - pose["y"]))
+    return math.hypot(best["x"] - pose["x"], best["y"] - pose["y"]), abs(best["th"] - pose["th"])
+
+
 def differences(gold: dict[str, Any], got: dict[str, Any]) -> dict[str, Any]:
     """The comparison of one model: CONFIG fields that differ, largest sonar/laser/probe differences."""
     cfg = [k for k, v in gold["config"].items() if got["config"].get(k) != v and k != "name"]
@@ -235,19 +243,26 @@ def differences(gold: dict[str, Any], got: dict[str, Any]) -> dict[str, Any]:
         lz = [abs(a - b) for a, b in zip(gold["laser_boxmap_mm"], got["laser_boxmap_mm"], strict=True)]
         out["laser_max_mm"] = max(lz)
         out["laser_readings"] = [len(gold["laser_boxmap_mm"]), len(got["laser_boxmap_mm"])]
-    if "probe" in gold and "probe" in got:
-        g, e = gold["probe"], got["probe"]
-        out["probe_mm"] = round(((g["x"] - e["x"]) ** 2 + (g["y"] - e["y"]) ** 2) ** 0.5, 1)
-        out["probe_deg"] = round(abs(g["th"] - e["th"]), 2)
+    if "probe_runs" in gold and "probe" in got:
+        e = got["probe"]
+        mm, deg = nearest_probe(gold["probe_runs"], e)
+        out["probe_mm"], out["probe_deg"] = round(mm, 1), round(deg, 2)
+        xs = [r["x"] for r in gold["probe_runs"]]
+        ths = [r["th"] for r in gold["probe_runs"]]
+        out["amrisim_probe_spread"] = [min(xs), max(xs), min(ths), max(ths)]
+        out["probe_emulator"] = [e["x"], e["y"], e["th"]]
     return out
 
 
 def table(rows: dict[str, dict[str, Any]]) -> str:
     head = ("| model | SYNC2 | CONFIG fields differing (name aside) | sonar n | sonar max diff mm | laser max diff mm "
-            "| probe pose diff mm / deg | SIP/s AMRISim / emulator | SIMSTAT odom error |")
+            "| probe pose: to nearest AMRISim run, mm / deg | SIP/s AMRISim / emulator | SIMSTAT odom error |")
     lines = [head, "|" + "---|" * 9]
     for m, d in rows.items():
-        probe_cell = f"{d['probe_mm']} / {d['probe_deg']}" if "probe_mm" in d else "—"
+        probe_cell = "—"
+        if "probe_mm" in d:
+            x0, x1, t0, t1 = d["amrisim_probe_spread"]
+            probe_cell = f"{d['probe_mm']} / {d['probe_deg']} (AMRISim x {x0:g}-{x1:g}, th {t0:g}-{t1:g})"
         laser_cell = f"{d['laser_max_mm']} ({d['laser_readings'][0]})" if "laser_max_mm" in d else "no laser"
         cfg = ", ".join(d["config_differs"]) or "none"
         lines.append(f"| {m} | {'same' if d['sync2_same'] else 'DIFFERS'} | {cfg} | {d['sonar_count'][0]} / "

@@ -18,7 +18,10 @@ from above stops 20 mm early, while a wall at y = +1500 mm is hit exactly at 1.5
 ``vectors/box.map`` show exactly this (transducers 6-13, which look at the -x and -y walls, read 20 mm / cos
 shorter than an exact ray). :meth:`MobileSimMap.shapes` therefore returns, by default (``raster=True``), each
 line swept by the cell square ``[0, r]^2`` (a convex polygon: exact for grid-aligned lines, within one cell
-otherwise) and each DATA point as the ``r``-wide cell square that contains it. ``raster=False`` gives the
+otherwise) and each DATA point as the ``r``-wide cell square that contains it. Stage's line rasterizer stops
+once it is within one cell of the line's end point, so the cell of the end point stays empty: the sweep stops
+``r`` short of the end (the laser sees it at the tip of box.map's 0.8 m wall, where AMRISim's sweep passes the
+wall's last 20 mm). ``raster=False`` gives the
 plain segments and points centred in an ``r``-wide square. Errors are :class:`MapError` naming the file and
 the line.
 """
@@ -77,8 +80,14 @@ class MobileSimMap:
 
 
 def _swept_cell(seg: Segment, r: float) -> Polygon:
-    """The segment swept by the square [0, r]^2: convex hull of its ends shifted by the four corners."""
-    pts = sorted({(x + dx, y + dy) for x, y in ((seg.x1, seg.y1), (seg.x2, seg.y2))
+    """The segment, less its last ``r``, swept by the square [0, r]^2: convex hull of its ends shifted by the
+    four corners."""
+    x2, y2 = seg.x2, seg.y2
+    length = math.hypot(x2 - seg.x1, y2 - seg.y1)
+    if length > r:  # Stage leaves the end point's cell empty (module docstring)
+        x2 -= (x2 - seg.x1) / length * r
+        y2 -= (y2 - seg.y1) / length * r
+    pts = sorted({(x + dx, y + dy) for x, y in ((seg.x1, seg.y1), (x2, y2))
                   for dx in (0.0, r) for dy in (0.0, r)})
 
     def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:

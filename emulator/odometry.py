@@ -1,8 +1,9 @@
 """Odometry with MobileSim's error modes (reference §8 "Motion & odometry"; MobileSim ``--odom-error-mode``).
 
 MobileSim's robots report dead-reckoned odometry: each update adds the distance travelled and the angle
-turned, each scaled by ``1 + e`` where ``e`` is the model's integration error (``odom_error``, 0.0075 m per m
-and rad per rad for every Pioneer model). The modes choose ``e``:
+turned, each scaled by ``1 + e`` where ``e`` is the model's integration error (``odom_error`` of every Pioneer
+model: 0.0075 m per m in x and y, and 0.0075 in the heading, which Stage reads in degrees: 1.309e-4 rad per
+rad, as AMRISim's SIMSTAT confirms). The modes choose ``e``:
 
 ==================== =====================================================================================
 ``none``             no error: odometry is the true motion (this emulator then reports the true pose in the
@@ -39,7 +40,9 @@ from arcos.units import wrap_angle
 __all__ = ["DEFAULT_ODOM_ERROR", "OdomError", "OdomErrorMode", "Odometry"]
 
 Pose = tuple[float, float, float]
-DEFAULT_ODOM_ERROR = (0.0075, 0.0075, 0.0075)  # PioneerRobotModels.world.inc, every Pioneer model
+# PioneerRobotModels.world.inc, every Pioneer model: odom_error [0.0075 0.0075 0.0075]; Stage reads the third
+# value as an angle in the world file's unit, degrees, so the heading error is 0.0075° per radian turned
+DEFAULT_ODOM_ERROR = (0.0075, 0.0075, math.radians(0.0075))
 SIMSTAT_ODOM_ERROR_VALID = 0x04  # SIMSTAT flag bit 2
 
 

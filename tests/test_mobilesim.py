@@ -122,7 +122,8 @@ def find_probe() -> tuple[str, str] | None:
 @pytest.mark.parametrize("model", sorted(m for m in GOLDEN_MODELS if "probe" in GOLDEN_MODELS[m]))
 async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
     """ARIA (ariaprobe: 200 mm/s and 10 deg/s for 3 s, stop) against ``python -m emulator -r MODEL --no-error``
-    ends within 20 mm and 1 degree of where it ends on AMRISim (golden file), at AMRISim's SIP rate."""
+    ends within 20 mm and 1 degree of one of its three runs on AMRISim (golden file; they spread over two SIP
+    cycles), at AMRISim's SIP rate."""
     found = find_probe()
     if found is None:
         pytest.skip("no ariaprobe: set ARIAPROBE and ARIA, or build ../peers (../shared/peers/README.md)")
@@ -142,7 +143,8 @@ async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
     m = PROBE_LINE.search(run.stdout)
     assert m is not None, (run.returncode, run.stdout, run.stderr[-500:])
     x, y, th, rate = (float(g) for g in m.groups())
-    gold = GOLDEN_MODELS[model]["probe"]
-    assert ((x - gold["x"]) ** 2 + (y - gold["y"]) ** 2) ** 0.5 <= 20.0, ((x, y, th), gold)
-    assert abs(th - gold["th"]) <= 1.0, ((x, y, th), gold)
-    assert abs(rate - gold["sips_per_sec"]) <= 0.5
+    runs = GOLDEN_MODELS[model]["probe_runs"]
+    best = min(runs, key=lambda r: ((r["x"] - x) ** 2 + (r["y"] - y) ** 2) ** 0.5)  # AMRISim's runs spread
+    assert ((x - best["x"]) ** 2 + (y - best["y"]) ** 2) ** 0.5 <= 20.0, ((x, y, th), runs)
+    assert abs(th - best["th"]) <= 1.0, ((x, y, th), runs)
+    assert abs(rate - best["sips_per_sec"]) <= 0.5

@@ -51,17 +51,18 @@ def test_constant_scales_distance_and_turn() -> None:
     (tx, _, _), (x, y, th) = drive_arc(odo, 0.5, 0.0, 2.0)
     assert tx == pytest.approx(1.0) and x == pytest.approx(1.0075) and y == pytest.approx(0.0, abs=1e-12)
     _, (_, _, th) = drive_arc(odo, 0.0, math.radians(10), 3.0)
-    assert math.degrees(th) == pytest.approx(30.0 * 1.0075)
+    e_th = math.radians(0.0075)  # Stage reads odom_error's heading term in degrees
+    assert math.degrees(th) == pytest.approx(30.0 * (1.0 + e_th))
     # the arc of ARIA's probe (200 mm/s, 10 deg/s, 3 s): the integrated pose of the scaled motion
     truth, od = drive_arc(odo, 0.2, math.radians(10), 3.0)
     assert math.hypot(od[0] - truth[0], od[1] - truth[1]) < 0.01 and od[2] - truth[2] == pytest.approx(
-        math.radians(30) * 0.0075)
+        math.radians(30) * e_th)
 
 
 def test_constant_simstat_fields_as_mobilesim_writes_them() -> None:
     flags, ex, ey, eth = Odometry(OdomErrorMode.CONSTANT).simstat()
     assert flags == 0x04 and ex == ey == 75_000_000
-    assert eth == int(math.degrees(0.0075) * 1e7) == 4_297_183
+    assert eth == 75_000  # AMRISim's SIMSTAT with --odom-error-mode constant (tests/golden/amrisim-models.json)
 
 
 def test_random_modes_are_seeded_and_bounded() -> None:
@@ -108,17 +109,17 @@ def test_scenario_key_and_its_errors(tmp_path: object) -> None:
 async def test_session_odometry_drifts_and_truth_stays() -> None:
     world = World([RobotSpec("r1")], np.random.default_rng(0))
     async with running(world, speed=4.0, odom_error_mode=OdomErrorMode.CONSTANT) as srv, \
-            connect_tcp("127.0.0.1", srv.endpoints[0].port) as c:
+            connect_tcp("127.0.0.1", srv.endpoints[0].port, clock=srv.clock) as c:
         await c.enable_motors()
-        await c.set_rot_vel(math.radians(20))
-        for _ in range(30):
+        await c.set_vel(0.3)
+        for _ in range(25):
             await c.wait_sip(5.0)
         await c.stop()
         for _ in range(20):
             st = await c.wait_sip(5.0)
         truth = await c.request_sim_truth(5.0)
-        true_th = world.pose(0)[2]
-        assert abs(true_th) > 0.5
-        assert st.th == pytest.approx(true_th * 1.0075, abs=0.004)  # 1.0075 of the true turn, to a heading unit
-        assert truth.th == pytest.approx(true_th, abs=math.radians(0.6))  # SIMSTAT: the true heading (whole deg)
+        true_x = world.pose(0)[0]
+        assert true_x > 0.5
+        assert st.x == pytest.approx(true_x * 1.0075, abs=0.0015)  # 0.75 % long, to a position unit (0.485 mm)
+        assert truth.x == pytest.approx(true_x, abs=0.001)  # SIMSTAT: the true pose
         assert truth.raw.odom_error_x == 75_000_000
