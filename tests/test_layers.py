@@ -18,10 +18,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ("checksum", "constants", "errors", "framing", "commands", "packets", "codec", "units", "params", "sync")
+CORE = ("checksum", "constants", "errors", "framing", "commands", "packets", "codec", "units", "params", "models",
+        "laser", "sync")
 IO_MODULES = ("asyncio", "socket", "serial", "selectors", "ssl", "subprocess", "threading", "multiprocessing",
               "termios", "tty", "pty")
-RUNNER_SIDE = ("controller/runner.py", "controller/plots.py")
+RUNNER_SIDE = ("controller/runner.py",)
 
 
 def _is_type_checking(test: ast.expr) -> bool:
