@@ -11,12 +11,12 @@ With ``processes=True`` each controller is a separate OS process running ``pytho
 * One clock: the emulator and every controller run on one ``ScaledClock`` (``speed``), so simulated time,
   the 100 ms SIPs, the 2 s watchdog and the 40 ms control cycle keep their ratios at any speed. Controllers in
   other processes get the clock's epoch (CLOCK_MONOTONIC is system-wide) and rebuild the same time line.
-* Virtual time (``RunOptions.virtual_time``, ``--virtual-time``): the same on an ``arcos.clock.ManualClock``
-  that moves to the next deadline as soon as every task waits (``_drive_virtual_clock``). Real TCP still
-  carries every byte; the run takes what its computation takes (fig5's 40 simulated s: about 3 s of wall
-  time) and the same seed gives the same run, which is what comparing two planner variants needs
-  (``bench/seeds.py``). A control cycle's computation takes no simulated time there, where on the wall
-  clock it delays the command by about a millisecond.
+* Virtual time (``RunOptions.virtual_time``, ``--virtual-time``): the same on the clock of an
+  ``arcos.virtual.VirtualTimeLoop``, which jumps to the next deadline as soon as every task waits and no byte
+  is on its way (``run_blocking`` makes that loop). Real TCP still carries every byte; the run takes what its
+  computation takes and the same seed gives the same run, which is what comparing two planner variants
+  needs (``controller sweep``). A control cycle's computation takes no simulated time there, where on the
+  wall clock it delays the command by about a millisecond.
 * Metrics come from the emulator's ground truth (``controller.metrics.Recorder`` after every world step).
 """
 
@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from arcos.client import connect_tcp
-from arcos.clock import Clock, ManualClock, ScaledClock
+from arcos.clock import Clock, ScaledClock
+from arcos.virtual import VirtualTimeLoop, run_virtual
 from controller.drive import drive
 from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
@@ -46,13 +47,11 @@ from emulator.scenario import Scenario, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
 
-__all__ = ["RunOptions", "goal_in_odometry", "run_scenario", "run_scenario_file"]
+__all__ = ["RunOptions", "goal_in_odometry", "run_blocking", "run_scenario", "run_scenario_file"]
 
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
 # time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
 LOST_AFTER_S = 3.0
-VIRTUAL_YIELDS = 16  # event-loop rounds after each wake-up of a virtual-time run
-VIRTUAL_IDLE_S = 0.001  # how far virtual time moves when nobody sleeps on it
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +63,7 @@ class RunOptions:
     progress: bool = True
     cycle_ms: float = 40.0
     planner_config: PlannerConfig | None = None  # None: the defaults (with processes, always the defaults)
-    virtual_time: bool = False  # a ManualClock advanced as soon as everyone waits (_drive_virtual_clock)
+    virtual_time: bool = False  # the clock of a VirtualTimeLoop: it jumps as soon as everyone waits
 
 
 def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
@@ -124,15 +123,36 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
     return LoopResult(**d)
 
 
-async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
-    """Run one scenario; returns its metrics and the recorded ground truth."""
-    rng = np.random.default_rng(opts.seed)
-    world = World.from_scenario(scenario, rng)
+def _run_clock(opts: RunOptions, clock: Clock | None) -> Clock:
+    """The run's one clock: ``clock`` when given, the loop's virtual clock on virtual time, else scaled."""
     if opts.processes and opts.planner_config is not None:
         raise ValueError("controller processes run the planner's defaults: planner_config needs processes=False")
     if opts.virtual_time and opts.processes:
         raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
-    clock: Clock = ManualClock(yields=VIRTUAL_YIELDS) if opts.virtual_time else ScaledClock(opts.speed, start=0.0)
+    if clock is not None:
+        return clock
+    if not opts.virtual_time:
+        return ScaledClock(opts.speed, start=0.0)
+    loop = asyncio.get_running_loop()
+    if not isinstance(loop, VirtualTimeLoop):
+        raise ValueError("virtual time needs an arcos.virtual.VirtualTimeLoop: use run_blocking (or run_virtual)")
+    return loop.clock
+
+
+def run_blocking(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
+    """``run_scenario`` on a fresh event loop: a ``VirtualTimeLoop`` on virtual time, asyncio's default else."""
+    if opts.virtual_time:
+        return run_virtual(run_scenario(scenario, opts))
+    return asyncio.run(run_scenario(scenario, opts))
+
+
+async def run_scenario(scenario: Scenario, opts: RunOptions, clock: Clock | None = None
+                       ) -> tuple[RunMetrics, Recorder]:
+    """Run one scenario; returns its metrics and the recorded ground truth. ``clock`` overrides the clock
+    the options choose (a benchmark's reference clock)."""
+    rng = np.random.default_rng(opts.seed)
+    world = World.from_scenario(scenario, rng)
+    clock = _run_clock(opts, clock)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed), clock=clock)
     goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
     # Odometry and truth may differ by a few mm when the controller declares the goal: 2 cm of slack.
@@ -159,8 +179,6 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
             progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
             watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock))
             aux_tasks = [progress, watch]
-            if isinstance(clock, ManualClock):
-                aux_tasks.append(asyncio.create_task(_drive_virtual_clock(clock)))
             try:
                 results = await asyncio.gather(*tasks)
             finally:
@@ -196,16 +214,6 @@ async def run_scenario(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics
     return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots), recorder
 
 
-async def _drive_virtual_clock(clock: ManualClock) -> None:
-    """Virtual time: wake the earliest sleeper as soon as the loop has settled (``ManualClock.advance_to``
-    lets the event loop run ``yields`` rounds after each wake-up, enough for a write on a loopback socket to
-    reach its reader and be handled). Nothing waits on the wall clock, so a run takes what its computation
-    takes and, with one event order, comes out the same every time."""
-    while True:
-        nxt = clock.next_deadline()
-        await clock.advance_to(nxt if nxt is not None else clock.now() + VIRTUAL_IDLE_S)
-
-
 def _note_done(done_t: dict[int, float], i: int, world: World, _task: object) -> None:
     done_t.setdefault(i, world.t)
 
@@ -237,7 +245,7 @@ def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetr
     """Load, run and write ``metrics.json``, ``trajectories.csv`` and ``trajectory.png``. Raises ScenarioError."""
     scenario = load_scenario(path)
     t0 = time.perf_counter()
-    metrics, rec = asyncio.run(run_scenario(scenario, opts))
+    metrics, rec = run_blocking(scenario, opts)
     out_dir = out if out is not None else Path("results") / scenario.name
     write_outputs(out_dir, metrics, rec.rows)
     plot_run(out_dir / "trajectory.png", scenario, metrics, rec.rows, rec.contacts)

@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 
 from arcos.clock import Clock, ScaledClock
+from arcos.virtual import in_flight_ledger
 from emulator.session import RobotSession
 from emulator.world import World
 
@@ -111,11 +112,19 @@ class PortStats:
 
 
 class _Writer:
-    """Where a session's frames go: a TCP transport or a pty master fd."""
+    """Where a session's frames go: a TCP transport or a pty master fd. On virtual time (``arcos.virtual``) a
+    TCP writer reports what it writes, what its connection receives and its close to the loop's ledger."""
 
     def __init__(self, transport: asyncio.Transport | None = None, fd: int = -1) -> None:
         self.transport = transport
         self.fd = fd
+        self.ledger = in_flight_ledger() if transport is not None else None
+        self.local = transport.get_extra_info("sockname") if transport is not None else None
+        self.peer = transport.get_extra_info("peername") if transport is not None else None
+
+    def note_received(self, n: int) -> None:
+        if self.ledger is not None:
+            self.ledger.received(self.local, self.peer, n)
 
     def buffered(self) -> int:
         return self.transport.get_write_buffer_size() if self.transport is not None else 0
@@ -124,6 +133,8 @@ class _Writer:
         if self.transport is not None:
             if not self.transport.is_closing():
                 self.transport.write(data)
+                if self.ledger is not None:
+                    self.ledger.sent(self.local, self.peer, len(data))
         elif self.fd >= 0:
             with contextlib.suppress(BlockingIOError, OSError):
                 os.write(self.fd, data)
@@ -131,6 +142,8 @@ class _Writer:
     def close(self) -> None:
         if self.transport is not None:
             self.transport.close()
+        if self.ledger is not None:
+            self.ledger.closed(self.local, self.peer)
 
 
 class _Port:
@@ -224,17 +237,22 @@ class _TcpConnection(asyncio.Protocol):
                 log.warning("%d connections open (max_connections): closing a new one on %s (%d so far)",
                             len(server.connections), self.port.name, server.rejected_over_cap)
             transport.abort()
+            self.writer.close()
             return
         server.connections.add(transport)  # until connection_lost, rejected ones included
         self.attached = self.port.attach(self.writer)
         if not self.attached:
-            transport.close()
+            self.writer.close()
 
     def data_received(self, data: bytes) -> None:
+        if self.writer is not None:
+            self.writer.note_received(len(data))
         if self.attached and self.writer is not None:
             self.port.received(data, self.writer)
 
     def connection_lost(self, exc: Exception | None) -> None:
+        if self.writer is not None:
+            self.writer.close()
         if self.writer is not None and self.writer.transport is not None:
             self.port.server.connections.discard(self.writer.transport)
         if self.attached and self.writer is not None:

@@ -26,7 +26,7 @@ import pytest
 
 from controller.cli import build_parser, main
 from controller.drive import run_drive
-from controller.runner import RunOptions, run_scenario
+from controller.runner import RunOptions, run_blocking, run_scenario
 from emulator.geometry import build_geometry, signed_distance, translate_shape
 from emulator.scenario import load_scenario
 from emulator.server import EmulatorServer, ServerConfig
@@ -225,29 +225,29 @@ def _outcome(r: Any) -> tuple[Any, ...]:
             r.collisions)
 
 
-async def _virtual_run(scenario: Any, seed: int) -> tuple[Any, list[Any]]:
-    metrics, rec = await run_scenario(scenario, RunOptions(seed=seed, progress=False, virtual_time=True))
+def _virtual_run(scenario: Any, seed: int) -> tuple[Any, list[Any]]:
+    metrics, rec = run_blocking(scenario, RunOptions(seed=seed, progress=False, virtual_time=True))
     return metrics, rec.rows
 
 
-async def test_virtual_time_repeats_a_run_exactly() -> None:
+def test_virtual_time_repeats_a_run_exactly() -> None:
     """On virtual time (``RunOptions.virtual_time``) nothing waits on the wall clock: the same seed gives the
     same run, row for row of the ground truth, with two robots and a mover over real TCP."""
     sc = load_scenario(SCENARIOS / "paper-fig6.toml")
-    (m1, rows1), (m2, rows2) = [await _virtual_run(sc, 4) for _ in range(2)]
+    (m1, rows1), (m2, rows2) = [_virtual_run(sc, 4) for _ in range(2)]
     assert len(rows1) > 100 and rows1 == rows2
     assert [_outcome(r) for r in m1.robots] == [_outcome(r) for r in m2.robots]
     assert m1.sim_time_s == m2.sim_time_s
-    _, rows3 = await _virtual_run(sc, 5)
+    _, rows3 = _virtual_run(sc, 5)
     assert rows3 != rows1  # another seed: other PSO draws and sonar noise
 
 
-async def test_virtual_time_behaves_like_speed_1(runs: dict[str, Run], tmp_path: Path) -> None:
+def test_virtual_time_behaves_like_speed_1(runs: dict[str, Run], tmp_path: Path) -> None:
     """The short drive on virtual time reaches its goal in the time the wall-clock run at speed 1 took (the
     same jitter allowance as the speed-10 check)."""
     short = tmp_path / "short.toml"
     short.write_text(SHORT)
-    m, _ = await _virtual_run(load_scenario(short), 0)
+    m, _ = _virtual_run(load_scenario(short), 0)
     slow = runs["short@1"].metrics
     assert m.success and slow["success"]
     assert m.robots[0].time_to_goal_s == pytest.approx(slow["robots"][0]["time_to_goal_s"], rel=0.10, abs=0.3)
@@ -256,8 +256,15 @@ async def test_virtual_time_behaves_like_speed_1(runs: dict[str, Run], tmp_path:
 
 def test_virtual_time_and_processes_do_not_mix() -> None:
     with pytest.raises(ValueError, match="virtual time"):
+        run_blocking(load_scenario(SCENARIOS / "paper-fig2a.toml"),
+                     RunOptions(virtual_time=True, processes=True, progress=False))
+
+
+def test_virtual_time_needs_its_event_loop() -> None:
+    """``run_scenario`` on virtual time in an ordinary event loop says what to use instead."""
+    with pytest.raises(ValueError, match="VirtualTimeLoop"):
         asyncio.run(run_scenario(load_scenario(SCENARIOS / "paper-fig2a.toml"),
-                                 RunOptions(virtual_time=True, processes=True, progress=False)))
+                                 RunOptions(virtual_time=True, progress=False)))
 
 
 # --- bad scenario files --------------------------------------------------------------------------------

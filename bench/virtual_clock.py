@@ -1,0 +1,168 @@
+"""Virtual time: the clock that jumps (``arcos.virtual``) against the clock that is stepped by polling.
+
+    python bench/virtual_clock.py [--seed 0] [--no-demo] [--success-seeds 0-19]
+
+The reference is the polled driver the runner used before ``arcos.virtual``: an ``arcos.clock.ManualClock``
+advanced by a task that lets the event loop run 16 rounds after every wake-up (``polled_driver``). Both run
+the same scenario and seed through ``controller.runner.run_scenario`` over real loopback TCP, one after the
+other in this process. Prints:
+
+* the 8-robot circle swap (``scenarios/extra/eight-robot-circle.toml``): wall time on each clock, the ratio;
+* the 16 runs of ``make demo`` (the 8 paper scenarios × dcf2 and dvsf2): wall time on each clock, the ratio;
+* the cost of a robot-cycle on the jumping clock (the swap's wall time over its robots × 40 ms cycles)
+  against one loop cycle of the planner (``bench/planner.py``'s ``_loop_cycle_times``) plus a robot's share of
+  the world steps and sonar casts of those 40 ms, each measured alone;
+* with ``--success-seeds``: the paper scenarios' success count with dcf2 on both clocks over those seeds.
+
+The last line is one JSON object of these figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+# run as ``python bench/virtual_clock.py``: this file's folder must not shadow the ``emulator`` package
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+
+import numpy as np
+
+from arcos.clock import ManualClock
+from controller.metrics import RunMetrics
+from controller.planner import PlannerConfig
+from controller.runner import RunOptions, run_blocking, run_scenario
+from emulator.scenario import Scenario, load_scenario
+from emulator.world import World
+
+ROOT = Path(__file__).resolve().parent.parent
+SWAP = ROOT / "scenarios" / "extra" / "eight-robot-circle.toml"
+PAPER = sorted((ROOT / "scenarios").glob("paper-*.toml"))
+POLL_YIELDS = 16  # event-loop rounds after each wake-up, as the polled driver had
+POLL_IDLE_S = 0.001  # how far the polled driver moved time when nobody slept
+
+
+async def polled_driver(clock: ManualClock) -> None:
+    """The reference: wake the earliest sleeper after letting the loop settle for ``POLL_YIELDS`` rounds."""
+    while True:
+        nxt = clock.next_deadline()
+        await clock.advance_to(nxt if nxt is not None else clock.now() + POLL_IDLE_S)
+
+
+async def _polled_run(scenario: Scenario, opts: RunOptions) -> RunMetrics:
+    clock = ManualClock(yields=POLL_YIELDS)
+    driver = asyncio.create_task(polled_driver(clock))
+    try:
+        metrics, _ = await run_scenario(scenario, opts, clock=clock)
+    finally:
+        driver.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await driver
+    return metrics
+
+
+def run_on(kind: str, scenario: Scenario, planner: str, seed: int) -> tuple[RunMetrics, float]:
+    """One run on the ``jump`` or the ``poll`` clock: its metrics and its wall time."""
+    t0 = time.perf_counter()
+    if kind == "jump":
+        m, _ = run_blocking(scenario, RunOptions(planner=planner, seed=seed, progress=False, virtual_time=True))
+    else:
+        m = asyncio.run(_polled_run(scenario, RunOptions(planner=planner, seed=seed, progress=False)))
+    return m, time.perf_counter() - t0
+
+
+def world_share_s(scenario: Scenario, cycle: float = 0.04, step: float = 0.02, sip: float = 0.1) -> float:
+    """Wall seconds of a robot's share of one cycle's world work: ``cycle/step`` world steps and ``cycle/sip``
+    sonar casts of the whole world (medians of 200 each), divided by its robots."""
+    world = World.from_scenario(scenario, np.random.default_rng(0))
+    steps: list[float] = []
+    casts: list[float] = []
+    for _ in range(200):
+        t0 = time.perf_counter()
+        world.step(step)
+        t1 = time.perf_counter()
+        world.all_sonar_ranges()
+        steps.append(t1 - t0)
+        casts.append(time.perf_counter() - t1)
+    return (statistics.median(steps) * cycle / step + statistics.median(casts) * cycle / sip) / world.n
+
+
+def planner_cycle_s() -> float:
+    """Median wall seconds of one loop cycle of the planner alone (``bench/planner.py``)."""
+    from bench.planner import _loop_cycle_times
+
+    _loop_cycle_times(PlannerConfig(), 50)  # compile and warm
+    return statistics.median(_loop_cycle_times(PlannerConfig(), 500))
+
+
+def demo_wall(kind: str, seed: int) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    ok = 0
+    for planner in ("dcf2", "dvsf2"):
+        for path in PAPER:
+            m, _ = run_on(kind, load_scenario(path), planner, seed)
+            ok += m.success
+    return time.perf_counter() - t0, ok
+
+
+def success_counts(seeds: list[int]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for kind in ("poll", "jump"):
+        per = {}
+        for path in PAPER:
+            sc = load_scenario(path)
+            per[sc.name] = sum(run_on(kind, sc, "dcf2", s)[0].success for s in seeds)
+        out[kind] = {"successes": sum(per.values()), "runs": len(seeds) * len(PAPER), "per_scenario": per}
+        print(f"success on the {kind} clock: {out[kind]['successes']} of {out[kind]['runs']} {per}")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-demo", action="store_true", help="skip the 16 demo runs on both clocks")
+    p.add_argument("--success-seeds", default="", help="e.g. 0-19: paper success counts on both clocks")
+    args = p.parse_args(argv)
+    swap = load_scenario(SWAP)
+    run_on("jump", load_scenario(PAPER[0]), "dcf2", 0)  # numba caches and imports warm for both
+    figures: dict[str, Any] = {"machine": "2-core VM", "seed": args.seed}
+    walls = {}
+    for kind in ("poll", "jump"):
+        m, wall = run_on(kind, swap, "dcf2", args.seed)
+        walls[kind] = wall
+        figures[f"swap_{kind}"] = {"wall_s": round(wall, 2), "sim_s": round(m.sim_time_s, 2), "success": m.success}
+        print(f"8-robot swap on the {kind} clock: {wall:.2f} s wall for {m.sim_time_s:.1f} s simulated "
+              f"(success {m.success})")
+        if kind == "jump":
+            cycles = m.sim_time_s / 0.04 * len(swap.robots)
+            robot_cycle = wall / cycles
+    figures["swap_speedup"] = round(walls["poll"] / walls["jump"], 2)
+    alone = planner_cycle_s() + world_share_s(swap)
+    figures["robot_cycle_ms"] = round(robot_cycle * 1e3, 3)
+    figures["planner_plus_world_ms"] = round(alone * 1e3, 3)
+    figures["robot_cycle_over_alone"] = round(robot_cycle / alone, 2)
+    print(f"robot-cycle {robot_cycle * 1e3:.3f} ms against planner cycle + world share {alone * 1e3:.3f} ms "
+          f"alone: {robot_cycle / alone:.2f}x")
+    if not args.no_demo:
+        for kind in ("poll", "jump"):
+            wall, ok = demo_wall(kind, args.seed)
+            figures[f"demo_{kind}"] = {"wall_s": round(wall, 1), "successes": ok}
+            print(f"make demo's 16 runs on the {kind} clock: {wall:.1f} s wall, {ok} of 16 succeeded")
+        figures["demo_speedup"] = round(figures["demo_poll"]["wall_s"] / figures["demo_jump"]["wall_s"], 2)
+    if args.success_seeds:
+        from controller.sweep import parse_seeds
+
+        figures["success"] = success_counts(parse_seeds(args.success_seeds))
+    print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
