@@ -33,7 +33,7 @@ class _CountingProtocol(asyncio.StreamReaderProtocol):
         self._ledger.received(*self._ends, len(data))
         super().data_received(data)
 
-    def eof_received(self) -> bool:
+    def eof_received(self) -> bool | None:
         self._ledger.closed(*self._ends)
         return super().eof_received()
 
