@@ -1,4 +1,5 @@
-"""``python -m controller``: ``drive`` one robot, ``run`` a scenario, ``suite`` a folder of scenarios (SPEC)."""
+"""``python -m controller``: ``drive`` one robot, ``run`` a scenario, ``suite`` a folder of scenarios, ``sweep`` a
+grid of runs (SPEC)."""
 
 from __future__ import annotations
 
@@ -37,7 +38,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--virtual-time", action="store_true", help="every run on a virtual clock (repeatable)")
     for q in (d, r, s):
         q.add_argument("-v", "--verbose", action="store_true")
+    _add_sweep(sub)
     return p
+
+
+def _add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from controller.sweep import add_sweep_arguments
+
+    w = sub.add_parser("sweep", help="a grid of scenarios × planners × presets × overrides × seeds on virtual time")
+    add_sweep_arguments(w)
+    w.add_argument("-v", "--verbose", action="store_true")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,6 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "drive":
         try:
             return asyncio.run(run_drive(args))
+        except KeyboardInterrupt:
+            return 0
+    if args.command == "sweep":
+        from controller.sweep import main_sweep
+
+        try:
+            return main_sweep(args)
         except KeyboardInterrupt:
             return 0
     if args.virtual_time and args.processes:

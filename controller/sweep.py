@@ -1,0 +1,366 @@
+"""``python -m controller sweep``: a grid of scenario runs on virtual time, on a process pool or a Dask cluster.
+
+The grid is scenarios × planners × presets × setting overrides × seeds (``Grid``), from a TOML file
+(``--grid``, ``load_grid``) or the command line. Every cell is one ``controller.runner.run_scenario`` on
+virtual time (``arcos.virtual``: real loopback TCP, a clock that jumps when everyone waits), so a cell gives
+the same rows wherever it runs. Cells run as tasks of a local ``ProcessPoolExecutor`` (``--jobs``), or of a
+Dask cluster through ``distributed.Client.get_executor`` (``--dask local:N`` starts a ``LocalCluster`` of N
+single-threaded worker processes on 127.0.0.1, ``--dask tcp://HOST:PORT`` uses a running scheduler).
+
+``OUT/runs.csv`` has one row per robot per run (``COLUMNS``; ``OUT/runs.parquet`` too where pyarrow is
+installed). Rows are appended as cells finish, so an interrupted sweep keeps what it has done, and cells
+already in the table are skipped when the sweep is run again; at the end the table is rewritten in grid
+order. ``OUT/summary.md`` and ``OUT/summary.png`` come from ``controller.sweep_stats``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import dataclasses
+import multiprocessing
+import tomllib
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from controller.planner import PlannerConfig
+
+__all__ = ["COLUMNS", "Cell", "Grid", "SweepError", "load_grid", "parse_seeds", "planner_settings", "run_cell",
+           "run_sweep"]
+
+PLANNERS = ("dcf2", "dvsf2")
+PRESETS = ("dcf2", "dvsf2")
+COLUMNS = ("scenario", "planner", "preset", "overrides", "seed", "robot", "success", "reached", "time_to_goal_s",
+           "path_length_m", "straight_line_m", "min_clearance_m", "min_robot_separation_m", "collisions",
+           "contacts", "sim_time_s")
+KEY = ("scenario", "planner", "preset", "overrides", "seed")  # one cell
+
+
+class SweepError(ValueError):
+    """A bad grid: one line naming what is wrong."""
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``0-19``, ``3,5,8`` or a mix (``0-4,9``)."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            a, _, b = part.strip().partition("-")
+            out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    except ValueError:
+        raise SweepError(f"seeds: want A-B, A,B,C or a mix, got {text!r}") from None
+    return out
+
+
+def _coerce(key: str, raw: str, current: Any) -> Any:
+    """``raw`` as the type of the ``PlannerConfig`` field's default ``current``."""
+    if key == "bounds":  # LOWER/UPPER, five comma-separated values each (k_r, k_v, k_f, Q, k_dmin)
+        from controller.pso import PsoBounds
+
+        lo, _, hi = raw.partition("/")
+        lower, upper = (tuple(float(v) for v in part.split(",")) for part in (lo, hi))
+        return PsoBounds(lower, upper)  # type: ignore[arg-type]
+    if isinstance(current, tuple):  # fixed_params: five comma-separated values
+        return tuple(float(v) for v in raw.split(","))
+    if isinstance(current, bool):
+        if raw.lower() not in ("true", "false"):
+            raise ValueError(f"true or false, got {raw!r}")
+        return raw.lower() == "true"
+    if isinstance(current, int):
+        return int(raw)
+    if isinstance(current, float) or current is None:
+        return float(raw)
+    raise ValueError("only bool, number and tuple settings can be set")
+
+
+def planner_settings(preset: str | None, sets: Sequence[str]) -> PlannerConfig | None:
+    """The planner settings of a preset name and ``KEY=VALUE`` overrides (None: the planner's own defaults).
+    Presets: ``dcf2`` and ``dvsf2``, the project's defaults. Raises SweepError naming the bad item."""
+    if preset is not None and preset not in PRESETS:
+        raise SweepError(f"preset: unknown {preset!r} (known: {', '.join(PRESETS)})")
+    defaults = PlannerConfig()
+    changes: dict[str, Any] = {}
+    for text in sets:
+        key, sep, raw = text.partition("=")
+        if not sep or not hasattr(defaults, key):
+            raise SweepError(f"--set wants KEY=VALUE with a planner setting, got {text!r}")
+        try:
+            changes[key] = _coerce(key, raw, getattr(defaults, key))
+        except ValueError as e:
+            raise SweepError(f"--set {key}: {e}") from None
+    if preset is None and not changes:
+        return None
+    return dataclasses.replace(defaults, **changes)
+
+
+@dataclass(frozen=True, slots=True)
+class Cell:
+    """One run of the grid."""
+
+    scenario: str  # the scenario's name
+    path: str  # its file
+    planner: str
+    preset: str | None
+    overrides: tuple[str, ...]
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, ...]:
+        return (self.scenario, self.planner, self.preset or "", " ".join(self.overrides), str(self.seed))
+
+
+@dataclass(frozen=True, slots=True)
+class Grid:
+    """Scenario files × planners × presets × override sets × seeds."""
+
+    scenarios: tuple[Path, ...]
+    planners: tuple[str, ...] = ("dcf2",)
+    presets: tuple[str | None, ...] = (None,)
+    overrides: tuple[tuple[str, ...], ...] = ((),)
+    seeds: tuple[int, ...] = tuple(range(20))
+
+    def cells(self) -> list[Cell]:
+        """Every cell, in grid order (scenario, planner, preset, overrides, seed); checks the settings."""
+        from emulator.scenario import load_scenario
+
+        for planner in self.planners:
+            if planner not in PLANNERS:
+                raise SweepError(f"planner: unknown {planner!r} (known: {', '.join(PLANNERS)})")
+        for preset in self.presets:
+            for sets in self.overrides:
+                planner_settings(preset, sets)
+        out = []
+        for path in self.scenarios:
+            name = load_scenario(path).name
+            out += [Cell(name, str(path), pl, pr, ov, s) for pl in self.planners for pr in self.presets
+                    for ov in self.overrides for s in self.seeds]
+        return out
+
+
+def scenario_files(items: Sequence[Path]) -> tuple[Path, ...]:
+    """Files as given, folders as their ``*.toml`` (sorted)."""
+    out: list[Path] = []
+    for p in items:
+        if p.is_dir():
+            out += sorted(p.glob("*.toml"))
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise SweepError(f"{p}: no such scenario file or folder")
+    if not out:
+        raise SweepError("no scenario file in the grid")
+    return tuple(out)
+
+
+def load_grid(path: Path) -> dict[str, Any]:
+    """A grid file's ``[sweep]`` table as keyword arguments of ``Grid`` (paths relative to the file):
+    ``scenarios`` (files or folders), ``planners``, ``presets``, ``seeds`` ("0-19" or a list),
+    ``overrides`` (a list of lists of "KEY=VALUE")."""
+    try:
+        table = tomllib.loads(path.read_text()).get("sweep")
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise SweepError(f"{path}: {e}") from None
+    if not isinstance(table, dict):
+        raise SweepError(f"{path}: no [sweep] table")
+    unknown = set(table) - {"scenarios", "planners", "presets", "seeds", "overrides"}
+    if unknown:
+        raise SweepError(f"{path}: [sweep] has unknown keys {sorted(unknown)}")
+    out: dict[str, Any] = {}
+    if "scenarios" in table:
+        out["scenarios"] = scenario_files([path.parent / s for s in table["scenarios"]])
+    for key in ("planners", "presets"):
+        if key in table:
+            out[key] = tuple(table[key])
+    if "seeds" in table:
+        seeds = table["seeds"]
+        out["seeds"] = tuple(parse_seeds(seeds) if isinstance(seeds, str) else [int(s) for s in seeds])
+    if "overrides" in table:
+        out["overrides"] = tuple(tuple(str(x) for x in sets) for sets in table["overrides"])
+    return out
+
+
+def _fmt(v: object) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(round(v, 6))
+    return str(v)
+
+
+def run_cell(cell: Cell) -> list[dict[str, str]]:
+    """Run one cell on virtual time (in a worker process); one row per robot, every value a string."""
+    from controller.runner import RunOptions, run_blocking
+    from emulator.scenario import load_scenario
+
+    scenario = load_scenario(Path(cell.path))
+    opts = RunOptions(planner=cell.planner, seed=cell.seed, progress=False, virtual_time=True,
+                      planner_config=planner_settings(cell.preset, cell.overrides))
+    metrics, rec = run_blocking(scenario, opts)
+    robots = {r.name for r in scenario.robots}
+    movers = {m.name for m in scenario.movers}
+    rows = []
+    for r in metrics.robots:
+        kinds = sorted({"robot" if c.other in robots else "mover" if c.other in movers else "static"
+                        for c in rec.contacts if c.robot == r.name})
+        values = dict(zip(KEY, cell.key, strict=True))
+        values.update(robot=r.name, success=_fmt(metrics.success), reached=_fmt(r.reached),
+                      time_to_goal_s=_fmt(r.time_to_goal_s), path_length_m=_fmt(r.path_length_m),
+                      straight_line_m=_fmt(r.straight_line_m), min_clearance_m=_fmt(r.min_clearance_m),
+                      min_robot_separation_m=_fmt(r.min_robot_separation_m), collisions=_fmt(r.collisions),
+                      contacts="+".join(kinds), sim_time_s=_fmt(metrics.sim_time_s))
+        rows.append(values)
+    return rows
+
+
+def read_table(path: Path) -> list[dict[str, str]]:
+    """The rows of a ``runs.csv`` (none when it does not exist); SweepError when its columns differ."""
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != COLUMNS:
+            raise SweepError(f"{path}: not a sweep table (columns {reader.fieldnames})")
+        return list(reader)
+
+
+def _cell_key(row: dict[str, str]) -> tuple[str, ...]:
+    return tuple(row[k] for k in KEY)
+
+
+@contextlib.contextmanager
+def executor(jobs: int, dask: str | None) -> Iterator[Executor]:
+    """A process pool of ``jobs`` workers, or a Dask cluster's executor (``local:N`` or a scheduler address)."""
+    if dask is None:
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield pool
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError("--dask needs the 'distributed' package: pip install 'dcf2[dask]'") from None
+    with contextlib.ExitStack() as stack:
+        if dask.startswith("local:"):
+            try:
+                n = int(dask.removeprefix("local:"))
+            except ValueError:
+                raise SweepError(f"--dask local:N wants a number of workers, got {dask!r}") from None
+            cluster = stack.enter_context(LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None))
+            client = stack.enter_context(Client(cluster))  # type: ignore[no-untyped-call]
+        else:
+            client = stack.enter_context(Client(dask, timeout=30))  # type: ignore[no-untyped-call]
+        yield client.get_executor(pure=False)
+
+
+def _pending(grid: Grid, table: list[dict[str, str]]) -> tuple[list[Cell], list[Cell]]:
+    cells = grid.cells()
+    done = {_cell_key(r) for r in table}
+    return cells, [c for c in cells if c.key not in done]
+
+
+def run_sweep(grid: Grid, out: Path, *, jobs: int = 2, dask: str | None = None, progress: bool = True
+              ) -> list[dict[str, str]]:
+    """Run every cell not yet in ``out/runs.csv``; returns the whole table in grid order."""
+    from tqdm import tqdm
+
+    from controller.sweep_stats import write_summary
+
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "runs.csv"
+    table = read_table(csv_path)
+    cells, todo = _pending(grid, table)
+    with csv_path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        if not table:
+            writer.writeheader()
+        if todo:
+            with executor(jobs, dask) as ex, tqdm(total=len(todo), unit="run", disable=not progress,
+                                                 desc=f"sweep ({len(cells) - len(todo)} done before)") as bar:
+                futures: list[Future[list[dict[str, str]]]] = [ex.submit(run_cell, c) for c in todo]
+                for fut in as_completed(futures):
+                    rows = fut.result()
+                    writer.writerows(rows)
+                    f.flush()
+                    table += rows
+                    bar.update(1)
+    order = {c.key: i for i, c in enumerate(cells)}
+    table.sort(key=lambda r: order.get(_cell_key(r), len(order)))  # stable: robots keep their order
+    write_table(csv_path, table)
+    write_summary(out, table)
+    return table
+
+
+def write_table(csv_path: Path, table: list[dict[str, str]]) -> None:
+    """``runs.csv`` (rewritten whole), and ``runs.parquet`` beside it where pyarrow is installed."""
+    tmp = csv_path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(table)
+    tmp.replace(csv_path)
+    try:
+        from pyarrow import csv as pa_csv
+        from pyarrow import parquet
+    except ImportError:
+        return
+    parquet.write_table(pa_csv.read_csv(csv_path), csv_path.with_suffix(".parquet"))
+
+
+def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenarios", nargs="*", type=Path, help="scenario files or folders (or the grid's)")
+    p.add_argument("--grid", type=Path, default=None, help="a TOML file with a [sweep] table")
+    p.add_argument("--planner", nargs="+", default=None, help="planners (default dcf2)")
+    p.add_argument("--preset", nargs="+", default=None, help="planner presets (default: none)")
+    p.add_argument("--seeds", default=None, help="A-B, A,B,C or a mix (default 0-19)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="a planner setting for every cell (repeatable)")
+    p.add_argument("--vary", action="append", default=[], metavar="'KEY=VALUE ...'",
+                   help="one more override set (repeatable; each on top of --set)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    where.add_argument("--dask", default=None, help="local:N or tcp://HOST:PORT of a Dask scheduler")
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def grid_from_args(args: argparse.Namespace) -> Grid:
+    kw: dict[str, Any] = load_grid(args.grid) if args.grid is not None else {}
+    if args.scenarios:
+        kw["scenarios"] = scenario_files(args.scenarios)
+    if "scenarios" not in kw:
+        raise SweepError("no scenarios: name files or folders, or a grid file with scenarios")
+    if args.planner:
+        kw["planners"] = tuple(args.planner)
+    if args.preset:
+        kw["presets"] = tuple(args.preset)
+    if args.seeds:
+        kw["seeds"] = tuple(parse_seeds(args.seeds))
+    base = tuple(args.sets)
+    if args.vary:
+        kw["overrides"] = tuple(base + tuple(v.split()) for v in args.vary)
+    elif base:
+        kw["overrides"] = tuple(base + ov for ov in kw.get("overrides", ((),)))
+    return Grid(**kw)
+
+
+def main_sweep(args: argparse.Namespace) -> int:
+    """The ``sweep`` subcommand: 0 when the table and summary are written, 2 for a bad grid."""
+    import sys
+
+    from emulator.scenario import ScenarioError
+
+    try:
+        grid = grid_from_args(args)
+        table = run_sweep(grid, args.out, jobs=args.jobs, dask=args.dask, progress=not args.quiet)
+    except (SweepError, ScenarioError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    runs = len({_cell_key(r) for r in table})
+    print(f"{runs} runs, {len(table)} rows in {args.out / 'runs.csv'}; summary in {args.out / 'summary.md'}")
+    return 0
