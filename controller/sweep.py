@@ -19,6 +19,7 @@ import argparse
 import contextlib
 import csv
 import dataclasses
+import logging
 import multiprocessing
 import tomllib
 from collections.abc import Iterator, Sequence
@@ -94,7 +95,10 @@ def planner_settings(preset: str | None, sets: Sequence[str]) -> PlannerConfig |
             raise SweepError(f"--set {key}: {e}") from None
     if preset is None and not changes:
         return None
-    return dataclasses.replace(defaults, **changes)
+    try:
+        return dataclasses.replace(defaults, **changes)
+    except ValueError as e:  # the settings' own checks (PlannerConfig.__post_init__)
+        raise SweepError(f"--set {' '.join(sets)}: {e}") from None
 
 
 @dataclass(frozen=True, slots=True)
@@ -251,7 +255,8 @@ def executor(jobs: int, dask: str | None) -> Iterator[Executor]:
             except ValueError:
                 raise SweepError(f"--dask local:N wants a number of workers, got {dask!r}") from None
             cluster = stack.enter_context(LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None))
+                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                silence_logs=logging.ERROR))
             client = stack.enter_context(Client(cluster))  # type: ignore[no-untyped-call]
         else:
             client = stack.enter_context(Client(dask, timeout=30))  # type: ignore[no-untyped-call]
@@ -265,8 +270,9 @@ def _pending(grid: Grid, table: list[dict[str, str]]) -> tuple[list[Cell], list[
 
 
 def run_sweep(grid: Grid, out: Path, *, jobs: int = 2, dask: str | None = None, progress: bool = True
-              ) -> list[dict[str, str]]:
-    """Run every cell not yet in ``out/runs.csv``; returns the whole table in grid order."""
+              ) -> tuple[list[dict[str, str]], int]:
+    """Run every cell not yet in ``out/runs.csv``; returns the whole table in grid order and how many cells
+    were run now."""
     from tqdm import tqdm
 
     from controller.sweep_stats import write_summary
@@ -293,7 +299,7 @@ def run_sweep(grid: Grid, out: Path, *, jobs: int = 2, dask: str | None = None, 
     table.sort(key=lambda r: order.get(_cell_key(r), len(order)))  # stable: robots keep their order
     write_table(csv_path, table)
     write_summary(out, table)
-    return table
+    return table, len(todo)
 
 
 def write_table(csv_path: Path, table: list[dict[str, str]]) -> None:
@@ -357,10 +363,11 @@ def main_sweep(args: argparse.Namespace) -> int:
 
     try:
         grid = grid_from_args(args)
-        table = run_sweep(grid, args.out, jobs=args.jobs, dask=args.dask, progress=not args.quiet)
+        table, ran = run_sweep(grid, args.out, jobs=args.jobs, dask=args.dask, progress=not args.quiet)
     except (SweepError, ScenarioError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     runs = len({_cell_key(r) for r in table})
-    print(f"{runs} runs, {len(table)} rows in {args.out / 'runs.csv'}; summary in {args.out / 'summary.md'}")
+    print(f"{runs} runs ({ran} run now), {len(table)} rows in {args.out / 'runs.csv'}; summary in "
+          f"{args.out / 'summary.md'}")
     return 0

@@ -1,0 +1,121 @@
+"""``controller sweep``: planner settings from presets and overrides, the grid, the statistics, and the whole
+sweep through the command line on a process pool and on a Dask LocalCluster (the same table, row for row),
+resumed without re-running what is done."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from controller.planner import PlannerConfig
+from controller.pso import PsoBounds
+from controller.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
+from controller.sweep_stats import paired_difference, wilson
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG2A = ROOT / "scenarios" / "paper-fig2a.toml"
+
+
+def test_planner_settings_from_preset_and_sets() -> None:
+    assert planner_settings(None, []) is None
+    assert planner_settings("dcf2", []) == PlannerConfig()
+    cfg = planner_settings(None, ["avoid=false", "v_max=0.3", "fixed_params=3,1.5,10,5,0.25"])
+    assert cfg is not None and cfg.avoid is False and cfg.v_max == 0.3
+    assert cfg.fixed_params == (3.0, 1.5, 10.0, 5.0, 0.25)
+    b = planner_settings("dvsf2", ["bounds=1,1,1,1,0.1/6,3,30,20,0.6"])
+    assert b is not None and b.bounds == PsoBounds((1, 1, 1, 1, 0.1), (6, 3, 30, 20, 0.6))
+
+
+@pytest.mark.parametrize(("preset", "sets", "message"), [
+    ("paperish", [], "preset: unknown 'paperish'"),
+    (None, ["no_such_key=1"], "planner setting"),
+    (None, ["avoid"], "KEY=VALUE"),
+    (None, ["avoid=maybe"], "--set avoid: true or false"),
+    (None, ["v_max=fast"], "--set v_max"),
+    (None, ["fixed_params=100,1,1,1,0.1"], "fixed_params must lie inside the PSO bounds"),
+])
+def test_planner_settings_errors_name_the_item(preset: str | None, sets: list[str], message: str) -> None:
+    with pytest.raises(SweepError, match=message):
+        planner_settings(preset, sets)
+
+
+def test_parse_seeds() -> None:
+    assert parse_seeds("0-3,7, 9-10") == [0, 1, 2, 3, 7, 9, 10]
+    with pytest.raises(SweepError, match="seeds"):
+        parse_seeds("a-b")
+
+
+def test_grid_file_and_cells(tmp_path: Path) -> None:
+    grid = tmp_path / "grid.toml"
+    grid.write_text(f'[sweep]\nscenarios = ["{FIG2A}"]\nplanners = ["dcf2", "dvsf2"]\nseeds = "3-4"\n'
+                    'overrides = [[], ["avoid=false"]]\n')
+    cells = Grid(**load_grid(grid)).cells()
+    assert len(cells) == 2 * 2 * 2
+    assert cells[0].key == ("paper-fig2a", "dcf2", "", "", "3")
+    assert cells[-1].key == ("paper-fig2a", "dvsf2", "", "avoid=false", "4")
+    grid.write_text("[sweep]\nplanets = []\n")
+    with pytest.raises(SweepError, match="unknown keys"):
+        load_grid(grid)
+    with pytest.raises(SweepError, match="planner: unknown"):
+        Grid((FIG2A,), planners=("dwa",)).cells()
+
+
+def test_wilson_interval() -> None:
+    r = wilson(8, 10)  # the textbook value: 0.490 - 0.943
+    assert r.rate == 0.8 and r.low == pytest.approx(0.4902, abs=1e-3) and r.high == pytest.approx(0.9433, abs=1e-3)
+    assert wilson(0, 20).low == 0.0 and wilson(20, 20).high == pytest.approx(1.0)
+
+
+def test_paired_difference_is_seeded_and_paired() -> None:
+    a = {i: i % 4 != 0 for i in range(40)}  # 30 of 40
+    b = {i: i % 2 == 0 for i in range(40)}  # 20 of 40
+    p1, p2 = paired_difference(a, b), paired_difference(a, b)
+    assert p1 == p2 and p1 is not None
+    assert p1.pairs == 40 and p1.mean == pytest.approx(0.25)
+    assert p1.low < 0.25 < p1.high and p1.a_only == 20 and p1.b_only == 10
+    same = paired_difference(a, a)
+    assert same is not None and (same.mean, same.low, same.high) == (0.0, 0.0, 0.0)
+    assert paired_difference({1: True}, {2: True}) is None
+
+
+def _sweep(out: Path, planners: list[str], *where: str) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, "-m", "controller", "sweep", str(FIG2A), "--planner", *planners, "--seeds", "7",
+           "--out", str(out), "--quiet", *where]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=ROOT)
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / "runs.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.timeout(300)
+def test_sweep_on_a_pool_and_on_dask_give_one_table(tmp_path: Path) -> None:
+    pool, dask = tmp_path / "pool", tmp_path / "dask"
+    first = _sweep(pool, ["dvsf2"], "--jobs", "2")
+    assert first.returncode == 0, first.stderr
+    assert "1 runs (1 run now), 1 rows" in first.stdout
+    before = _rows(pool)
+    again = _sweep(pool, ["dcf2", "dvsf2"], "--jobs", "2")  # resumed: the dvsf2 cell is not run again
+    assert again.returncode == 0, again.stderr
+    assert "2 runs (1 run now), 2 rows" in again.stdout
+    rows = _rows(pool)
+    assert [(r["planner"], r["seed"]) for r in rows] == [("dcf2", "7"), ("dvsf2", "7")]  # grid order
+    assert rows[1] == before[0]
+    on_dask = _sweep(dask, ["dcf2", "dvsf2"], "--dask", "local:2")
+    assert on_dask.returncode == 0, on_dask.stderr
+    assert _rows(dask) == rows
+    summary = (pool / "summary.md").read_text()
+    assert "| paper-fig2a | dcf2 |" in summary and "Paired differences" in summary
+    assert (pool / "summary.png").stat().st_size > 1000
+
+
+def test_sweep_bad_grid_exits_2_with_one_line(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, "-m", "controller", "sweep", str(FIG2A), "--preset", "nope", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["error: preset: unknown 'nope' (known: dcf2, dvsf2)"]
