@@ -36,9 +36,9 @@ bench: $(STAMP)
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
 
-# every paper scenario with seeds 0-39 on virtual time, two at a time (about 5.5 min): success, contacts, time-outs
+# every paper scenario with seeds 0-39 on virtual time, two at a time: results/seeds/runs.csv and summary.md
 seeds: $(STAMP)
-	$(PY) bench/seeds.py --seeds 0-39
+	$(PY) -m controller sweep scenarios --seeds 0-39 --jobs 2 --out results/seeds
 
 # 64 robots, 64 clients commanding every 40 ms, for 60 s (issue 7)
 load: $(STAMP)

@@ -124,7 +124,7 @@ def test_there_are_eight_paper_scenarios() -> None:
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    reason=f"{FLAKY[n]} on bench/seeds.py (docs/planner.md, 13 December)",
+    reason=f"{FLAKY[n]} over seeds on virtual time (docs/planner.md, 13 December)",
     strict=False)) if n in FLAKY else n for n in PAPER])
 def test_paper_scenario_succeeds(runs: dict[str, Run], name: str) -> None:
     r = runs[name]
