@@ -32,6 +32,7 @@ from typing import Any
 # run as ``python bench/virtual_clock.py``: this file's folder must not shadow the ``emulator`` package
 if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the project root, for ``bench.*``
 
 import numpy as np
 
