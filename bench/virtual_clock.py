@@ -5,7 +5,9 @@
 The reference is the polled driver the runner used before ``arcos.virtual``: an ``arcos.clock.ManualClock``
 advanced by a task that lets the event loop run 16 rounds after every wake-up (``polled_driver``). Both run
 the same scenario and seed through ``controller.runner.run_scenario`` over real loopback TCP, one after the
-other in this process. Prints:
+other in this process. Every figure is given in wall time and in this process's CPU time (``time.process_time``:
+a virtual-time run computes everything in this one process, so its CPU time is its cost, whatever else
+loads the machine). Prints:
 
 * the 8-robot circle swap (``scenarios/extra/eight-robot-circle.toml``): wall time on each clock, the ratio;
 * the 16 runs of ``make demo`` (the 8 paper scenarios × dcf2 and dvsf2): wall time on each clock, the ratio;
@@ -69,48 +71,51 @@ async def _polled_run(scenario: Scenario, opts: RunOptions) -> RunMetrics:
     return metrics
 
 
-def run_on(kind: str, scenario: Scenario, planner: str, seed: int) -> tuple[RunMetrics, float]:
-    """One run on the ``jump`` or the ``poll`` clock: its metrics and its wall time."""
-    t0 = time.perf_counter()
+def run_on(kind: str, scenario: Scenario, planner: str, seed: int) -> tuple[RunMetrics, float, float]:
+    """One run on the ``jump`` or the ``poll`` clock: its metrics, its wall time and its CPU time."""
+    t0, c0 = time.perf_counter(), time.process_time()
     if kind == "jump":
         m, _ = run_blocking(scenario, RunOptions(planner=planner, seed=seed, progress=False, virtual_time=True))
     else:
         m = asyncio.run(_polled_run(scenario, RunOptions(planner=planner, seed=seed, progress=False)))
-    return m, time.perf_counter() - t0
+    return m, time.perf_counter() - t0, time.process_time() - c0
 
 
 def world_share_s(scenario: Scenario, cycle: float = 0.04, step: float = 0.02, sip: float = 0.1) -> float:
-    """Wall seconds of a robot's share of one cycle's world work: ``cycle/step`` world steps and ``cycle/sip``
+    """CPU seconds of a robot's share of one cycle's world work: ``cycle/step`` world steps and ``cycle/sip``
     sonar casts of the whole world (medians of 200 each), divided by its robots."""
     world = World.from_scenario(scenario, np.random.default_rng(0))
     steps: list[float] = []
     casts: list[float] = []
     for _ in range(200):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         world.step(step)
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         world.all_sonar_ranges()
         steps.append(t1 - t0)
-        casts.append(time.perf_counter() - t1)
+        casts.append(time.process_time() - t1)
     return (statistics.median(steps) * cycle / step + statistics.median(casts) * cycle / sip) / world.n
 
 
 def planner_cycle_s() -> float:
-    """Median wall seconds of one loop cycle of the planner alone (``bench/planner.py``)."""
+    """CPU seconds of one loop cycle of the planner alone (``bench/planner.py``'s cycle), the mean of 500."""
     from bench.planner import _loop_cycle_times
 
     _loop_cycle_times(PlannerConfig(), 50)  # compile and warm
-    return statistics.median(_loop_cycle_times(PlannerConfig(), 500))
+    c0 = time.process_time()
+    _loop_cycle_times(PlannerConfig(), 500)
+    return (time.process_time() - c0) / 500
 
 
-def demo_wall(kind: str, seed: int) -> tuple[float, int]:
-    t0 = time.perf_counter()
+def demo_times(kind: str, seed: int) -> tuple[float, float, int]:
+    """Wall and CPU seconds of ``make demo``'s 16 runs on one clock, and how many succeeded."""
+    wall = cpu = 0.0
     ok = 0
     for planner in ("dcf2", "dvsf2"):
         for path in PAPER:
-            m, _ = run_on(kind, load_scenario(path), planner, seed)
-            ok += m.success
-    return time.perf_counter() - t0, ok
+            m, w, c = run_on(kind, load_scenario(path), planner, seed)
+            wall, cpu, ok = wall + w, cpu + c, ok + m.success
+    return wall, cpu, ok
 
 
 def success_counts(seeds: list[int]) -> dict[str, Any]:
@@ -125,38 +130,44 @@ def success_counts(seeds: list[int]) -> dict[str, Any]:
     return out
 
 
+def swap_figures(seed: int) -> dict[str, Any]:
+    """The 8-robot swap on both clocks, and the robot-cycle against its parts measured alone (CPU time)."""
+    swap = load_scenario(SWAP)
+    fig: dict[str, Any] = {}
+    for kind in ("poll", "jump"):
+        m, wall, cpu = run_on(kind, swap, "dcf2", seed)
+        fig[f"swap_{kind}"] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "sim_s": round(m.sim_time_s, 2),
+                               "success": m.success}
+        print(f"8-robot swap on the {kind} clock: {wall:.2f} s wall, {cpu:.2f} s CPU for {m.sim_time_s:.1f} s "
+              f"simulated (success {m.success})")
+    for unit in ("wall_s", "cpu_s"):
+        fig[f"swap_speedup_{unit[:-2]}"] = round(fig["swap_poll"][unit] / fig["swap_jump"][unit], 2)
+    robot_cycle = fig["swap_jump"]["cpu_s"] / (fig["swap_jump"]["sim_s"] / 0.04 * len(swap.robots))
+    planner, world = planner_cycle_s(), world_share_s(swap)
+    fig.update(robot_cycle_cpu_ms=round(robot_cycle * 1e3, 3), planner_cycle_cpu_ms=round(planner * 1e3, 3),
+               world_share_cpu_ms=round(world * 1e3, 3),
+               robot_cycle_over_alone=round(robot_cycle / (planner + world), 2))
+    print(f"robot-cycle {robot_cycle * 1e3:.3f} ms CPU against planner cycle {planner * 1e3:.3f} ms + world share "
+          f"{world * 1e3:.3f} ms alone: {fig['robot_cycle_over_alone']:.2f}x")
+    return fig
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-demo", action="store_true", help="skip the 16 demo runs on both clocks")
     p.add_argument("--success-seeds", default="", help="e.g. 0-19: paper success counts on both clocks")
     args = p.parse_args(argv)
-    swap = load_scenario(SWAP)
     run_on("jump", load_scenario(PAPER[0]), "dcf2", 0)  # numba caches and imports warm for both
-    figures: dict[str, Any] = {"machine": "2-core VM", "seed": args.seed}
-    walls = {}
-    for kind in ("poll", "jump"):
-        m, wall = run_on(kind, swap, "dcf2", args.seed)
-        walls[kind] = wall
-        figures[f"swap_{kind}"] = {"wall_s": round(wall, 2), "sim_s": round(m.sim_time_s, 2), "success": m.success}
-        print(f"8-robot swap on the {kind} clock: {wall:.2f} s wall for {m.sim_time_s:.1f} s simulated "
-              f"(success {m.success})")
-        if kind == "jump":
-            cycles = m.sim_time_s / 0.04 * len(swap.robots)
-            robot_cycle = wall / cycles
-    figures["swap_speedup"] = round(walls["poll"] / walls["jump"], 2)
-    alone = planner_cycle_s() + world_share_s(swap)
-    figures["robot_cycle_ms"] = round(robot_cycle * 1e3, 3)
-    figures["planner_plus_world_ms"] = round(alone * 1e3, 3)
-    figures["robot_cycle_over_alone"] = round(robot_cycle / alone, 2)
-    print(f"robot-cycle {robot_cycle * 1e3:.3f} ms against planner cycle + world share {alone * 1e3:.3f} ms "
-          f"alone: {robot_cycle / alone:.2f}x")
+    figures: dict[str, Any] = {"machine": "2-core VM", "seed": args.seed, **swap_figures(args.seed)}
     if not args.no_demo:
         for kind in ("poll", "jump"):
-            wall, ok = demo_wall(kind, args.seed)
-            figures[f"demo_{kind}"] = {"wall_s": round(wall, 1), "successes": ok}
-            print(f"make demo's 16 runs on the {kind} clock: {wall:.1f} s wall, {ok} of 16 succeeded")
-        figures["demo_speedup"] = round(figures["demo_poll"]["wall_s"] / figures["demo_jump"]["wall_s"], 2)
+            wall, cpu, ok = demo_times(kind, args.seed)
+            figures[f"demo_{kind}"] = {"wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "successes": ok}
+            print(f"make demo's 16 runs on the {kind} clock: {wall:.1f} s wall, {cpu:.1f} s CPU, {ok} of 16 "
+                  "succeeded")
+        for unit in ("wall_s", "cpu_s"):
+            figures[f"demo_speedup_{unit[:-2]}"] = round(figures["demo_poll"][unit] / figures["demo_jump"][unit], 2)
     if args.success_seeds:
         from controller.sweep import parse_seeds
 
