@@ -24,8 +24,8 @@ test: lint
 	$(PY) -m pytest -q
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
-# 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
-# everyone waits): the same table on every machine, in about 35 s on this 2-core VM.
+# 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that jumps when
+# everyone waits): the same table on every machine, about 36 s of computation (bench/virtual_clock.py).
 demo: $(STAMP)
 	$(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 
@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(PY) bench/client.py
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
+	$(PY) bench/virtual_clock.py
 
 # every paper scenario with seeds 0-39 on virtual time, two at a time: results/seeds/runs.csv and summary.md
 seeds: $(STAMP)
