@@ -250,6 +250,7 @@ def executor(jobs: int, dask: str | None) -> Iterator[Executor]:
         raise SweepError("--dask needs the 'distributed' package: pip install 'dcf2[dask]'") from None
     with contextlib.ExitStack() as stack:
         if dask.startswith("local:"):
+            logging.getLogger("distributed").setLevel(logging.ERROR)  # the in-process scheduler's chatter
             try:
                 n = int(dask.removeprefix("local:"))
             except ValueError:
