@@ -35,7 +35,7 @@ PORTABLE := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX AV
 	GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4 OPENBLAS_CORETYPE=Prescott
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
-# 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that moves on when
+# 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that jumps when
 # everyone waits) and PORTABLE: the same seed gives the same table with the same software (README "Results").
 demo: $(STAMP)
 	$(PORTABLE) $(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
@@ -46,13 +46,12 @@ bench: $(STAMP)
 	$(PY) bench/client.py
 	$(PY) bench/emulator.py
 	$(PY) bench/planner.py
+	$(PY) bench/virtual_clock.py
 
-# every paper scenario with seeds 0-19 on virtual time, two at a time, with each planner: success, contacts,
-# time-outs; every run's record in results/seeds/<planner>.jsonl
+# every paper scenario with seeds 0-19 on virtual time, two at a time, with each planner: results/seeds/runs.csv
+# (one row per robot per run) and summary.md (rates, intervals, paired differences)
 seeds: $(STAMP)
-	mkdir -p results/seeds
-	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --runs-out results/seeds/dcf2.jsonl
-	$(PORTABLE) $(PY) bench/seeds.py --seeds 0-19 --planner dvsf2 --runs-out results/seeds/dvsf2.jsonl
+	$(PORTABLE) $(PY) -m controller sweep scenarios --planner dcf2 dvsf2 --seeds 0-19 --jobs 2 --out results/seeds
 
 # README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
 readme: demo seeds

@@ -1,5 +1,5 @@
 """dcf2's controller: ``drive`` one robot to a goal, ``run`` a scenario against the embedded emulator, ``suite``
-a folder of scenarios; ``view``, ``animate`` and ``export-rrd`` a recorded run."""
+a folder of scenarios, ``sweep`` a grid of runs; ``view``, ``animate`` and ``export-rrd`` a recorded run."""
 
 from __future__ import annotations
 
@@ -71,7 +71,16 @@ def build_parser(prog: str = "python -m controller") -> argparse.ArgumentParser:
         add_watch_arguments(q)
     for q in (d, r, s, *add_view_commands(sub)):
         q.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    _add_sweep(sub)
     return p
+
+
+def _add_sweep(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from controller.sweep import add_sweep_arguments
+
+    w = sub.add_parser("sweep", help="a grid of scenarios × planners × presets × overrides × seeds on virtual time")
+    add_sweep_arguments(w)
+    w.add_argument("-v", "--verbose", action="store_true")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,6 +95,13 @@ def main(argv: list[str] | None = None) -> int:
             return 0
     if args.command in VIEW_COMMANDS:
         return run_view_command(args)
+    if args.command == "sweep":
+        from controller.sweep import main_sweep
+
+        try:
+            return main_sweep(args)
+        except KeyboardInterrupt:
+            return 0
     if args.virtual_time and args.processes:
         print(f"{parser.prog} {args.command}: error: --virtual-time runs every controller in this process: it "
               "cannot go with --processes", file=sys.stderr)

@@ -11,12 +11,12 @@ With ``processes=True`` each controller is a separate OS process running ``pytho
 * One clock: the emulator and every controller run on one ``ScaledClock`` (``speed``), so simulated time,
   the 100 ms SIPs, the 2 s watchdog and the 40 ms control cycle keep their ratios at any speed. Controllers in
   other processes get the clock's epoch (CLOCK_MONOTONIC is system-wide) and rebuild the same time line.
-* Virtual time (``RunOptions.virtual_time``, ``--virtual-time``): the same on an ``arcos.clock.ManualClock``
-  that moves to the next deadline as soon as every task waits (``_drive_virtual_clock``). Real TCP still
-  carries every byte; the run takes what its computation takes (fig5's 40 simulated s: about 3 s of wall
-  time) and the same seed gives the same run, which is what comparing two planner variants needs
-  (``bench/seeds.py``). A control cycle's computation takes no simulated time there, where on the wall
-  clock it delays the command by about a millisecond.
+* Virtual time (``RunOptions.virtual_time``, ``--virtual-time``): the same on the clock of an
+  ``arcos.virtual.VirtualTimeLoop``, which jumps to the next deadline as soon as every task waits and no byte
+  is on its way (``run_blocking`` makes that loop). Real TCP still carries every byte; the run takes what its
+  computation takes and the same seed gives the same run, which is what comparing two planner variants
+  needs (``controller sweep``). A control cycle's computation takes no simulated time there, where on the
+  wall clock it delays the command by about a millisecond.
 * Metrics come from the emulator's ground truth (``controller.metrics.Recorder`` after every world step).
 """
 
@@ -31,15 +31,16 @@ import signal
 import sys
 import tempfile
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
 from arcos.client import connect_tcp
-from arcos.clock import Clock, ManualClock, ScaledClock
+from arcos.clock import Clock, ScaledClock
+from arcos.virtual import VirtualTimeLoop, run_virtual
 from controller.drive import drive
 from controller.loop import ControlLoop, LoopResult
 from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
@@ -58,6 +59,8 @@ if TYPE_CHECKING:
     from emulator.view.http import ViewServer
     from emulator.view.hub import ViewHub
 
+T = TypeVar("T")
+
 __all__ = [
     "RunInterrupted",
     "RunOptions",
@@ -65,6 +68,7 @@ __all__ = [
     "ScenarioError",
     "goal_in_odometry",
     "load_scenario",
+    "run_blocking",
     "run_scenario",
     "run_scenario_file",
     "serve_recording",
@@ -73,8 +77,6 @@ __all__ = [
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
 # time at --speed 10, shorter than a GC pause or a scheduling hiccup on a loaded 2-core machine.
 LOST_AFTER_S = 3.0
-VIRTUAL_YIELDS = 16  # event-loop rounds after each wake-up of a virtual-time run
-VIRTUAL_IDLE_S = 0.001  # how far virtual time moves when nobody sleeps on it
 
 
 @dataclass(frozen=True, slots=True)
@@ -86,7 +88,7 @@ class RunOptions:
     progress: bool = True
     cycle_ms: float = 40.0
     planner_config: PlannerConfig | None = None  # these settings, whatever preset, table and overrides say
-    virtual_time: bool = False  # a ManualClock advanced as soon as everyone waits (_drive_virtual_clock)
+    virtual_time: bool = False  # the clock of a VirtualTimeLoop: it jumps as soon as everyone waits
     preset: str | None = None  # None: the scenario's [planner] preset, else the planner's own
     overrides: tuple[tuple[str, str], ...] = ()  # --set KEY=VALUE, after the scenario's [planner] table
     view_port: int | None = None  # serve the live view on this port (0: a free one); emulator.view
@@ -171,19 +173,42 @@ async def _controller_process(port: int, goal: tuple[float, float], clock: Scale
     return LoopResult(**d)
 
 
+def _run_clock(opts: RunOptions, clock: Clock | None) -> Clock:
+    """The run's one clock: ``clock`` when given, the loop's virtual clock on virtual time, else scaled."""
+    if opts.virtual_time and opts.processes:
+        raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
+    if clock is not None:
+        return clock
+    if not opts.virtual_time:
+        return ScaledClock(opts.speed, start=0.0)
+    loop = asyncio.get_running_loop()
+    if not isinstance(loop, VirtualTimeLoop):
+        raise ValueError("virtual time needs an arcos.virtual.VirtualTimeLoop: use run_blocking (or run_virtual)")
+    return loop.clock
+
+
+def run_blocking(scenario: Scenario, opts: RunOptions) -> tuple[RunMetrics, Recorder]:
+    """``run_scenario`` on a fresh event loop: a ``VirtualTimeLoop`` on virtual time, asyncio's default else."""
+    return _run_loop(run_scenario(scenario, opts), opts)
+
+
+def _run_loop(main: Coroutine[Any, Any, T], opts: RunOptions) -> T:
+    """``main`` on a fresh event loop: a ``VirtualTimeLoop`` on virtual time, asyncio's default else."""
+    return run_virtual(main) if opts.virtual_time else asyncio.run(main)
+
+
 async def run_scenario(scenario: Scenario, opts: RunOptions,
                        recording: list[dict[str, Any]] | None = None,
-                       interrupt: asyncio.Event | None = None) -> tuple[RunMetrics, Recorder]:
+                       interrupt: asyncio.Event | None = None, clock: Clock | None = None,
+                       ) -> tuple[RunMetrics, Recorder]:
     """Run one scenario; returns its metrics and the recorded ground truth. With ``recording`` (a list), the
     scene and a frame every 0.1 simulated s are appended to it (controller.recording). Setting ``interrupt``
     ends the run early as the time limit does (every controller stops its robot; the metrics cover the run so
-    far)."""
+    far). ``clock`` overrides the clock the options choose (a benchmark's reference clock)."""
     preset_name, config = run_settings(scenario, opts)
     rng = np.random.default_rng(opts.seed)
     world = World.from_scenario(scenario, rng)
-    if opts.virtual_time and opts.processes:
-        raise ValueError("virtual time runs every controller in this process: it cannot be combined with processes")
-    clock: Clock = ManualClock(yields=VIRTUAL_YIELDS) if opts.virtual_time else ScaledClock(opts.speed, start=0.0)
+    clock = _run_clock(opts, clock)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed, odom_error_mode=scenario.odom_error_mode),
                             clock=clock)
     goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
@@ -213,8 +238,6 @@ async def run_scenario(scenario: Scenario, opts: RunOptions,
             watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock,
                                                      interrupt))
             aux_tasks = [progress, watch]
-            if isinstance(clock, ManualClock):
-                aux_tasks.append(asyncio.create_task(_drive_virtual_clock(clock)))
             try:
                 results = await asyncio.gather(*tasks)
             finally:
@@ -286,16 +309,6 @@ async def _watch(server: EmulatorServer, scenario: Scenario, opts: RunOptions,
             await view.close()
 
 
-async def _drive_virtual_clock(clock: ManualClock) -> None:
-    """Virtual time: wake the earliest sleeper as soon as the loop has settled (``ManualClock.advance_to``
-    lets the event loop run ``yields`` rounds after each wake-up, enough for a write on a loopback socket to
-    reach its reader and be handled). Nothing waits on the wall clock, so a run takes what its computation
-    takes and, with one event order, comes out the same every time."""
-    while True:
-        nxt = clock.next_deadline()
-        await clock.advance_to(nxt if nxt is not None else clock.now() + VIRTUAL_IDLE_S)
-
-
 def _note_done(done_t: dict[int, float], i: int, world: World, _task: object) -> None:
     done_t.setdefault(i, world.t)
 
@@ -364,7 +377,7 @@ def run_scenario_file(path: Path, out: Path | None, opts: RunOptions) -> RunMetr
     scenario = load_scenario(path)
     t0 = time.perf_counter()
     recording: list[dict[str, Any]] | None = [] if opts.record else None
-    metrics, rec, interrupted = asyncio.run(_run_until_signal(scenario, opts, recording))
+    metrics, rec, interrupted = _run_loop(_run_until_signal(scenario, opts, recording), opts)
     out_dir = out if out is not None else Path("results") / scenario.name
     write_outputs(out_dir, metrics, rec.rows)
     if recording is not None:
