@@ -11,8 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from controller.planner import PlannerConfig
-from controller.pso import PsoBounds
 from controller.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
 from controller.sweep_stats import paired_difference, wilson
 
@@ -21,22 +19,19 @@ FIG2A = ROOT / "scenarios" / "paper-fig2a.toml"
 
 
 def test_planner_settings_from_preset_and_sets() -> None:
-    assert planner_settings(None, []) is None
-    assert planner_settings("dcf2", []) == PlannerConfig()
-    cfg = planner_settings(None, ["avoid=false", "v_max=0.3", "fixed_params=3,1.5,10,5,0.25"])
-    assert cfg is not None and cfg.avoid is False and cfg.v_max == 0.3
-    assert cfg.fixed_params == (3.0, 1.5, 10.0, 5.0, 0.25)
-    b = planner_settings("dvsf2", ["bounds=1,1,1,1,0.1/6,3,30,20,0.6"])
-    assert b is not None and b.bounds == PsoBounds((1, 1, 1, 1, 0.1), (6, 3, 30, 20, 0.6))
+    assert planner_settings(None, []) == ()
+    pairs = planner_settings(None, ["evasion.enabled=false", "robot.v_max=0.3", "fixed_params=3,1.5,10,5,0.25"])
+    assert pairs == (("evasion.enabled", "false"), ("robot.v_max", "0.3"), ("fixed_params", "3,1.5,10,5,0.25"))
+    assert planner_settings("paper", ["bounds.lower=1,1,1,1,0.1"]) == (("bounds.lower", "1,1,1,1,0.1"),)
 
 
 @pytest.mark.parametrize(("preset", "sets", "message"), [
-    ("paperish", [], "preset: unknown 'paperish'"),
-    (None, ["no_such_key=1"], "planner setting"),
-    (None, ["avoid"], "KEY=VALUE"),
-    (None, ["avoid=maybe"], "--set avoid: true or false"),
-    (None, ["v_max=fast"], "--set v_max"),
-    (None, ["fixed_params=100,1,1,1,0.1"], "fixed_params must lie inside the PSO bounds"),
+    ("paperish", [], "preset: unknown preset 'paperish'"),
+    (None, ["no_such_key=1"], "unknown planner setting"),
+    (None, ["evasion"], "KEY=VALUE"),
+    (None, ["evasion.enabled=maybe"], "--set evasion.enabled: expected true or false"),
+    (None, ["robot.v_max=fast"], "--set robot.v_max"),
+    (None, ["fixed_params=100,1,1,1,0.1"], "fixed_params must be five values inside the PSO bounds"),
 ])
 def test_planner_settings_errors_name_the_item(preset: str | None, sets: list[str], message: str) -> None:
     with pytest.raises(SweepError, match=message):
@@ -52,11 +47,11 @@ def test_parse_seeds() -> None:
 def test_grid_file_and_cells(tmp_path: Path) -> None:
     grid = tmp_path / "grid.toml"
     grid.write_text(f'[sweep]\nscenarios = ["{FIG2A}"]\nplanners = ["dcf2", "dvsf2"]\nseeds = "3-4"\n'
-                    'overrides = [[], ["avoid=false"]]\n')
+                    'overrides = [[], ["evasion.enabled=false"]]\n')
     cells = Grid(**load_grid(grid)).cells()
     assert len(cells) == 2 * 2 * 2
     assert cells[0].key == ("paper-fig2a", "dcf2", "", "", "3")
-    assert cells[-1].key == ("paper-fig2a", "dvsf2", "", "avoid=false", "4")
+    assert cells[-1].key == ("paper-fig2a", "dvsf2", "", "evasion.enabled=false", "4")
     grid.write_text("[sweep]\nplanets = []\n")
     with pytest.raises(SweepError, match="unknown keys"):
         load_grid(grid)
@@ -118,4 +113,4 @@ def test_sweep_bad_grid_exits_2_with_one_line(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "controller", "sweep", str(FIG2A), "--preset", "nope", "--out",
                         str(tmp_path / "o")], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == ["error: preset: unknown 'nope' (known: dcf2, dvsf2)"]
+    assert r.stderr.strip().splitlines() == ["error: preset: unknown preset 'nope' (known: dcf2, dvsf2, paper, paper-dvsf2)"]
