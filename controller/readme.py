@@ -9,9 +9,8 @@ It replaces the text between the markers ``<!-- results:begin -->`` and ``<!-- r
 * the demo's table, one row per robot of every run found in ``RESULTS/<planner>/<scenario>/metrics.json``
   (the layout ``controller suite`` writes), and the figure of ``--figure`` with dcf2, copied to
   ``docs/img/<figure>-dcf2.png`` with a caption made from its metrics;
-* the rates over seeds from the JSON-lines files of ``bench/seeds.py --runs-out`` in ``--seeds`` (one file per
-  planner, ``<planner>.jsonl``), when there are any: per scenario and planner, runs, successes, runs with a
-  contact and time-outs;
+* the rates over seeds from ``--seeds``'s ``runs.csv`` (``controller sweep``), when there is one: per scenario
+  and planner, runs, successes, runs with a contact and time-outs;
 * the machine it ran on (this machine: run it where the results were made, as ``make readme`` does).
 
 ``--check`` writes nothing and exits 1 when the README's section differs from what would be written.
@@ -20,6 +19,7 @@ It replaces the text between the markers ``<!-- results:begin -->`` and ``<!-- r
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import platform
@@ -62,7 +62,7 @@ def load_runs(results: Path) -> list[RunMetrics]:
 
 @dataclass(frozen=True, slots=True)
 class SeedRates:
-    """One scenario and planner over a range of seeds (``bench/seeds.py`` records)."""
+    """One scenario and planner over a range of seeds (``controller sweep``'s rows)."""
 
     scenario: str
     planner: str
@@ -74,20 +74,26 @@ class SeedRates:
 
 
 def load_seed_rates(folder: Path) -> list[SeedRates]:
-    """Rates per (scenario, planner) from ``folder/<planner>.jsonl``."""
+    """Rates per (scenario, planner) from ``folder/runs.csv`` (``controller sweep``: one row per robot per run;
+    a planner with a preset counts as ``planner preset``)."""
+    table = folder / "runs.csv"
+    if not table.exists():
+        return []
+    runs: dict[tuple[str, str, str], list[dict[str, str]]] = {}
+    with table.open(newline="") as f:
+        for row in csv.DictReader(f):
+            label = row["planner"] + (f" {row['preset']}" if row["preset"] else "")
+            runs.setdefault((row["scenario"], label, row["seed"]), []).append(row)
+    groups: dict[tuple[str, str], list[list[dict[str, str]]]] = {}
+    for (scenario, label, _seed), rows in runs.items():
+        groups.setdefault((scenario, label), []).append(rows)
     rates = []
-    for f in sorted(folder.glob("*.jsonl")):
-        groups: dict[str, list[dict[str, Any]]] = {}
-        for line in f.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                groups.setdefault(r["scenario"], []).append(r)
-        for name, rs in sorted(groups.items()):
-            seeds = [r["seed"] for r in rs]
-            rates.append(SeedRates(
-                name, rs[0].get("planner", f.stem), (min(seeds), max(seeds)), len(rs),
-                sum(bool(r["success"]) for r in rs), sum(bool(r["contacts"]) for r in rs),
-                sum(bool(r["timed_out"]) and not r["contacts"] for r in rs)))
+    for (name, label), rs in sorted(groups.items()):
+        seeds = [int(r[0]["seed"]) for r in rs]
+        contact = [any(x["contacts"] for x in r) for r in rs]
+        timeouts = sum(not c and not all(x["reached"] == "true" for x in r) for r, c in zip(rs, contact, strict=True))
+        rates.append(SeedRates(name, label, (min(seeds), max(seeds)), len(rs),
+                               sum(r[0]["success"] == "true" for r in rs), sum(contact), timeouts))
     return sorted(rates, key=lambda s: (PLANNER_ORDER.index(s.planner) if s.planner in PLANNER_ORDER else 9,
                                         s.scenario))
 
@@ -151,7 +157,7 @@ def render(runs: list[RunMetrics], rates: list[SeedRates], figure: str | None, w
             f"robot): {ok} of {len(runs)} runs succeeded, on {where}.", "",
             results_table([(m, None) for m in runs]).rstrip("\n"), ""]
     if rates:
-        out += ["Over seeds (`make seeds`: `bench/seeds.py`, virtual time, on the same machine), the rates that "
+        out += ["Over seeds (`make seeds`: `controller sweep`, virtual time, on the same machine), the rates that "
                 "one run cannot show:", "", rates_table(rates).rstrip("\n"), ""]
     out.append(END)
     return "\n".join(out)
@@ -169,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m controller.readme", description=__doc__.split("\n\n")[0])
     p.add_argument("--results", type=Path, default=Path("results"), help="what make demo wrote (default results)")
     p.add_argument("--seeds", type=Path, default=Path("results/seeds"),
-                   help="bench/seeds.py --runs-out files, <planner>.jsonl (default results/seeds)")
+                   help="controller sweep's output folder with runs.csv (default results/seeds)")
     p.add_argument("--readme", type=Path, default=Path("README.md"))
     p.add_argument("--figure", default="paper-fig5", help="the scenario whose dcf2 figure the README shows")
     p.add_argument("--check", action="store_true", help="exit 1 if the section is not what would be written")

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import json
+import csv
 from pathlib import Path
 
 import pytest
 
 from controller.metrics import RobotMetrics, RunMetrics
 from controller.readme import BEGIN, END, main
+from controller.sweep import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,9 +28,15 @@ def _fixture(tmp_path: Path) -> tuple[Path, Path, Path]:
             _write_run(results, planner, scenario, ok)
     seeds = results / "seeds"
     seeds.mkdir()
-    recs = [{"scenario": "paper-fig5", "planner": "dcf2", "seed": s, "success": s != 3,
-             "contacts": ["mover"] if s == 3 else [], "timed_out": []} for s in range(5)]
-    (seeds / "dcf2.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    # controller sweep's runs.csv: one row per robot per run (fig5 has two robots; seed 3 ends in a contact)
+    with (seeds / "runs.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for s in range(5):
+            for robot in ("r1", "r2"):
+                w.writerow({"scenario": "paper-fig5", "planner": "dcf2", "preset": "", "overrides": "", "seed": s,
+                            "robot": robot, "success": "false" if s == 3 else "true", "reached": "true",
+                            "contacts": "mover" if s == 3 and robot == "r1" else ""})
     readme = tmp_path / "README.md"
     readme.write_text(f"# title\n\n## Results\n\n{BEGIN}\nold text\n{END}\n\n## After\n")
     return results, seeds, readme
