@@ -285,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--aria", type=Path, default=None, help="AriaCoda folder for ariaprobe (ARIA=)")
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--golden", type=Path, default=GOLDEN)
-    p.add_argument("--probe-only", action="store_true", help="record: only the probe runs, kept with the rest")
+    p.add_argument("--probe-only", action="store_true",
+                   help="record: only the probe, its runs added to those already in the golden file")
     args = p.parse_args(argv)
     models = [m for m in args.models.split(",") if m]
     if args.probe is not None and args.aria is None:
@@ -296,8 +297,11 @@ def main(argv: list[str] | None = None) -> int:
         gold = json.loads(args.golden.read_text()) if args.golden.exists() else {}
         with Amrisim(args.amrisim, args.display) as sim:
             for m in models:
-                gold[m] = {**gold.get(m, {}), **measure(sim.robot, m, args.probe, args.aria,
-                                                        probe_only=args.probe_only)}
+                new = measure(sim.robot, m, args.probe, args.aria, probe_only=args.probe_only)
+                if args.probe_only and "probe_runs" in gold.get(m, {}):  # more runs of AMRISim's spread
+                    runs = gold[m]["probe_runs"] + new["probe_runs"]
+                    new = {"probe_runs": runs, "probe": {k: statistics.median(r[k] for r in runs) for k in runs[0]}}
+                gold[m] = {**gold.get(m, {}), **new}
                 print(m, json.dumps(gold[m])[:200], flush=True)
         args.golden.parent.mkdir(parents=True, exist_ok=True)
         args.golden.write_text(json.dumps(gold, indent=1, sort_keys=True) + "\n")

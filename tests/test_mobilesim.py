@@ -22,6 +22,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -110,23 +111,34 @@ PROBE_LINE = re.compile(r"final pose x=(-?[\d.]+) y=(-?[\d.]+) th=(-?[\d.]+)\s+s
 
 
 def find_probe() -> tuple[str, str] | None:
-    """``ariaprobe`` and the AriaCoda folder it loads libAria from: ARIAPROBE and ARIA, else ../peers."""
-    peers = Path(__file__).resolve().parents[2] / "peers"
-    probe = os.environ.get("ARIAPROBE") or str(peers / "ariaprobe" / "ariaprobe")
-    aria = os.environ.get("ARIA") or str(peers / "AriaCoda")
-    if Path(probe).is_file() and (Path(aria) / "lib" / "libAria.so").is_file():
+    """``ariaprobe`` and the AriaCoda folder it loads libAria from, named by ARIAPROBE and ARIA (as MOBILESIM
+    names the simulator), e.g. ``ARIAPROBE=../peers/ariaprobe/ariaprobe ARIA=../peers/AriaCoda``."""
+    probe, aria = os.environ.get("ARIAPROBE"), os.environ.get("ARIA")
+    if probe and aria and Path(probe).is_file() and (Path(aria) / "lib" / "libAria.so").is_file():
         return probe, aria
     return None
 
 
-@pytest.mark.parametrize("model", sorted(m for m in GOLDEN_MODELS if "probe" in GOLDEN_MODELS[m]))
+def _probe_models() -> list[Any]:
+    out: list[Any] = []
+    for m in sorted(m for m in GOLDEN_MODELS if "probe_runs" in GOLDEN_MODELS[m]):
+        if m == "p3dx-sh":  # docs/emulator.md, "Checked against AMRISim"
+            out.append(pytest.param(m, marks=pytest.mark.xfail(
+                reason="every recorded AMRISim p3dx-sh run ends at least one SIP cycle short (<= 557 mm, 28.8 deg)",
+                strict=False)))
+        else:
+            out.append(m)
+    return out
+
+
+@pytest.mark.parametrize("model", _probe_models())
 async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
     """ARIA (ariaprobe: 200 mm/s and 10 deg/s for 3 s, stop) against ``python -m emulator -r MODEL --no-error``
     ends within 20 mm and 1 degree of one of its three runs on AMRISim (golden file; they spread over two SIP
     cycles), at AMRISim's SIP rate."""
     found = find_probe()
     if found is None:
-        pytest.skip("no ariaprobe: set ARIAPROBE and ARIA, or build ../peers (../shared/peers/README.md)")
+        pytest.skip("no ariaprobe: set ARIAPROBE and ARIA (build them with ../shared/peers/README.md)")
     probe, aria = found
     port = free_port()
     emu = subprocess.Popen([sys.executable, "-m", "emulator", "-r", f"{model}:robot1", "--port", str(port),
