@@ -134,7 +134,7 @@ def _probe_models() -> list[Any]:
 @pytest.mark.parametrize("model", _probe_models())
 async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
     """ARIA (ariaprobe: 200 mm/s and 10 deg/s for 3 s, stop) against ``python -m emulator -r MODEL --no-error``
-    ends within 20 mm and 1 degree of one of its three runs on AMRISim (golden file; they spread over two SIP
+    ends within 20 mm and 1 degree of one of its runs on AMRISim (golden file; they spread over several SIP
     cycles), at AMRISim's SIP rate."""
     found = find_probe()
     if found is None:
