@@ -1,4 +1,4 @@
-"""Issue 7 "Security": the emulator binds to 127.0.0.1 unless told otherwise, caps the connections it holds and
+"""Security: the emulator binds to 127.0.0.1 unless told otherwise, caps the connections it holds and
 the frames it accepts, gives up partial frames after ARIA's inter-byte timeout, and honours SIM_EXIT and SIM_CTRL
 map loading only behind their flags (map loading is refused even then: the world cannot swap maps)."""
 

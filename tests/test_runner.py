@@ -393,9 +393,9 @@ async def test_drive_exits_2_when_nothing_listens() -> None:
     assert await _drive(port, "1.0,0.0", 5.0) == 2
 
 
-# Issue 5 over real TCP: one robot from (0, 0) to (2.5, 2), in an empty world and with a box across the
+# One robot over real TCP, from (0, 0) to (2.5, 2), in an empty world and with a box across the
 # straight line (1.0 m x 0.4 m centred on the line, its long side square to it), both reached without contact.
-ISSUE5 = """
+ONE_ROBOT = """
 name = "{name}"
 time_limit_s = 60
 goal_tolerance_m = 0.10
@@ -415,9 +415,9 @@ angle = 38.66
 
 
 @pytest.mark.parametrize("world", ["empty", "box-across"])
-def test_issue5_one_robot_over_tcp(tmp_path: Path, world: str) -> None:
+def test_one_robot_over_tcp(tmp_path: Path, world: str) -> None:
     path = tmp_path / f"{world}.toml"
-    path.write_text(ISSUE5.format(name=f"issue5-{world}", extra=BOX_ACROSS if world == "box-across" else ""))
+    path.write_text(ONE_ROBOT.format(name=f"one-robot-{world}", extra=BOX_ACROSS if world == "box-across" else ""))
     metrics, _ = asyncio.run(run_scenario(load_scenario(path), RunOptions(speed=5.0, progress=False)))
     rob = metrics.robots[0]
     assert metrics.success and rob.reached and rob.collisions == 0

@@ -113,4 +113,5 @@ def test_sweep_bad_grid_exits_2_with_one_line(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "controller", "sweep", str(FIG2A), "--preset", "nope", "--out",
                         str(tmp_path / "o")], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == ["error: preset: unknown preset 'nope' (known: dcf2, dvsf2, paper, paper-dvsf2)"]
+    known = "dcf2, dvsf2, paper, paper-dvsf2"
+    assert r.stderr.strip().splitlines() == [f"error: preset: unknown preset 'nope' (known: {known})"]
