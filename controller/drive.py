@@ -205,6 +205,11 @@ async def run_drive(args: argparse.Namespace) -> int:
                 await current.close()
         if args.result_json is not None and result is not None:
             args.result_json.write_text(json.dumps(_result_dict(result)))  # the runner reads it as a LoopResult
+    return _report(result, args.timeout, signalled, reconnects)
+
+
+def _report(result: LoopResult, timeout: float, signalled: bool, reconnects: int) -> int:
+    """The drive's last line and its exit status."""
     if result.lost:
         print("error: connection lost; robot told to stop", file=sys.stderr)
         return EXIT_NO_LINK
@@ -217,7 +222,7 @@ async def run_drive(args: argparse.Namespace) -> int:
         print(f"goal reached at ({x:.2f}, {y:.2f}) in {result.cycles} cycles{again}, "
               f"cycle p99 {result.cycle_ms_p99:.2f} ms")
         return EXIT_REACHED
-    print(f"timeout after {args.timeout:.0f} s at ({x:.2f}, {y:.2f})", file=sys.stderr)
+    print(f"timeout after {timeout:.0f} s at ({x:.2f}, {y:.2f})", file=sys.stderr)
     return EXIT_TIMEOUT
 
 
