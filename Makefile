@@ -68,7 +68,7 @@ fuzz: $(STAMP)
 
 # the README's figure and animation of paper-fig5 (dcf2, seed 0, virtual time)
 figures: $(STAMP)
-	$(PY) -m controller run scenarios/paper-fig5.toml --virtual-time --record --out results/readme-fig5 || test $$? -eq 1
+	$(PORTABLE) $(PY) -m controller run scenarios/paper-fig5.toml --virtual-time --record --out results/readme-fig5 || test $$? -eq 1
 	cp results/readme-fig5/trajectory.png docs/img/paper-fig5-dcf2.png
 	$(PY) -m controller animate results/readme-fig5 --out docs/img/paper-fig5-dcf2.gif --width 420 --pace 3
 
