@@ -22,7 +22,6 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -119,16 +118,14 @@ def find_probe() -> tuple[str, str] | None:
     return None
 
 
-def _probe_models() -> list[Any]:
-    out: list[Any] = []
-    for m in sorted(m for m in GOLDEN_MODELS if "probe_runs" in GOLDEN_MODELS[m]):
-        if m == "p3dx-sh":  # docs/emulator.md, "Checked against AMRISim"
-            out.append(pytest.param(m, marks=pytest.mark.xfail(
-                reason="every recorded AMRISim p3dx-sh run ends at least one SIP cycle short (<= 557 mm, 28.8 deg)",
-                strict=False)))
-        else:
-            out.append(m)
-    return out
+def _probe_models() -> list[str]:
+    return sorted(m for m in GOLDEN_MODELS if "probe_runs" in GOLDEN_MODELS[m])
+
+
+# mm, deg from AMRISim's nearest run. The p3dx-sh's: every recorded AMRISim run ends at least one SIP cycle
+# short (<= 557 mm, 28.8 deg), and the emulator ends 21.3 mm / 1.1 deg from the nearest (docs/emulator.md,
+# "Checked against AMRISim"); the bound is that measurement, so a drift beyond it fails.
+PROBE_TOLERANCE = {"p3dx-sh": (25.0, 1.5)}
 
 
 @pytest.mark.parametrize("model", _probe_models())
@@ -157,6 +154,7 @@ async def test_aria_probe_drives_each_model_like_amrisim(model: str) -> None:
     x, y, th, rate = (float(g) for g in m.groups())
     runs = GOLDEN_MODELS[model]["probe_runs"]
     best = min(runs, key=lambda r: ((r["x"] - x) ** 2 + (r["y"] - y) ** 2) ** 0.5)  # AMRISim's runs spread
-    assert ((x - best["x"]) ** 2 + (y - best["y"]) ** 2) ** 0.5 <= 20.0, ((x, y, th), runs)
-    assert abs(th - best["th"]) <= 1.0, ((x, y, th), runs)
+    mm, deg = PROBE_TOLERANCE.get(model, (20.0, 1.0))
+    assert ((x - best["x"]) ** 2 + (y - best["y"]) ** 2) ** 0.5 <= mm, ((x, y, th), runs)
+    assert abs(th - best["th"]) <= deg, ((x, y, th), runs)
     assert abs(rate - best["sips_per_sec"]) <= 0.5
