@@ -90,17 +90,12 @@ class ScaledClock:
         return dt / self.speed
 
 
-class ManualClock:
-    """A clock for tests: ``now()`` changes only through ``advance``/``advance_to``.
+class SleeperClock:
+    """Time that moves only when told: sleepers wait in a heap by deadline, ties in the order they went to
+    sleep. ``ManualClock`` (tests) and ``arcos.virtual.VirtualClock`` (virtual-time runs) move it."""
 
-    ``await clock.advance(dt)`` walks through every pending deadline up to ``now + dt`` in order, waking
-    each sleeper and letting the event loop run a few rounds, so chains of sleeps (a cycle that sleeps to
-    its next slot) behave as with real time. ``to_wall`` maps any duration to a short real timeout.
-    """
-
-    def __init__(self, start: float = 0.0, *, yields: int = 8) -> None:
+    def __init__(self, start: float = 0.0) -> None:
         self._now = float(start)
-        self._yields = yields
         self._seq = itertools.count()
         self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
 
@@ -119,6 +114,7 @@ class ManualClock:
         await self.sleep_until(self._now + dt)
 
     def to_wall(self, dt: float) -> float:
+        """OS-level timeouts of network waits: generous, since these seconds take no wall time."""
         return 5.0
 
     def next_deadline(self) -> float | None:
@@ -126,6 +122,19 @@ class ManualClock:
         while self._sleepers and self._sleepers[0][2].done():  # cancelled sleepers
             heapq.heappop(self._sleepers)
         return self._sleepers[0][0] if self._sleepers else None
+
+
+class ManualClock(SleeperClock):
+    """A clock for tests: ``now()`` changes only through ``advance``/``advance_to``.
+
+    ``await clock.advance(dt)`` walks through every pending deadline up to ``now + dt`` in order, waking
+    each sleeper and letting the event loop run a few rounds, so chains of sleeps (a cycle that sleeps to
+    its next slot) behave as with real time. ``to_wall`` maps any duration to a short real timeout.
+    """
+
+    def __init__(self, start: float = 0.0, *, yields: int = 8) -> None:
+        super().__init__(start)
+        self._yields = yields
 
     @property
     def pending(self) -> int:

@@ -25,12 +25,13 @@ from __future__ import annotations
 
 import asyncio
 import heapq
-import itertools
 import logging
 import selectors
 import time
 from collections.abc import Callable, Coroutine, Hashable, Mapping
 from typing import Any, TypeVar
+
+from arcos.clock import SleeperClock
 
 __all__ = ["InFlight", "VirtualClock", "VirtualTimeLoop", "in_flight_ledger", "run_virtual"]
 
@@ -41,39 +42,13 @@ T = TypeVar("T")
 STALL_WALL_S = 10.0  # wall seconds with bytes in flight and no progress before the ledger is written off
 
 
-class VirtualClock:
+class VirtualClock(SleeperClock):
     """Simulated seconds that move only when the loop is idle (``VirtualTimeLoop``); sleepers wake in
     deadline order, ties in the order they went to sleep."""
 
     def __init__(self, start: float = 0.0) -> None:
-        self._now = float(start)
-        self._seq = itertools.count()
-        self._sleepers: list[tuple[float, int, asyncio.Future[None]]] = []
+        super().__init__(start)
         self.jumps = 0  # how many times time moved (for benchmarks)
-
-    def now(self) -> float:
-        return self._now
-
-    async def sleep_until(self, t: float) -> None:
-        if t <= self._now:
-            await asyncio.sleep(0)
-            return
-        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
-        heapq.heappush(self._sleepers, (t, next(self._seq), fut))
-        await fut
-
-    async def sleep(self, dt: float) -> None:
-        await self.sleep_until(self._now + dt)
-
-    def to_wall(self, dt: float) -> float:
-        """OS-level timeouts of network waits: generous, since virtual seconds take no wall time."""
-        return 5.0
-
-    def next_deadline(self) -> float | None:
-        """The earliest time a sleeper waits for (None when nobody sleeps)."""
-        while self._sleepers and self._sleepers[0][2].done():  # cancelled sleepers
-            heapq.heappop(self._sleepers)
-        return self._sleepers[0][0] if self._sleepers else None
 
     def wake_next(self) -> bool:
         """Jump to the earliest deadline and wake every sleeper of that instant; False when nobody sleeps."""
