@@ -155,7 +155,7 @@ def repulsive_magnitude(
     """
     width = d_max_ - d_min_
     beyond = np.where(d_j < d_max_, np.inf, -np.inf)  # D_max = D_min (v_floor 0, a stopped robot): no band
-    ratio = np.divide(d_max_ - d_j, width, out=np.broadcast_to(beyond, width.shape).copy(), where=width > 0.0)
+    ratio = np.divide(d_max_ - d_j, width, out=beyond, where=width > 0.0)
     band = np.asarray(k_f)[:, None] * np.maximum(ratio, 0.0)
     out: FloatArray = np.where(ratio > 1.0, f_max, band)
     return out

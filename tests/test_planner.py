@@ -669,3 +669,17 @@ def test_the_recovery_takes_the_robot_out_of_the_fig4b_pocket() -> None:
     run = simulate(Dcf2Planner(goal, PlannerConfig(), np.random.default_rng(0)), _fig4b_obstacles(),
                    start=start, t_max=90.0)
     assert run.reached and run.min_clearance > 0.0 and any(o.recovering for o in run.outputs)
+
+
+def test_scan_only_memory_holds_the_newest_scan_alone() -> None:
+    """The paper's perception: each scan replaces the last (an empty one too), rays change nothing and no hit
+    is moving."""
+    mem = ObstacleMemory(scan_only=True)
+    mem.add(0.0, np.array([[1.0, 0.0], [2.0, 0.0]]))
+    mem.add_rays(0.05, np.zeros((1, 2)), np.array([[3.0, 0.0]]))  # would clear both points with history
+    assert sorted(mem.points(0.1).tolist()) == [[1.0, 0.0], [2.0, 0.0]]
+    mem.add(0.1, np.array([[1.5, 0.5]]))
+    pts, approach, _vel = mem.points_and_motion(0.1, 0.0, 0.0)
+    assert pts.tolist() == [[1.5, 0.5]] and approach.tolist() == [0.0]
+    mem.add(0.2, np.zeros((0, 2)))
+    assert mem.points(0.2).shape == (0, 2)

@@ -179,7 +179,8 @@ class ObstacleMemory:
         """Remember the hits ``points`` (K, 2) seen at time ``t`` (s)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if self.scan_only:
-            self.clear()
+            self._replace(t, pts)
+            return
         if pts.shape[0] == 0:
             return
         flags = self._classify(t, pts)
@@ -208,6 +209,18 @@ class ObstacleMemory:
         self._moving[slots] = flags
         self._next = int((self._next + k) % self.capacity)
         self._count = min(self._count + k, self.capacity)
+
+    def _replace(self, t: float, pts: FloatArray) -> None:
+        """``scan_only``: the scan's points (the last ``capacity`` of them) replace every remembered one; none is
+        moving (no rays, no history)."""
+        pts = pts[-self.capacity :]
+        k = pts.shape[0]
+        self._t.fill(-np.inf)
+        self._xy[:k] = pts
+        self._t[:k] = t
+        self._moving[:k] = False
+        self._next = k % self.capacity
+        self._count = k
 
     def _classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
         """Which hits of a scan at ``t`` are moving (and confirmed); the scan joins the hit history."""
