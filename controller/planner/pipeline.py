@@ -83,11 +83,6 @@ class FieldPlanner:
         """The stall detector's state (``controller.planner.recovery``)."""
         return self._stall.recovering
 
-    @property
-    def escape_side(self) -> float:
-        """The latched local-minimum escape side: +1 left of the obstacle, −1 right, 0 none."""
-        return self._tuner.escape_side
-
     def set_goal(self, goal: tuple[float, float]) -> None:
         self.goal = (float(goal[0]), float(goal[1]))
         self._tuner.reset()

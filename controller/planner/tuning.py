@@ -75,11 +75,6 @@ class FieldTuner:
         """The X the next cycle starts from (the warm start; the fixed parameters for DVSF²)."""
         return _params(self._warm) if self._swarm is not None else self.fixed
 
-    @property
-    def escape_side(self) -> float:
-        """The latched local-minimum escape side: +1 left of the obstacle, −1 right, 0 none."""
-        return self._side
-
     def reset(self) -> None:
         self._side = 0.0
         self._idle = 0
