@@ -36,6 +36,9 @@ def _add_run_options(q: argparse.ArgumentParser) -> None:
                    help="simulated seconds per wall second (wall clock; ignored with --virtual-time)")
     q.add_argument("--seed", type=seed, default=0,
                    help="seed of the emulator's generator; robot i's PSO gets seed + i")
+    q.add_argument("--perturb", action="store_true",
+                   help="the seed also perturbs the world: start poses, sonar noise, odometry error "
+                        "(emulator.perturb)")
     q.add_argument("--processes", action="store_true", help="run each controller in its own OS process")
     q.add_argument("--virtual-time", action="store_true",
                    help="run on a virtual clock, as fast as the machine computes (the same seed gives the same run "
@@ -110,17 +113,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run_or_suite(args: argparse.Namespace) -> int:
-    from controller.runner import RunInterrupted, RunOptions, ScenarioError, run_scenario_file
+    from controller.runner import PERTURBED, RunInterrupted, RunOptions, ScenarioError, run_scenario_file
     from controller.suite import SuiteError, run_suite
 
     try:
         if args.command == "run":
             opts = RunOptions(planner=args.planner, speed=args.speed, seed=args.seed, processes=args.processes,
                               virtual_time=args.virtual_time, preset=args.preset, overrides=tuple(args.overrides),
-                              **watch_options(args))
+                              perturbation=PERTURBED if args.perturb else None, **watch_options(args))
             return 0 if run_scenario_file(args.scenario, args.out, opts).success else 1
         opts = RunOptions(speed=args.speed, seed=args.seed, processes=args.processes, virtual_time=args.virtual_time,
-                          overrides=tuple(args.overrides), **watch_options(args))
+                          overrides=tuple(args.overrides), perturbation=PERTURBED if args.perturb else None,
+                          **watch_options(args))
         runs = run_suite(args.folder, args.out, args.planner, opts, args.preset)
         return 0 if all(m.success for m in runs) else 1
     except (ScenarioError, SuiteError) as e:

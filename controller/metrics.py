@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from arcos.units import wrap_angle
+
 if TYPE_CHECKING:
     from emulator.world import World
 
@@ -50,6 +52,7 @@ class RobotMetrics:
     cycle_ms_p50: float
     cycle_ms_p99: float
     cycle_overruns: int
+    turning_rad_per_m: float | None = None  # heading change per metre travelled (Recorder.turning_per_m)
     planner: str = "dcf2"  # the planner's name (controller.planner.registry)
     preset: str = "dcf2"  # the preset its settings start from ("custom": given whole)
     settings: dict[str, Any] = field(default_factory=dict)  # every planner setting (controller.planner.settings_dict)
@@ -107,13 +110,20 @@ class Recorder:
         self.min_clearance = [math.inf] * n
         self.min_separation: list[float | None] = [None] * n
         self.path_length = [0.0] * n
+        self.turning = [0.0] * n  # the sum of |heading change| over every step, rad
         self._last = [world.pose(i)[:2] for i in range(n)]
+        self._last_heading = [world.pose(i)[2] for i in range(n)]
         self._next_row = 0.0
         self.contacts: list[ContactMark] = []  # where each contact began (for the figure)
         self.record(world, force=True)
 
     def __call__(self, world: World) -> None:
         self.record(world)
+
+    def turning_per_m(self, i: int) -> float | None:
+        """Robot i's smoothness: its heading change per metre of path (rad/m; the mean absolute curvature,
+        turns on the spot included), None before it has moved a centimetre."""
+        return self.turning[i] / self.path_length[i] if self.path_length[i] >= 0.01 else None
 
     def record(self, world: World, force: bool = False) -> None:
         for ev in world.contact_events[len(self.contacts):]:
@@ -125,6 +135,8 @@ class Recorder:
             lx, ly = self._last[i]
             self.path_length[i] += math.hypot(x - lx, y - ly)
             self._last[i] = (x, y)
+            self.turning[i] += abs(wrap_angle(th - self._last_heading[i]))
+            self._last_heading[i] = th
             if self.goals is not None and self.goal_time[i] is None:
                 gx, gy = self.goals[i]
                 if math.hypot(x - gx, y - gy) <= self.tolerance:

@@ -50,6 +50,7 @@ from controller.planner_args import effective_settings
 from controller.plots import plot_run
 from controller.recording import write_recording
 from controller.stage import stage_writer
+from emulator.perturb import PERTURBED, Perturbation, perturbed_scenario
 from emulator.scenario import Scenario, ScenarioError, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.view.scene import scenario_scene
@@ -62,6 +63,7 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 __all__ = [
+    "PERTURBED",
     "RunInterrupted",
     "RunOptions",
     "Scenario",
@@ -94,6 +96,7 @@ class RunOptions:
     view_port: int | None = None  # serve the live view on this port (0: a free one); emulator.view
     record: bool = False  # keep recording.jsonl.gz in the output folder (controller.recording)
     figure_format: str = "png"  # trajectory.<format>: png, svg or pdf
+    perturbation: Perturbation | None = None  # the seed also jitters starts, sonar and odometry (emulator.perturb)
 
 
 def run_settings(scenario: Scenario, opts: RunOptions) -> tuple[str, PlannerConfig]:
@@ -206,8 +209,12 @@ async def run_scenario(scenario: Scenario, opts: RunOptions,
     ends the run early as the time limit does (every controller stops its robot; the metrics cover the run so
     far). ``clock`` overrides the clock the options choose (a benchmark's reference clock)."""
     preset_name, config = run_settings(scenario, opts)
+    noise = 0.0
+    if opts.perturbation is not None:
+        scenario = perturbed_scenario(scenario, opts.perturbation, opts.seed)
+        noise = opts.perturbation.sonar_noise_m
     rng = np.random.default_rng(opts.seed)
-    world = World.from_scenario(scenario, rng)
+    world = World.from_scenario(scenario, rng, sonar_noise=noise)
     clock = _run_clock(opts, clock)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed, odom_error_mode=scenario.odom_error_mode),
                             clock=clock)
@@ -269,6 +276,7 @@ async def run_scenario(scenario: Scenario, opts: RunOptions,
             straight_line_m=math.hypot(goal[0] - rc.start[0], goal[1] - rc.start[1]),
             min_clearance_m=clear if math.isfinite(clear) else None,
             min_robot_separation_m=recorder.min_separation[i], collisions=world.contact_count(i),
+            turning_rad_per_m=recorder.turning_per_m(i),
             cycle_ms_p50=r.cycle_ms_p50, cycle_ms_p99=r.cycle_ms_p99, cycle_overruns=r.cycle_overruns,
             planner=opts.planner, preset=preset_name, settings=settings,
         ))

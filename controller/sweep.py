@@ -32,10 +32,12 @@ from controller.planner import planner_factory
 __all__ = ["COLUMNS", "Cell", "Grid", "SweepError", "load_grid", "parse_seeds", "planner_settings", "run_cell",
            "run_sweep"]
 
-COLUMNS = ("scenario", "planner", "preset", "overrides", "seed", "robot", "success", "reached", "time_to_goal_s",
-           "path_length_m", "straight_line_m", "min_clearance_m", "min_robot_separation_m", "collisions",
-           "contacts", "sim_time_s")
-KEY = ("scenario", "planner", "preset", "overrides", "seed")  # one cell
+COLUMNS = ("scenario", "planner", "preset", "overrides", "world", "seed", "robot", "success", "reached",
+           "time_to_goal_s", "path_length_m", "straight_line_m", "min_clearance_m", "min_robot_separation_m",
+           "collisions", "contacts", "turning_rad_per_m", "sim_time_s")
+KEY = ("scenario", "planner", "preset", "overrides", "world", "seed")  # one cell
+# a cell's world: as the scenario file gives it, or perturbed by the seed (controller.runner.PERTURBED)
+WORLDS = ("fixed", "perturbed")
 
 
 class SweepError(ValueError):
@@ -78,24 +80,27 @@ class Cell:
     preset: str | None
     overrides: tuple[str, ...]
     seed: int
+    world: str = "fixed"  # a key of WORLDS
 
     @property
     def key(self) -> tuple[str, ...]:
-        return (self.scenario, self.planner, self.preset or "", " ".join(self.overrides), str(self.seed))
+        return (self.scenario, self.planner, self.preset or "", " ".join(self.overrides), self.world,
+                str(self.seed))
 
 
 @dataclass(frozen=True, slots=True)
 class Grid:
-    """Scenario files × planners × presets × override sets × seeds."""
+    """Scenario files × planners × presets × override sets × worlds × seeds."""
 
     scenarios: tuple[Path, ...]
     planners: tuple[str, ...] = ("dcf2",)
     presets: tuple[str | None, ...] = (None,)
     overrides: tuple[tuple[str, ...], ...] = ((),)
     seeds: tuple[int, ...] = tuple(range(20))
+    worlds: tuple[str, ...] = ("fixed",)
 
     def cells(self) -> list[Cell]:
-        """Every cell, in grid order (scenario, planner, preset, overrides, seed); checks the settings."""
+        """Every cell, in grid order (scenario, planner, preset, overrides, world, seed); checks the settings."""
         from controller.runner import load_scenario
 
         for planner in self.planners:
@@ -106,11 +111,14 @@ class Grid:
         for preset in self.presets:
             for sets in self.overrides:
                 planner_settings(preset, sets)
+        for world in self.worlds:
+            if world not in WORLDS:
+                raise SweepError(f"world: {world!r} is not one of {', '.join(WORLDS)}")
         out = []
         for path in self.scenarios:
             name = load_scenario(path).name
-            out += [Cell(name, str(path), pl, pr, ov, s) for pl in self.planners for pr in self.presets
-                    for ov in self.overrides for s in self.seeds]
+            out += [Cell(name, str(path), pl, pr, ov, s, w) for pl in self.planners for pr in self.presets
+                    for ov in self.overrides for w in self.worlds for s in self.seeds]
         return out
 
 
@@ -132,20 +140,20 @@ def scenario_files(items: Sequence[Path]) -> tuple[Path, ...]:
 def load_grid(path: Path) -> dict[str, Any]:
     """A grid file's ``[sweep]`` table as keyword arguments of ``Grid`` (paths relative to the file):
     ``scenarios`` (files or folders), ``planners``, ``presets``, ``seeds`` ("0-19" or a list),
-    ``overrides`` (a list of lists of "KEY=VALUE")."""
+    ``overrides`` (a list of lists of "KEY=VALUE"), ``worlds`` ("fixed", "perturbed")."""
     try:
         table = tomllib.loads(path.read_text()).get("sweep")
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise SweepError(f"{path}: {e}") from None
     if not isinstance(table, dict):
         raise SweepError(f"{path}: no [sweep] table")
-    unknown = set(table) - {"scenarios", "planners", "presets", "seeds", "overrides"}
+    unknown = set(table) - {"scenarios", "planners", "presets", "seeds", "overrides", "worlds"}
     if unknown:
         raise SweepError(f"{path}: [sweep] has unknown keys {sorted(unknown)}")
     out: dict[str, Any] = {}
     if "scenarios" in table:
         out["scenarios"] = scenario_files([path.parent / s for s in table["scenarios"]])
-    for key in ("planners", "presets"):
+    for key in ("planners", "presets", "worlds"):
         if key in table:
             out[key] = tuple(table[key])
     if "seeds" in table:
@@ -168,11 +176,12 @@ def _fmt(v: object) -> str:
 
 def run_cell(cell: Cell) -> list[dict[str, str]]:
     """Run one cell on virtual time (in a worker process); one row per robot, every value a string."""
-    from controller.runner import RunOptions, load_scenario, run_blocking
+    from controller.runner import PERTURBED, RunOptions, load_scenario, run_blocking
 
     scenario = load_scenario(Path(cell.path))
     opts = RunOptions(planner=cell.planner, seed=cell.seed, progress=False, virtual_time=True, preset=cell.preset,
-                      overrides=planner_settings(cell.preset, cell.overrides))
+                      overrides=planner_settings(cell.preset, cell.overrides),
+                      perturbation=PERTURBED if cell.world == "perturbed" else None)
     metrics, rec = run_blocking(scenario, opts)
     robots = {r.name for r in scenario.robots}
     movers = {m.name for m in scenario.movers}
@@ -185,7 +194,8 @@ def run_cell(cell: Cell) -> list[dict[str, str]]:
                       time_to_goal_s=_fmt(r.time_to_goal_s), path_length_m=_fmt(r.path_length_m),
                       straight_line_m=_fmt(r.straight_line_m), min_clearance_m=_fmt(r.min_clearance_m),
                       min_robot_separation_m=_fmt(r.min_robot_separation_m), collisions=_fmt(r.collisions),
-                      contacts="+".join(kinds), sim_time_s=_fmt(metrics.sim_time_s))
+                      contacts="+".join(kinds), turning_rad_per_m=_fmt(r.turning_rad_per_m),
+                      sim_time_s=_fmt(metrics.sim_time_s))
         rows.append(values)
     return rows
 
@@ -293,6 +303,9 @@ def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner", nargs="+", default=None, help="planners (default dcf2)")
     p.add_argument("--preset", nargs="+", default=None, help="planner presets (default: none)")
     p.add_argument("--seeds", default=None, help="A-B, A,B,C or a mix (default 0-19)")
+    p.add_argument("--world", nargs="+", choices=WORLDS, default=None,
+                   help="the scenario's world as written (fixed, the default), or perturbed by the seed: start "
+                        "pose, sonar noise, odometry error (emulator.perturb)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="a planner setting for every cell (repeatable)")
     p.add_argument("--vary", action="append", default=[], metavar="'KEY=VALUE ...'",
@@ -316,6 +329,8 @@ def grid_from_args(args: argparse.Namespace) -> Grid:
         kw["presets"] = tuple(args.preset)
     if args.seeds:
         kw["seeds"] = tuple(parse_seeds(args.seeds))
+    if args.world:
+        kw["worlds"] = tuple(args.world)
     base = tuple(args.sets)
     if args.vary:
         kw["overrides"] = tuple(base + tuple(v.split()) for v in args.vary)

@@ -51,6 +51,7 @@ __all__ = [
     "RobotConfig",
     "Scenario",
     "ScenarioError",
+    "check_placement",
     "load_scenario",
     "parse_scenario",
 ]
@@ -363,11 +364,11 @@ def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
         raise top.fail("planner", f"must be a table ([planner]), got {_tname(planner)}")
     scenario = Scenario(name, description, time_limit, tol, map_path, tuple(robots), tuple(obstacles),
                         tuple(movers), source, the_map, OdomErrorMode(odom_mode), planner)
-    _check_placement(scenario)
+    check_placement(scenario)
     return scenario
 
 
-def _check_placement(sc: Scenario) -> None:
+def check_placement(sc: Scenario) -> None:
     """Start footprints free of obstacles, the map, movers at t = 0 and each other; goals reachable by the
     footprint (no nearer a static obstacle than radius - goal_tolerance_m)."""
     file = str(sc.source)

@@ -47,11 +47,13 @@ def test_parse_seeds() -> None:
 def test_grid_file_and_cells(tmp_path: Path) -> None:
     grid = tmp_path / "grid.toml"
     grid.write_text(f'[sweep]\nscenarios = ["{FIG2A}"]\nplanners = ["dcf2", "dvsf2"]\nseeds = "3-4"\n'
-                    'overrides = [[], ["evasion.enabled=false"]]\n')
+                    'overrides = [[], ["evasion.enabled=false"]]\nworlds = ["fixed", "perturbed"]\n')
     cells = Grid(**load_grid(grid)).cells()
-    assert len(cells) == 2 * 2 * 2
-    assert cells[0].key == ("paper-fig2a", "dcf2", "", "", "3")
-    assert cells[-1].key == ("paper-fig2a", "dvsf2", "", "evasion.enabled=false", "4")
+    assert len(cells) == 2 * 2 * 2 * 2
+    assert cells[0].key == ("paper-fig2a", "dcf2", "", "", "fixed", "3")
+    assert cells[-1].key == ("paper-fig2a", "dvsf2", "", "evasion.enabled=false", "perturbed", "4")
+    with pytest.raises(SweepError, match="world: 'shaken'"):
+        Grid((FIG2A,), worlds=("shaken",)).cells()
     grid.write_text("[sweep]\nplanets = []\n")
     with pytest.raises(SweepError, match="unknown keys"):
         load_grid(grid)
