@@ -8,7 +8,14 @@ seed). A run succeeds when every robot reached its goal without a contact (SPEC'
 * Paired differences: for two variants, the runs they share (same scenario and seed) give differences of
   0/1 successes; their mean, a 95 % percentile bootstrap interval over the pairs (``scipy.stats.bootstrap``,
   10 000 resamples, seeded: the same table gives the same summary), and the count of pairs each variant won.
+* Paired robot metrics: for two variants, each robot that reached its goal in both runs of a pair gives the
+  differences of its time to goal, its path over the straight line and its turning per metre; their mean with
+  the same bootstrap interval, the count of pairs in which each variant's value was lower, and a two-sided
+  sign test over those counts (``scipy.stats.binomtest``, p = 0.5).
 * ``summary.png``: the per-scenario rates and intervals, one bar per variant.
+
+A variant is named by its planner, preset, overrides and, when the seed perturbs it, its world
+(``world=perturbed``).
 """
 
 from __future__ import annotations
@@ -17,10 +24,13 @@ import itertools
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["Paired", "Rate", "paired_difference", "runs_of", "wilson", "write_summary"]
+__all__ = ["METRICS", "Paired", "PairedMetric", "Rate", "paired_difference", "paired_metric", "robots_of", "runs_of",
+           "variant_of", "wilson", "write_summary"]
 
 BOOTSTRAP_SEED = 0
 BOOTSTRAP_RESAMPLES = 10_000
@@ -48,6 +58,22 @@ class Paired:
     b_only: int
 
 
+@dataclass(frozen=True, slots=True)
+class PairedMetric:
+    pairs: int
+    mean: float  # mean of a's value minus b's
+    low: float
+    high: float
+    a_lower: int  # pairs where a's value is lower (shorter, faster, smoother)
+    b_lower: int
+    sign_p: float  # two-sided sign test over a_lower and b_lower (ties left out)
+
+
+# the per-robot metrics compared in pairs: (name, what it is)
+METRICS = (("time_to_goal_s", "time to goal (s)"), ("path_ratio", "path / straight line"),
+           ("turning_rad_per_m", "turning (rad/m)"))
+
+
 def wilson(successes: int, runs: int) -> Rate:
     """The success rate with its 95 % Wilson score interval."""
     from scipy.stats import binomtest
@@ -58,13 +84,18 @@ def wilson(successes: int, runs: int) -> Rate:
     return Rate(successes, runs, float(ci.low), float(ci.high))
 
 
+def variant_of(row: dict[str, str]) -> str:
+    """A row's variant: planner, preset, overrides, and the world when the seed perturbs it."""
+    world = f"world={row['world']}" if row.get("world", "fixed") != "fixed" else ""
+    return " ".join(x for x in (row["planner"], f"preset={row['preset']}" if row["preset"] else "",
+                                row["overrides"], world) if x)
+
+
 def runs_of(table: list[dict[str, str]]) -> dict[tuple[str, str], dict[int, dict[str, object]]]:
     """(scenario, variant) -> seed -> {"success", "contacts" (set of kinds), "timed_out"} from the rows."""
     out: dict[tuple[str, str], dict[int, dict[str, object]]] = defaultdict(dict)
     for r in table:
-        variant = " ".join(x for x in (r["planner"], f"preset={r['preset']}" if r["preset"] else "", r["overrides"])
-                           if x)
-        run = out[(r["scenario"], variant)].setdefault(int(r["seed"]), {"success": r["success"] == "true",
+        run = out[(r["scenario"], variant_of(r))].setdefault(int(r["seed"]), {"success": r["success"] == "true",
                                                                          "contacts": set(), "timed_out": False})
         contacts = run["contacts"]
         assert isinstance(contacts, set)
@@ -73,21 +104,53 @@ def runs_of(table: list[dict[str, str]]) -> dict[tuple[str, str], dict[int, dict
     return out
 
 
-def paired_difference(a: dict[int, bool], b: dict[int, bool]) -> Paired | None:
-    """Mean of a's minus b's success over the keys both have, with a seeded bootstrap interval."""
+def robots_of(table: list[dict[str, str]]) -> dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]]:
+    """(scenario, variant) -> (seed, robot) -> METRICS' values, for every robot that reached its goal."""
+    out: dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]] = defaultdict(dict)
+    for r in table:
+        if r["reached"] != "true" or not r["time_to_goal_s"]:
+            continue
+        values = {"time_to_goal_s": float(r["time_to_goal_s"]),
+                  "path_ratio": float(r["path_length_m"]) / float(r["straight_line_m"])}
+        if r.get("turning_rad_per_m"):
+            values["turning_rad_per_m"] = float(r["turning_rad_per_m"])
+        out[(r["scenario"], variant_of(r))][(int(r["seed"]), r["robot"])] = values
+    return out
+
+
+def _mean_interval(d: NDArray[np.float64]) -> tuple[float, float]:
+    """The seeded 95 % percentile bootstrap interval of the mean of ``d`` (the value itself without spread)."""
     from scipy.stats import bootstrap
 
+    if np.all(d == d[0]):
+        return float(d[0]), float(d[0])
+    res = bootstrap((d,), np.mean, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=0.95, method="percentile",
+                    rng=np.random.default_rng(BOOTSTRAP_SEED))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def paired_difference(a: dict[int, bool], b: dict[int, bool]) -> Paired | None:
+    """Mean of a's minus b's success over the keys both have, with a seeded bootstrap interval."""
     keys = sorted(set(a) & set(b))
     if not keys:
         return None
     d = np.array([float(a[k]) - float(b[k]) for k in keys])
-    a_only, b_only = int((d > 0).sum()), int((d < 0).sum())
-    if np.all(d == d[0]):  # no spread: the interval is the value itself
-        return Paired(len(keys), float(d[0]), float(d[0]), float(d[0]), a_only, b_only)
-    res = bootstrap((d,), np.mean, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=0.95, method="percentile",
-                    rng=np.random.default_rng(BOOTSTRAP_SEED))
-    ci = res.confidence_interval
-    return Paired(len(keys), float(d.mean()), float(ci.low), float(ci.high), a_only, b_only)
+    low, high = _mean_interval(d)
+    return Paired(len(keys), float(d.mean()), low, high, int((d > 0).sum()), int((d < 0).sum()))
+
+
+def paired_metric(a: dict[Any, float], b: dict[Any, float]) -> PairedMetric | None:
+    """a's minus b's value over the keys both have: mean, bootstrap interval, lower counts and a sign test."""
+    from scipy.stats import binomtest
+
+    keys = sorted(set(a) & set(b))
+    if not keys:
+        return None
+    d = np.array([a[k] - b[k] for k in keys])
+    low, high = _mean_interval(d)
+    a_lower, b_lower = int((d < 0).sum()), int((d > 0).sum())
+    p = binomtest(a_lower, a_lower + b_lower, 0.5).pvalue if a_lower + b_lower else 1.0
+    return PairedMetric(len(keys), float(d.mean()), low, high, a_lower, b_lower, float(p))
 
 
 def _pct(v: float) -> str:
@@ -133,6 +196,28 @@ def _paired_section(runs: dict[tuple[str, str], dict[int, dict[str, object]]], s
     return lines
 
 
+def _metrics_section(robots: dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]], scenarios: list[str],
+                     variants: list[str]) -> list[str]:
+    lines = ["## Paired robot metrics", "", "a's value minus b's for each robot that reached its goal in both runs "
+             "(same scenario, seed and robot); 95 % percentile bootstrap interval; the pairs in which each value "
+             "was lower; a two-sided sign test.", "",
+             "| a | b | scenario | metric | pairs | mean a − b | 95 % bootstrap | a lower | b lower | sign test p |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for a, b in itertools.combinations(variants, 2):
+        for sc in [*scenarios, "all"]:
+            pick = scenarios if sc == "all" else [sc]
+            for key, label in METRICS:
+                va = {(s, k): m[key] for s in pick for k, m in robots.get((s, a), {}).items() if key in m}
+                vb = {(s, k): m[key] for s in pick for k, m in robots.get((s, b), {}).items() if key in m}
+                p = paired_metric(va, vb)
+                if p is None:
+                    continue
+                name = f"**{sc}**" if sc == "all" else sc
+                lines.append(f"| {a} | {b} | {name} | {label} | {p.pairs} | {p.mean:+.3g} | {p.low:+.3g} – "
+                             f"{p.high:+.3g} | {p.a_lower} | {p.b_lower} | {p.sign_p:.2g} |")
+    return lines
+
+
 def write_summary(out: Path, table: list[dict[str, str]]) -> None:
     """``out/summary.md`` and ``out/summary.png`` from the sweep's rows."""
     runs = runs_of(table)
@@ -145,6 +230,7 @@ def write_summary(out: Path, table: list[dict[str, str]]) -> None:
     text += [*_rates_section(runs, scenarios, variants), ""]
     if len(variants) > 1:
         text += [*_paired_section(runs, scenarios, variants), ""]
+        text += [*_metrics_section(robots_of(table), scenarios, variants), ""]
     (out / "summary.md").write_text("\n".join(text))
     plot_rates(out / "summary.png", runs, scenarios, variants)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from controller.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
-from controller.sweep_stats import paired_difference, wilson
+from controller.sweep_stats import paired_difference, paired_metric, variant_of, wilson
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2A = ROOT / "scenarios" / "paper-fig2a.toml"
@@ -117,3 +117,21 @@ def test_sweep_bad_grid_exits_2_with_one_line(tmp_path: Path) -> None:
     assert r.returncode == 2
     known = "dcf2, dvsf2, paper, paper-dvsf2"
     assert r.stderr.strip().splitlines() == [f"error: preset: unknown preset 'nope' (known: {known})"]
+
+
+def test_paired_metric_counts_the_lower_values_and_tests_their_signs() -> None:
+    a = {i: float(i) for i in range(30)}
+    b = {i: i + (1.0 if i < 25 else -1.0) for i in range(30)}  # a lower in 25 pairs, higher in 5
+    p = paired_metric(a, b)
+    assert p is not None and p.pairs == 30 and p.mean == pytest.approx(-20 / 30)
+    assert (p.a_lower, p.b_lower) == (25, 5) and p.low < p.mean < p.high < 0
+    assert p.sign_p == pytest.approx(0.000325, rel=0.01)  # binomial(30, 1/2): P(<= 5 or >= 25)
+    same = paired_metric(a, a)
+    assert same is not None and (same.mean, same.sign_p, same.a_lower) == (0.0, 1.0, 0)
+    assert paired_metric({1: 1.0}, {2: 1.0}) is None
+
+
+def test_a_perturbed_world_is_part_of_the_variant() -> None:
+    row = {"planner": "dvsf2", "preset": "", "overrides": "pso.particles=8", "world": "perturbed"}
+    assert variant_of(row) == "dvsf2 pso.particles=8 world=perturbed"
+    assert variant_of({**row, "world": "fixed"}) == "dvsf2 pso.particles=8"
