@@ -19,6 +19,7 @@ controller does that before it connects and never inside a control cycle.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,14 +33,17 @@ from controller.field import FieldSettings, field_control, field_force, obstacle
 __all__ = [
     "DEFAULT_BOUNDS",
     "CycleFitness",
+    "FitnessKind",
     "ParticleSwarm",
     "PsoBounds",
     "PsoResult",
     "PsoSettings",
+    "clearance_cost",
     "dist_cost",
     "fitness",
     "path_cost",
     "predict_position",
+    "progress_cost",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -84,9 +88,16 @@ class PsoBounds:
 DEFAULT_BOUNDS = PsoBounds(lower=(1.0, 1.1, 1.0, 1.0, 0.1), upper=(6.0, 3.0, 30.0, 20.0, 0.6))
 
 
+class FitnessKind(enum.StrEnum):
+    """What eq. 18 weighs."""
+
+    PAPER = "paper"  # eqs. 16 and 17: Path and Σ 1 / Dist_j, in metres
+    CLEARANCE = "clearance"  # progress_cost and clearance_cost: dimensionless
+
+
 @dataclass(frozen=True, slots=True)
 class PsoSettings:
-    """Swarm size, iterations, the m of eq. 18 and the update coefficients."""
+    """Swarm size, iterations, the m of eq. 18, the update coefficients and what the fitness weighs."""
 
     particles: int = 16
     iterations: int = 8
@@ -95,10 +106,14 @@ class PsoSettings:
     c1: float = 1.49618
     c2: float = 1.49618
     v_clamp: float = 0.25  # fraction of each bound's width per iteration
+    fitness: FitnessKind = FitnessKind.PAPER
+    clearance: float = 0.5  # m, the edge distance inside which clearance_cost counts a point
 
     def __post_init__(self) -> None:
         if self.particles < 1 or self.iterations < 1 or self.m_nearest < 1:
             raise ValueError("particles, iterations and m_nearest must be at least 1")
+        if not self.clearance > 0.0:
+            raise ValueError(f"clearance must be positive, got {self.clearance}")
         if not 0.0 < self.v_clamp <= 1.0:
             raise ValueError("v_clamp must lie in (0, 1]")
 
@@ -162,6 +177,26 @@ def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 
     return out
 
 
+def progress_cost(xp: FloatArray, yp: FloatArray, x: float, y: float, goal: tuple[float, float],
+                  unit: float) -> FloatArray:
+    """Eq. 16 made dimensionless: the change of the goal distance over the horizon in units of ``unit`` (the
+    most a robot can cover, v_max · Δt · steps): −1 is full speed straight at the goal; ``(P,)``."""
+    out: FloatArray = (path_cost(xp, yp, goal) - math.hypot(x - goal[0], y - goal[1])) / unit
+    return out
+
+
+def clearance_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, r_r: float, clearance: float
+                   ) -> FloatArray:
+    """Eq. 17 made dimensionless and local: ``Σ_j max(0, 1 − e_j / clearance)²`` over the m nearest points,
+    e_j = |p − A_j| − R_r the edge distance at the predicted position; a point more than ``clearance`` m
+    away costs nothing, one at the edge 1; ``(P,)``."""
+    if nearest.shape[0] == 0:
+        return np.zeros(np.shape(xp))
+    e = np.hypot(xp[:, None] - nearest[:, 0], yp[:, None] - nearest[:, 1]) - r_r
+    out: FloatArray = (np.maximum(1.0 - e / clearance, 0.0) ** 2).sum(axis=1)
+    return out
+
+
 def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) -> FloatArray:
     """Eq. 18: ``fitness = φ1 · Path + φ2 · Σ_j Dist_j`` (to minimize)."""
     out: FloatArray = phi1 * path + phi2 * dist_sum
@@ -179,8 +214,8 @@ class CycleFitness:
     cycle's state for the kernel once, on first use.
     """
 
-    __slots__ = ("_escape_side", "_geometry", "_goal", "_inputs", "_nearest", "_phi1", "_phi2", "_settings",
-                 "_state", "_steps")
+    __slots__ = ("_clearance", "_escape_side", "_geometry", "_goal", "_inputs", "_nearest", "_phi1", "_phi2",
+                 "_settings", "_state", "_steps")
 
     def __init__(
         self,
@@ -197,8 +232,10 @@ class CycleFitness:
         m_nearest: int = 5,
         horizon_steps: int = 1,
         escape_side: float | None = None,
+        clearance: float | None = None,
     ) -> None:
         self._escape_side = escape_side
+        self._clearance = clearance  # None: eqs. 16-17; else FitnessKind.CLEARANCE with this clearance (m)
         self._state = (x, y, theta_t, v_r)
         self._goal = goal
         self._settings = settings
@@ -220,6 +257,7 @@ class CycleFitness:
             self._inputs = kernel.pack(
                 x, y, theta_t, v_r, self._goal, self._geometry, self._nearest, self._settings,
                 phi1=self._phi1, phi2=self._phi2, horizon_steps=self._steps, escape_side=self._escape_side,
+                clearance=self._clearance,
             )
         return self._inputs
 
@@ -249,7 +287,12 @@ class CycleFitness:
         x, y, theta_t, _ = self._state
         v, w, _max_rep, _side = self.controls(params)
         xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._steps)
-        return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
+        if self._clearance is None:
+            return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1,
+                           self._phi2)
+        s = self._settings
+        return fitness(progress_cost(xp, yp, x, y, self._goal, s.v_max * s.dt * self._steps),
+                       clearance_cost(xp, yp, self._nearest, s.r_r, self._clearance), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
         """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.kernel``)."""

@@ -154,7 +154,8 @@ def _reference_optimize(
 
 def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     """A random cycle: 0-40 points around a random pose, speeds including negative and 0, every escape mode,
-    horizons 1 and 20, floors equal and different, rot_decel None and set, the goal sometimes at the robot."""
+    horizons 1 and 20, floors equal and different, rot_decel None and set, the goal sometimes at the robot,
+    both fitness kinds."""
     m = int(rng.integers(0, 41))
     x0, y0 = (float(c) for c in rng.uniform(-3, 3, 2))
     ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.05, 3.0, m)
@@ -171,6 +172,7 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     return CycleFitness(
         x0, y0, float(rng.uniform(-4, 4)), v_r, goal, pts, settings_, m_nearest=int(rng.integers(1, 8)),
         horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
+        clearance=(None, None, 0.5, 0.2)[(case // 4) % 4],  # eqs. 16-17, or FitnessKind.CLEARANCE
     )
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.field import FieldSettings
-from controller.pso import CycleFitness, ParticleSwarm, PsoBounds, PsoSettings
+from controller.pso import CycleFitness, FitnessKind, ParticleSwarm, PsoBounds, PsoSettings
 
 __all__ = ["FieldChoice", "FieldTuner", "Params", "Tuning"]
 
@@ -51,8 +51,8 @@ def _params(x: FloatArray) -> Params:
 class FieldTuner:
     """The field-and-swarm stage of one planner (its swarm, warm start and escape latch)."""
 
-    __slots__ = ("_idle", "_side", "_swarm", "_warm", "cycle", "escape", "escape_release", "field", "fixed",
-                 "horizon_steps", "m_nearest", "tuning")
+    __slots__ = ("_idle", "_side", "_swarm", "_warm", "clearance", "cycle", "escape", "escape_release", "field",
+                 "fixed", "horizon_steps", "m_nearest", "tuning")
 
     def __init__(self, field: FieldSettings, tuning: Tuning, fixed: Params, bounds: PsoBounds, pso: PsoSettings,
                  *, horizon_steps: int, escape: bool, escape_release: float, cycle: float,
@@ -62,6 +62,7 @@ class FieldTuner:
         self.fixed = fixed
         self.horizon_steps = horizon_steps
         self.m_nearest = pso.m_nearest
+        self.clearance = pso.clearance if pso.fitness is FitnessKind.CLEARANCE else None
         self.escape = escape
         self.escape_release = escape_release
         self.cycle = cycle
@@ -85,6 +86,7 @@ class FieldTuner:
         fit = CycleFitness(
             x, y, theta, v_r, goal, points, self.field, phi1=phi1, phi2=phi2, m_nearest=self.m_nearest,
             horizon_steps=self.horizon_steps, escape_side=self._side if self.escape else None,
+            clearance=self.clearance,
         )
         if self._swarm is not None:
             result = self._swarm.optimize(fit, self._warm)
