@@ -1,4 +1,5 @@
-"""Scenario files: the SPEC example loads; every kind of bad input gives FILE: KEY: reason."""
+"""Scenario files: the SPEC example loads; every kind of bad input gives FILE: KEY: reason; every file under
+``scenarios/`` loads."""
 
 from __future__ import annotations
 
@@ -11,6 +12,11 @@ import pytest
 from emulator.geometry import Box, Circle
 from emulator.scenario import ScenarioError, load_scenario
 from emulator.world import World
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+# the antipodal circle swaps of scenarios/extra: file, robots, circle radius (m), time limit (s)
+CIRCLE_SWAPS = [("eight-robot-circle", 8, 3.0, 150.0), ("circle-swap-16", 16, 5.0, 200.0),
+                ("circle-swap-32", 32, 8.0, 300.0)]
 
 GOOD = """
 name = "fig5-two-robots-one-dynamic"
@@ -155,3 +161,30 @@ def test_file_level_errors(tmp_path: Path) -> None:
     raw.write_bytes(b'name = "\xff"\n')
     with pytest.raises(ScenarioError, match="UTF-8"):
         load_scenario(raw)
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.rglob("*.toml")), ids=lambda p: str(p.relative_to(SCENARIOS)))
+def test_every_scenario_file_loads(path: Path) -> None:
+    sc = load_scenario(path)
+    assert sc.name == path.stem and sc.robots
+
+
+@pytest.mark.parametrize(("name", "n", "radius", "limit"), CIRCLE_SWAPS)
+def test_a_circle_swap_is_antipodal_facing_the_centre(name: str, n: int, radius: float, limit: float) -> None:
+    sc = load_scenario(SCENARIOS / "extra" / f"{name}.toml")
+    assert len(sc.robots) == n and sc.time_limit_s == limit
+    for k, r in enumerate(sc.robots):
+        x, y, th = r.start
+        a = 2.0 * math.pi * k / n
+        assert (x, y) == (pytest.approx(radius * math.cos(a), abs=1e-3), pytest.approx(radius * math.sin(a), abs=1e-3))
+        assert r.goal == (pytest.approx(-x, abs=1e-9), pytest.approx(-y, abs=1e-9))
+        assert math.cos(th - math.atan2(-y, -x)) == pytest.approx(1.0)
+
+
+def test_the_doorway_is_the_only_way_through() -> None:
+    sc = load_scenario(SCENARIOS / "extra" / "doorway-4.toml")
+    assert len(sc.robots) == 4 and all(r.start[0] * r.goal[0] < 0 for r in sc.robots)
+    walls = [o.shape for o in sc.obstacles]
+    assert all(isinstance(w, Box) and w.width == pytest.approx(0.1) for w in walls)
+    spans = sorted((w.cy - w.height / 2, w.cy + w.height / 2) for w in walls if isinstance(w, Box))
+    assert spans == [(pytest.approx(-6.0), pytest.approx(-0.6)), (pytest.approx(0.6), pytest.approx(6.0))]
