@@ -71,7 +71,7 @@ import numpy as np
 import numpy.typing as npt
 
 from controller.planner.config import RobotModel
-from controller.sweep import COLUMNS, KEY, WORLDS, _fmt, parse_seeds, read_table, scenario_files
+from controller.sweep import COLUMNS, KEY, WORLDS, as_text, parse_seeds, read_table, scenario_files
 from emulator.geometry import Box, Circle, OwnerDistance, Polygon, Shape, build_geometry, signed_distance
 from emulator.movers import Mover
 from emulator.perturb import PERTURBED, perturbed_scenario
@@ -328,14 +328,14 @@ def orca_rows(run: OrcaRun, world: str, seed: int) -> list[dict[str, str]]:
         clear, sep = float(tr.min_clearance[i]), float(tr.min_separation[i])
         path = float(tr.path_length[i])
         row = dict(zip(KEY, key, strict=True))
-        row.update(robot=r.name, success=_fmt(success), reached=_fmt(tr.goal_time[i] is not None),
-                   time_to_goal_s=_fmt(tr.goal_time[i]), path_length_m=_fmt(path),
-                   straight_line_m=_fmt(math.hypot(r.goal[0] - r.start[0], r.goal[1] - r.start[1])),
-                   min_clearance_m=_fmt(clear if math.isfinite(clear) else None),
-                   min_robot_separation_m=_fmt(sep if math.isfinite(sep) else None),
-                   collisions=_fmt(sum(1 for j, _ in tr.contacts if j == i)), contacts="+".join(kinds),
-                   turning_rad_per_m=_fmt(float(tr.turning[i]) / path if path >= 0.01 else None),
-                   sim_time_s=_fmt(run.sim_time_s))
+        row.update(robot=r.name, success=as_text(success), reached=as_text(tr.goal_time[i] is not None),
+                   time_to_goal_s=as_text(tr.goal_time[i]), path_length_m=as_text(path),
+                   straight_line_m=as_text(math.hypot(r.goal[0] - r.start[0], r.goal[1] - r.start[1])),
+                   min_clearance_m=as_text(clear if math.isfinite(clear) else None),
+                   min_robot_separation_m=as_text(sep if math.isfinite(sep) else None),
+                   collisions=as_text(sum(1 for j, _ in tr.contacts if j == i)), contacts="+".join(kinds),
+                   turning_rad_per_m=as_text(float(tr.turning[i]) / path if path >= 0.01 else None),
+                   sim_time_s=as_text(run.sim_time_s))
         rows.append({c: row[c] for c in COLUMNS})
     return rows
 

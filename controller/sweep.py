@@ -29,8 +29,8 @@ from typing import Any
 
 from controller.planner import planner_factory
 
-__all__ = ["COLUMNS", "Cell", "Grid", "SweepError", "load_grid", "parse_seeds", "planner_settings", "run_cell",
-           "run_sweep"]
+__all__ = ["COLUMNS", "Cell", "Grid", "SweepError", "as_text", "load_grid", "parse_seeds", "planner_settings",
+           "run_cell", "run_sweep"]
 
 COLUMNS = ("scenario", "planner", "preset", "overrides", "world", "seed", "robot", "success", "reached",
            "time_to_goal_s", "path_length_m", "straight_line_m", "min_clearance_m", "min_robot_separation_m",
@@ -164,7 +164,8 @@ def load_grid(path: Path) -> dict[str, Any]:
     return out
 
 
-def _fmt(v: object) -> str:
+def as_text(v: object) -> str:
+    """A value as ``runs.csv`` writes it: empty for None, true/false, floats to 6 decimals."""
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -190,12 +191,12 @@ def run_cell(cell: Cell) -> list[dict[str, str]]:
         kinds = sorted({"robot" if c.other in robots else "mover" if c.other in movers else "static"
                         for c in rec.contacts if c.robot == r.name})
         values = dict(zip(KEY, cell.key, strict=True))
-        values.update(robot=r.name, success=_fmt(metrics.success), reached=_fmt(r.reached),
-                      time_to_goal_s=_fmt(r.time_to_goal_s), path_length_m=_fmt(r.path_length_m),
-                      straight_line_m=_fmt(r.straight_line_m), min_clearance_m=_fmt(r.min_clearance_m),
-                      min_robot_separation_m=_fmt(r.min_robot_separation_m), collisions=_fmt(r.collisions),
-                      contacts="+".join(kinds), turning_rad_per_m=_fmt(r.turning_rad_per_m),
-                      sim_time_s=_fmt(metrics.sim_time_s))
+        values.update(robot=r.name, success=as_text(metrics.success), reached=as_text(r.reached),
+                      time_to_goal_s=as_text(r.time_to_goal_s), path_length_m=as_text(r.path_length_m),
+                      straight_line_m=as_text(r.straight_line_m), min_clearance_m=as_text(r.min_clearance_m),
+                      min_robot_separation_m=as_text(r.min_robot_separation_m), collisions=as_text(r.collisions),
+                      contacts="+".join(kinds), turning_rad_per_m=as_text(r.turning_rad_per_m),
+                      sim_time_s=as_text(metrics.sim_time_s))
         rows.append(values)
     return rows
 

@@ -1,0 +1,188 @@
+"""The comparison of planners: DC-F² against its baselines on the paper scenarios, paired by seed.
+
+    python bench/compare.py [--seeds 80-119] [--jobs 2] [--out results/compare] [--doc docs/comparison.md]
+
+Every planner runs every paper scenario with every seed on virtual time, in a world the seed perturbs
+(``emulator.perturb``: start pose, sonar noise, odometry error), so that planners with no random choice of
+their own get one sample per seed and every planner meets the same starts: the runs of two planners pair by
+(scenario, seed), their robots by name. The planners are the presets ``dcf2`` (the project's DC-F²),
+``dvsf2`` (the same pipeline, its five parameters fixed at their defaults), ``dvsf2-tuned`` (fixed at the
+values ``bench/tune_dvsf2.py`` chose by PSO over training runs), ``paper`` and ``paper-dvsf2`` (eqs. 4-19 as
+written, tuned per cycle and fixed), and, where the ``bench`` extra's pyrvo is installed, ORCA with perfect
+knowledge of every agent's position and velocity (``bench/orca.py``; holonomic, not a sonar planner: a
+reference, labelled so).
+
+The runs go through ``controller sweep``'s machinery into ``OUT/runs.csv`` (resumable: cells already there
+are skipped), with its ``summary.md``. ``--doc`` gets the tables: per scenario and planner the successes,
+the runs with a contact by kind, the medians of time to goal, path over straight line and turning per metre
+over the robots that reached their goals; and for dcf2 against each baseline the paired differences of
+success (bootstrap interval) and time to goal (bootstrap interval and sign test), with the figure
+``docs/img/comparison.png``. The last output line is one JSON object: per planner the successes and runs,
+and the wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+# run as ``python bench/compare.py``: this file's folder must not shadow the ``emulator`` package
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    sys.path.pop(0)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from controller.sweep import Grid, parse_seeds, read_table, run_sweep
+from controller.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, wilson
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = tuple(sorted((ROOT / "scenarios").glob("paper-*.toml")))
+PRESETS = ("dcf2", "dvsf2", "dvsf2-tuned", "paper", "paper-dvsf2")
+ORCA_LABEL = "ORCA (perfect state, holonomic)"
+Runs = dict[tuple[str, str], dict[int, dict[str, object]]]
+Robots = dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]]
+
+
+def label(variant: str) -> str:
+    """A sweep variant ("dcf2 preset=paper world=perturbed", "orca preset=perfect-state ...") as a name."""
+    words = dict(w.split("=", 1) for w in variant.split()[1:] if "=" in w)
+    return ORCA_LABEL if variant.startswith("orca") else words.get("preset", variant.split()[0])
+
+
+def _median(values: list[float]) -> str:
+    return f"{statistics.median(values):.2f}" if values else "–"
+
+
+def planner_table(runs: Runs, robots: Robots, scenarios: list[str], variants: list[str]) -> list[str]:
+    lines = ["| scenario | planner | success | contact runs (static / robot / mover) | median time to goal (s) | "
+             "median path / straight line | median turning (rad/m) |", "|---|---|---|---|---|---|---|"]
+    for sc in scenarios:
+        for v in variants:
+            recs = list(runs.get((sc, v), {}).values())
+            if not recs:
+                continue
+            ok = sum(bool(r["success"]) for r in recs)
+            kinds = [sum(k in r["contacts"] for r in recs) for k in ("static", "robot", "mover")]  # type: ignore
+            contact = sum(bool(r["contacts"]) for r in recs)
+            rob = list(robots.get((sc, v), {}).values())
+            lines.append(f"| {sc} | {label(v)} | {ok}/{len(recs)} | {contact} ({' / '.join(map(str, kinds))}) | "
+                         f"{_median([m['time_to_goal_s'] for m in rob])} | "
+                         f"{_median([m['path_ratio'] for m in rob])} | "
+                         f"{_median([m['turning_rad_per_m'] for m in rob if 'turning_rad_per_m' in m])} |")
+    return lines
+
+
+def paired_table(runs: Runs, robots: Robots, scenarios: list[str], ours: str, others: list[str]) -> list[str]:
+    lines = ["| baseline | scenario | success: dcf2 − baseline (95 %) | time pairs | time to goal: dcf2 − baseline, "
+             "s (95 %) | dcf2 faster / slower | sign test p |", "|---|---|---|---|---|---|---|"]
+    for b in others:
+        for sc in scenarios:
+            s = paired_difference({k: bool(r["success"]) for k, r in runs.get((sc, ours), {}).items()},
+                                  {k: bool(r["success"]) for k, r in runs.get((sc, b), {}).items()})
+            t = paired_metric({k: m["time_to_goal_s"] for k, m in robots.get((sc, ours), {}).items()},
+                              {k: m["time_to_goal_s"] for k, m in robots.get((sc, b), {}).items()})
+            if s is None:
+                continue
+            succ = f"{100 * s.mean:+.1f} pp ({100 * s.low:+.1f} – {100 * s.high:+.1f})"
+            time_cell = "– | – | – | –" if t is None else (
+                f"{t.pairs} | {t.mean:+.2f} ({t.low:+.2f} – {t.high:+.2f}) | {t.a_lower} / {t.b_lower} | "
+                f"{t.sign_p:.2g}")
+            lines.append(f"| {label(b)} | {sc} | {succ} | {time_cell} |")
+    return lines
+
+
+def plot(path: Path, runs: Runs, robots: Robots, scenarios: list[str], variants: list[str]) -> None:
+    """Two panels per scenario: success rate (Wilson interval) and median time to goal, a bar per planner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, (ax_s, ax_t) = plt.subplots(1, 2, figsize=(12, 5.5), sharey=True)
+    height = 0.8 / len(variants)
+    y0 = np.arange(len(scenarios))
+    for j, v in enumerate(variants):
+        rates = [wilson(sum(bool(r["success"]) for r in runs.get((s, v), {}).values()), len(runs.get((s, v), {})))
+                 for s in scenarios]
+        x = np.array([r.rate for r in rates])
+        err = np.array([[r.rate - r.low for r in rates], [r.high - r.rate for r in rates]])
+        ax_s.barh(y0 + j * height, x, height=height, xerr=err, capsize=2, label=label(v))
+        med = [statistics.median([m["time_to_goal_s"] for m in robots.get((s, v), {}).values()] or [np.nan])
+               for s in scenarios]
+        ax_t.barh(y0 + j * height, med, height=height)
+    ax_s.set_yticks(y0 + 0.4 - height / 2, [s.removeprefix("paper-") for s in scenarios])
+    ax_s.invert_yaxis()
+    ax_s.set_xlim(0, 1)
+    ax_s.set_xlabel("success rate (95 % Wilson interval)")
+    ax_t.set_xlabel("median time to goal of the robots that reached it (s)")
+    ax_s.legend(loc="lower left", fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) -> dict[str, list[int]]:
+    """The comparison's tables and figure; returns planner -> [successes, runs]."""
+    runs, robots = runs_of(table), robots_of(table)
+    scenarios = sorted({s for s, _ in runs})
+    order = (*PRESETS, ORCA_LABEL)
+    variants = sorted({v for _, v in runs}, key=lambda v: order.index(label(v)) if label(v) in order else 99)
+    ours = next(v for v in variants if label(v) == "dcf2")
+    figure = doc.parent / "img" / "comparison.png"
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    plot(figure, runs, robots, scenarios, variants)
+    totals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for (_, v), recs in runs.items():
+        totals[label(v)][0] += sum(bool(r["success"]) for r in recs.values())
+        totals[label(v)][1] += len(recs)
+    text = ["# DC-F² against its baselines", "",
+            f"The eight paper scenarios, seeds {seeds}, each world perturbed by its seed (start pose ±3 cm and "
+            "±3°, sonar noise ±1 cm, odometry error drawn per robot), on virtual time; produced by", "",
+            f"```sh\n{command}\n```", "",
+            "A run succeeds when every robot reached its goal with no contact. Medians are over the robots that "
+            "reached their goals. " + ORCA_LABEL + " knows every agent's position and velocity exactly and "
+            "moves holonomically: a reference for what perfect information buys, not a sonar planner.", "",
+            f"![success and time to goal per scenario and planner]({figure.relative_to(doc.parent)})", "",
+            "## Per scenario", "", *planner_table(runs, robots, scenarios, variants), "", "## Totals", "",
+            "| planner | success |", "|---|---|",
+            *[f"| {p} | {s}/{n} |" for p, (s, n) in totals.items()], "",
+            "## dcf2 against each baseline, paired by scenario and seed", "",
+            "Success: the mean of the paired differences of 0/1 successes with a 95 % percentile bootstrap "
+            "interval. Time to goal: per robot that reached its goal in both runs, dcf2's time minus the "
+            "baseline's, mean with a 95 % bootstrap interval, the pairs in which each was faster and a two-sided "
+            "sign test.", "", *paired_table(runs, robots, scenarios, ours, [v for v in variants if v != ours]), ""]
+    doc.write_text("\n".join(text))
+    return dict(totals)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="80-119")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "compare")
+    ap.add_argument("--doc", type=Path, default=ROOT / "docs" / "comparison.md")
+    args = ap.parse_args()
+    start = time.perf_counter()
+    grid = Grid(PAPER, presets=PRESETS, worlds=("perturbed",), seeds=tuple(parse_seeds(args.seeds)))
+    table, ran = run_sweep(grid, args.out, jobs=args.jobs, progress=True)
+    try:
+        import pyrvo  # noqa: F401  (the bench extra's)
+    except ImportError as e:
+        print(f"ORCA left out: {e}", file=sys.stderr)
+    else:
+        from bench.orca import run_bench
+
+        run_bench(PAPER, parse_seeds(args.seeds), "perturbed", args.out)
+        table = read_table(args.out / "runs.csv")
+    command = f"python bench/compare.py --seeds {args.seeds}"
+    totals = write_doc(args.doc, table, args.seeds, command)
+    print(json.dumps({"success": totals, "runs_now": ran, "wall_s": round(time.perf_counter() - start, 1)}))
+
+
+if __name__ == "__main__":
+    main()
