@@ -93,6 +93,7 @@ class FitnessKind(enum.StrEnum):
 
     PAPER = "paper"  # eqs. 16 and 17: Path and Σ 1 / Dist_j, in metres
     CLEARANCE = "clearance"  # progress_cost and clearance_cost: dimensionless
+    CLEARANCE_STATIC = "clearance-static"  # CLEARANCE in the cycles in which nothing is seen moving, else PAPER
 
 
 @dataclass(frozen=True, slots=True)
