@@ -35,6 +35,7 @@ from controller.loop import ControlLoop, LoopResult, make_planner
 from controller.planner import PlannerConfig, SettingsError
 from controller.planner_args import add_planner_arguments, effective_settings
 from controller.progress import DriveProgress
+from controller.pso import compiled_kernel
 
 __all__ = ["add_drive_arguments", "drive", "run_drive"]
 
@@ -139,6 +140,7 @@ async def run_drive(args: argparse.Namespace) -> int:
     except SettingsError as e:
         print(f"error: --set {e}", file=sys.stderr)
         return EXIT_NO_LINK
+    compiled_kernel()  # the planner's kernels before the robot is connected, not in its first cycle
     clock = make_clock(args.speed, args.clock_epoch)
     try:
         client = await _connect(args, clock)

@@ -19,9 +19,9 @@ random numbers drawn beforehand (``swarm_draws`` of them, in the order the Pytho
 
 The first call of each function compiles it (seconds); ``cache=True`` stores the machine code in
 ``__pycache__`` (or numba's user cache directory) so later processes load it. ``warm_up`` makes those calls
-once per process with the argument types of the real calls; ``controller.pso`` runs it at import, before a
-controller connects to its robot. Where no cache directory is writable the functions are compiled without a
-cache in every process.
+once per process with the argument types of the real calls; ``controller.pso.compiled_kernel`` runs it when the
+first planner is built (``drive`` and the runner before any robot is connected). Where no cache directory is
+writable the functions are compiled without a cache in every process.
 """
 
 from __future__ import annotations

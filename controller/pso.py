@@ -13,8 +13,9 @@ fitness in the current cycle. On a ``CycleFitness`` the whole run is one compile
 any other fitness callable runs in the Python loop, vectorized over particles, with buffers allocated once in
 the constructor. Both give the same result for the same generator state.
 
-Importing this module compiles the kernels, or loads them from numba's cache (``kernel.warm_up``), so a
-controller does that before it connects and never inside a control cycle.
+The kernels are compiled, or loaded from numba's cache (``kernel.warm_up``), when the first swarm or fitness is
+made (``compiled_kernel``): a planner does that when it is built, before its first control cycle. Importing this
+module does not import numba, so a command line that only parses its arguments starts without it.
 """
 
 from __future__ import annotations
@@ -23,11 +24,11 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
 
-from controller import kernel
 from controller.field import FieldSettings, field_control, field_force, obstacle_geometry
 
 __all__ = [
@@ -39,6 +40,7 @@ __all__ = [
     "PsoResult",
     "PsoSettings",
     "clearance_cost",
+    "compiled_kernel",
     "dist_cost",
     "fitness",
     "path_cost",
@@ -204,6 +206,15 @@ def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) ->
     return out
 
 
+def compiled_kernel() -> ModuleType:
+    """``controller.kernel``, imported and warmed up (every kernel compiled or loaded from numba's cache) on the
+    first call; later calls return it at once."""
+    from controller import kernel
+
+    kernel.warm_up()
+    return kernel
+
+
 class CycleFitness:
     """The fitness of eq. 18 for one control cycle: the robot state and obstacle points are fixed.
 
@@ -255,7 +266,7 @@ class CycleFitness:
         """``(consts, points, nearest)`` of ``controller.kernel`` for this cycle, built on the first call."""
         if self._inputs is None:
             x, y, theta_t, v_r = self._state
-            self._inputs = kernel.pack(
+            self._inputs = compiled_kernel().pack(
                 x, y, theta_t, v_r, self._goal, self._geometry, self._nearest, self._settings,
                 phi1=self._phi1, phi2=self._phi2, horizon_steps=self._steps, escape_side=self._escape_side,
                 clearance=self._clearance,
@@ -301,7 +312,7 @@ class CycleFitness:
         if not p.flags.writeable:  # numba compiles read-only arrays as another type
             p = p.copy()
         c, pts, near = self.kernel_inputs()
-        out: FloatArray = kernel.fitness_many(p, c, pts, near)
+        out: FloatArray = compiled_kernel().fitness_many(p, c, pts, near)
         return out
 
 
@@ -315,7 +326,8 @@ class ParticleSwarm:
         self._lo, self._hi = bounds.arrays()
         self._vmax = settings.v_clamp * (self._hi - self._lo)
         self._coef = (float(settings.w), float(settings.c1), float(settings.c2))
-        self._draws = kernel.swarm_draws(settings.particles, settings.iterations)
+        self._kernel = compiled_kernel()
+        self._draws = self._kernel.swarm_draws(settings.particles, settings.iterations)
         n = settings.particles
         self._x = np.empty((n, 5))
         self._v = np.empty((n, 5))
@@ -351,7 +363,7 @@ class ParticleSwarm:
         rand = self._rng.random(self._draws)  # one call: the same stream as the loop's successive calls
         warm = self._lo if warm_start is None else np.array(warm_start, dtype=np.float64).reshape(5)
         w, c1, c2 = self._coef
-        best, best_f = kernel.swarm_run(
+        best, best_f = self._kernel.swarm_run(
             c, pts, near, self._lo, self._hi, self._vmax, w, c1, c2, rand, warm, warm_start is not None,
             s.particles, s.iterations,
         )
@@ -406,5 +418,3 @@ class ParticleSwarm:
             best=pbest[g].copy(), fitness=float(pbest_f[g]), evaluations=s.particles * s.iterations
         )
 
-
-kernel.warm_up()

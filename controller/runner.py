@@ -48,6 +48,7 @@ from controller.planner import PlannerConfig, PlannerOutput, SettingsError, pres
 from controller.planner.overrides import differences
 from controller.planner_args import effective_settings
 from controller.plots import plot_run
+from controller.pso import compiled_kernel
 from controller.recording import write_recording
 from controller.stage import stage_writer
 from emulator.perturb import PERTURBED, Perturbation, perturbed_scenario
@@ -209,6 +210,7 @@ async def run_scenario(scenario: Scenario, opts: RunOptions,
     ends the run early as the time limit does (every controller stops its robot; the metrics cover the run so
     far). ``clock`` overrides the clock the options choose (a benchmark's reference clock)."""
     preset_name, config = run_settings(scenario, opts)
+    compiled_kernel()  # the planners' kernels before the emulator starts
     noise = 0.0
     if opts.perturbation is not None:
         scenario = perturbed_scenario(scenario, opts.perturbation, opts.seed)

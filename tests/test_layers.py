@@ -5,7 +5,8 @@ for the type checker only and are not counted):
 * ``controller`` imports ``emulator`` only in the scenario runner (``runner.py``, and ``plots.py``, which draws
   the runner's figure of the emulator's shapes);
 * ``arcos``'s protocol core imports only the core and the standard library's pure modules: no asyncio, sockets,
-  serial ports, threads or processes, and ``import arcos.codec`` loads no asyncio at run time.
+  serial ports, threads or processes, and ``import arcos.codec`` loads no asyncio at run time;
+* the controller's command line imports no numba until a planner is built.
 """
 
 from __future__ import annotations
@@ -101,6 +102,17 @@ def test_importing_the_codec_loads_no_asyncio() -> None:
     code = ("import sys, arcos.codec, arcos.sync, arcos.units\n"
             f"bad = sorted(m for m in {IO_MODULES!r} if m in sys.modules)\n"
             "print(bad); raise SystemExit(1 if bad else 0)")
+    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       check=False)
+    assert p.returncode == 0, p.stdout + p.stderr
+
+
+def test_the_command_line_parses_without_numba() -> None:
+    # the planner's kernels load when a planner is built (controller.pso.compiled_kernel), not at import: a
+    # command that only parses its arguments (--help, a bad option) does not pay numba's start-up
+    code = ("import sys, controller.cli, controller.planner\n"
+            "controller.cli.build_parser()\n"
+            "raise SystemExit(1 if 'numba' in sys.modules else 0)")
     p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60,
                        check=False)
     assert p.returncode == 0, p.stdout + p.stderr

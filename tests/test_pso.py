@@ -214,8 +214,8 @@ def test_kernel_fitness_takes_any_layout_and_every_escape_side() -> None:
 
 
 def test_warm_up_compiled_the_types_of_the_real_calls() -> None:
-    # controller.pso compiles the kernels at import (kernel.warm_up); the planner's calls use those types,
-    # so no control cycle compiles a new specialization
+    # a planner compiles (or loads) the kernels when it is built (pso.compiled_kernel, kernel.warm_up); its
+    # calls use those types, so no control cycle compiles a new specialization
     from controller import kernel
     from controller.planner import Dcf2Planner, Dvsf2Planner
 

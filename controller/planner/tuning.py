@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.field import FieldSettings
-from controller.pso import CycleFitness, FitnessKind, ParticleSwarm, PsoBounds, PsoSettings
+from controller.pso import CycleFitness, FitnessKind, ParticleSwarm, PsoBounds, PsoSettings, compiled_kernel
 
 __all__ = ["FieldChoice", "FieldTuner", "Params", "Tuning"]
 
@@ -67,6 +67,7 @@ class FieldTuner:
         self.escape = escape
         self.escape_release = escape_release
         self.cycle = cycle
+        compiled_kernel()  # compiled or loaded now, not in the first control cycle
         self._swarm = ParticleSwarm(bounds, pso, rng) if self.tuning is Tuning.PSO else None
         self._warm: FloatArray = np.array(fixed, dtype=np.float64)
         self._side = 0.0
