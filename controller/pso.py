@@ -96,6 +96,7 @@ class FitnessKind(enum.StrEnum):
     PAPER = "paper"  # eqs. 16 and 17: Path and Σ 1 / Dist_j, in metres
     CLEARANCE = "clearance"  # progress_cost and clearance_cost: dimensionless
     CLEARANCE_STATIC = "clearance-static"  # CLEARANCE in the cycles in which nothing is seen moving, else PAPER
+    CLEARANCE_APPROACH = "clearance-approach"  # CLEARANCE, a point's clearance grown by its approach over the horizon
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,9 +164,14 @@ def path_cost(xp: FloatArray, yp: FloatArray, goal: tuple[float, float]) -> Floa
 def nearest_obstacles(points: FloatArray, centre: FloatArray, m: int) -> FloatArray:
     """The m points of eq. 18 nearest to the robot (K ≤ m, 2), from the points (M, 2) and their distances
     ``centre`` (M,) to the robot."""
-    if points.shape[0] <= m:
-        return points
-    return points[np.argpartition(centre, m - 1)[:m]]
+    return points[nearest_index(centre, m)]
+
+
+def nearest_index(centre: FloatArray, m: int) -> NDArray[np.intp]:
+    """The indices of the m smallest of ``centre`` (all of them when there are m or fewer)."""
+    if centre.shape[0] <= m:
+        return np.arange(centre.shape[0])
+    return np.argpartition(centre, m - 1)[:m]
 
 
 def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 1e-3) -> FloatArray:
@@ -188,8 +194,8 @@ def progress_cost(xp: FloatArray, yp: FloatArray, x: float, y: float, goal: tupl
     return out
 
 
-def clearance_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, r_r: float, clearance: float
-                   ) -> FloatArray:
+def clearance_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, r_r: float,
+                   clearance: float | FloatArray) -> FloatArray:
     """Eq. 17 made dimensionless and local: ``Σ_j max(0, 1 − e_j / clearance)²`` over the m nearest points,
     e_j = |p − A_j| − R_r the edge distance at the predicted position; a point more than ``clearance`` m
     away costs nothing, one at the edge 1; ``(P,)``."""
@@ -245,16 +251,23 @@ class CycleFitness:
         horizon_steps: int = 1,
         escape_side: float | None = None,
         clearance: float | None = None,
+        rate: FloatArray | None = None,
     ) -> None:
         self._escape_side = escape_side
-        self._clearance = clearance  # None: eqs. 16-17; else FitnessKind.CLEARANCE with this clearance (m)
         self._state = (x, y, theta_t, v_r)
         self._goal = goal
         self._settings = settings
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
+        near = nearest_index(g.centre, m_nearest)
+        self._nearest: FloatArray = points[near]
+        # None: eqs. 16-17; else each nearest point's clearance (m), grown by its approach ``rate`` (m/s) over
+        # the horizon when one is given
+        self._clearance: FloatArray | None = None
+        if clearance is not None:
+            grow = 0.0 if rate is None else np.maximum(rate[near], 0.0) * settings.dt * horizon_steps
+            self._clearance = clearance + np.zeros(near.shape[0]) + grow
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property
