@@ -217,9 +217,15 @@ def _particle(
     if c[CLEARANCE_FIT] != 0.0:
         path = (path - c[GOAL_DIST]) / c[PROGRESS_UNIT]
         for k in range(near.shape[0]):
-            short = 1.0 - (math.hypot(xp - near[k, 0], yp - near[k, 1]) - c[R_R]) / near[k, 2]
-            if short > 0.0:
-                dist += short * short
+            d = math.hypot(xp - near[k, 0], yp - near[k, 1])
+            if near[k, 2] > 0.0:
+                short = 1.0 - (d - c[R_R]) / near[k, 2]
+                if short > 0.0:
+                    dist += short * short
+            else:  # a clearance of 0 marks a moving point: eq. 17's 1 / Dist_j
+                if d < _EPS:
+                    d = _EPS
+                dist += 1.0 / d
     else:
         for k in range(near.shape[0]):
             d = math.hypot(xp - near[k, 0], yp - near[k, 1])

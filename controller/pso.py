@@ -97,6 +97,7 @@ class FitnessKind(enum.StrEnum):
     CLEARANCE = "clearance"  # progress_cost and clearance_cost: dimensionless
     CLEARANCE_STATIC = "clearance-static"  # CLEARANCE in the cycles in which nothing is seen moving, else PAPER
     CLEARANCE_APPROACH = "clearance-approach"  # CLEARANCE, a point's clearance grown by its approach over the horizon
+    CLEARANCE_MIXED = "clearance-mixed"  # CLEARANCE for static points, eq. 17's 1 / Dist_j for moving ones
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,7 +203,11 @@ def clearance_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, r_r: flo
     if nearest.shape[0] == 0:
         return np.zeros(np.shape(xp))
     e = np.hypot(xp[:, None] - nearest[:, 0], yp[:, None] - nearest[:, 1]) - r_r
-    out: FloatArray = (np.maximum(1.0 - e / clearance, 0.0) ** 2).sum(axis=1)
+    c = np.broadcast_to(np.asarray(clearance, dtype=np.float64), (nearest.shape[0],))
+    moving = c <= 0.0  # a clearance of 0 marks a moving point: eq. 17's 1 / Dist_j
+    short = np.maximum(1.0 - e / np.where(moving, 1.0, c), 0.0) ** 2
+    inverse = 1.0 / np.maximum(e + r_r, 1e-3)
+    out: FloatArray = np.where(moving, inverse, short).sum(axis=1)
     return out
 
 
@@ -252,6 +257,7 @@ class CycleFitness:
         escape_side: float | None = None,
         clearance: float | None = None,
         rate: FloatArray | None = None,
+        moving: NDArray[np.bool_] | None = None,
     ) -> None:
         self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
@@ -268,6 +274,8 @@ class CycleFitness:
         if clearance is not None:
             grow = 0.0 if rate is None else np.maximum(rate[near], 0.0) * settings.dt * horizon_steps
             self._clearance = clearance + np.zeros(near.shape[0]) + grow
+            if moving is not None:
+                self._clearance[moving[near]] = 0.0
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property

@@ -188,6 +188,7 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
         horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
         clearance=(None, None, 0.5, 0.2)[(case // 4) % 4],  # eqs. 16-17, or FitnessKind.CLEARANCE
         rate=np.linspace(-0.2, 0.5, m) if (case // 16) % 2 else None,  # approach speeds (CLEARANCE_APPROACH)
+        moving=np.arange(m) % 3 == 0 if (case // 32) % 2 else None,  # moving points (CLEARANCE_MIXED)
     )
 
 
