@@ -27,7 +27,7 @@ from controller.planner_args import effective_settings
 
 
 def test_the_presets() -> None:
-    assert set(PRESETS) == {"paper", "paper-dvsf2", "dcf2", "dvsf2"}
+    assert set(PRESETS) == {"paper", "paper-dvsf2", "dcf2", "dvsf2", "dvsf2-tuned"}
     assert preset("dcf2") == PlannerConfig()
     assert preset("dvsf2") == replace(PlannerConfig(), tuning=Tuning.FIXED)
     paper = preset("paper")

@@ -6,6 +6,8 @@
   ``0 ≤ E_r < 1``, which eq. 13 needs to be finite.
 - ``paper-dvsf2``: the same with the five parameters fixed (``fixed_params``).
 - ``dcf2``: the project's planner (``PlannerConfig()``); ``dvsf2``: the same with the parameters fixed.
+- ``dvsf2-tuned``: ``dvsf2`` with the five parameters ``bench/tune_dvsf2.py`` chose by PSO over whole runs
+  (the paper scenarios, training seeds 0-1, perturbed worlds): the fixed-parameter baseline tuned offline.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ _PAPER = PlannerConfig(
 PRESETS: dict[str, PlannerConfig] = {
     "dcf2": _DCF2,
     "dvsf2": replace(_DCF2, tuning=Tuning.FIXED),
+    # python bench/tune_dvsf2.py (its defaults): score 2.581 against the defaults' 3.017 over 16 training runs
+    "dvsf2-tuned": replace(_DCF2, tuning=Tuning.FIXED, fixed_params=(4.6196, 2.6801, 16.4909, 9.3192, 0.4726)),
     "paper": _PAPER,
     "paper-dvsf2": replace(_PAPER, tuning=Tuning.FIXED),
 }
