@@ -38,7 +38,7 @@ def test_the_presets() -> None:
     assert paper.recovery.stall_s == 0.0 and paper.tuning is Tuning.PSO
     assert preset("paper-dvsf2") == replace(paper, tuning=Tuning.FIXED)
     assert paper.field_settings().rot_decel is None and not paper.field_settings().heading_slowdown
-    with pytest.raises(KeyError, match="known: dcf2, dvsf2, paper"):
+    with pytest.raises(KeyError, match="known: dcf2, dvsf2, dvsf2-tuned, paper"):
         preset("nope")
 
 
