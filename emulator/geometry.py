@@ -16,9 +16,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from emulator.kernels import owner_distance
 
 __all__ = [
     "Box",
@@ -361,18 +364,35 @@ class OwnerDistance:
             half = np.array([min(np.ptp(e[a:b, [0, 2]]), np.ptp(e[a:b, [1, 3]])) / 2.0
                              for a, b in zip(geom.poly_start, stops, strict=True)])
             self._seg_reach = np.where(geom.seg_poly >= 0, half[np.maximum(geom.seg_poly, 0)] * (1.0 + 1e-9)
-                                       + 1e-9, -1.0)[None, :]
+                                       + 1e-9, -1.0)
         else:
-            self._seg_reach = np.full((1, len(geom.segs)), -1.0)
+            self._seg_reach = np.full(len(geom.segs), -1.0)
 
     def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
+        """(N, n_owners) signed distances of the points to each owner (compiled: ``kernels.owner_distance``)."""
+        g = self.geom if geom is None else geom
+        out: FloatArray = owner_distance(np.ascontiguousarray(px, dtype=np.float64),
+                                         np.ascontiguousarray(py, dtype=np.float64), g.segs, g.seg_owner,
+                                         self._seg_reach, g.poly_edges, g.poly_start, g.poly_owner, g.circles,
+                                         g.circ_owner, self.n_owners)
+        return out
+
+    def arrays(self, geom: Geometry | None = None) -> tuple[Any, ...]:
+        """The geometry's arrays (default the construction geometry; or a translated copy of it) as
+        :func:`kernels.owner_distance` takes them after the points, without the owner count."""
+        g = self.geom if geom is None else geom
+        return (g.segs, g.seg_owner, self._seg_reach, g.poly_edges, g.poly_start, g.poly_owner, g.circles,
+                g.circ_owner)
+
+    def per_owner_numpy(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
+        """:meth:`per_owner` in numpy array operations (the reference the compiled loop is tested against)."""
         g = self.geom if geom is None else geom
         out = np.full((len(px), self.n_owners), np.inf)
         if len(g.segs):
             pre = self._pre if geom is None or geom is self.geom else _SegmentConstants(g)
             d = pre.distance(px, py)
             _reduce_into(out, d, self._seg)
-            if len(g.poly_start) and bool((d <= self._seg_reach).any()):
+            if len(g.poly_start) and bool((d <= self._seg_reach[None, :]).any()):
                 inside = pre.inside(px, py, g)
                 if inside.any():
                     order, starts, cols, identity = self._poly

@@ -57,6 +57,7 @@ from emulator.geometry import (
     ray_circles,
     translate_shape,
 )
+from emulator.kernels import clearance_rows, static_robot_clearance, warm_up
 from emulator.kinematics import Drive, wrap_angle
 from emulator.mapfile import MobileSimMap
 from emulator.movers import Mover, MoverSet
@@ -70,6 +71,7 @@ CONTACT_EPS = 1e-3  # m: a footprint this close to a surface touches it
 CONTACT_RELEASE = 5e-3  # m: a contact ends when the gap grows beyond this
 _CUT_MARGIN = 1e-3  # relative safety margin of a cut-back translation
 _PUSH_GAP = 1e-6  # m: a pushed robot ends this far outside the mover
+_ALL = np.ones(2, dtype=bool)  # both groups (static, movers) computed
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +114,7 @@ class World:
             raise ValueError("a world needs at least one robot")
         if physics_dt <= 0.0:
             raise ValueError("physics_dt must be > 0")
+        warm_up()
         self.robots = tuple(robots)
         self.rng = rng
         self.physics_dt = physics_dt
@@ -138,6 +141,7 @@ class World:
         self.obstacles = tuple(obstacles)
         self.static = build_geometry(shapes, owners, len(names))
         self._static_dist = OwnerDistance(self.static)
+        self._static_arrays = self._static_dist.arrays()
         self._n_static = len(names)
 
         # movers: shapes built around the origin once, shifted every step
@@ -344,20 +348,8 @@ class World:
         """Footprint clearances (len(px), objects) of the robots ``rows`` (default all) placed at (px, py)
         to every static object, mover and robot, the robots being at (rx, ry); the movers as placed now
         (or as ``mover_geom``). Each row depends only on its own robot's position (and rx, ry)."""
-        r_rows = self.radius if rows is None else self.radius[rows]
-        out = np.empty((len(px), len(self.object_names)))
-        c0, c1 = self._n_static, self._robot_col0
-        if c0:
-            out[:, :c0] = self._static_dist.per_owner(px, py)
-        if c1 > c0:
-            mg = self._mover_geom if mover_geom is None else mover_geom
-            out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg)
-        out[:, c1:] = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
-        out -= r_rows[:, None]
-        out[:, c1:] -= self.radius
         own = np.arange(self.n) if rows is None else rows
-        out[np.arange(len(px)), c1 + own] = np.inf
-        return out
+        return self._group_rows(px, py, rx, ry, own, _ALL, np.zeros((2, len(px))), mover_geom)
 
     def _refresh(self) -> None:
         """Recompute the distance matrix and contact flags after a pose changed outside a step."""
@@ -370,26 +362,14 @@ class World:
                     mover_geom: Geometry | None = None) -> FloatArray:
         """:meth:`_distances` of the robots ``rows`` with the static (``want[0]``) or mover (``want[1]``)
         columns computed only when asked for; a group not computed gets the row's lower bound ``lo[g]`` (a
-        clearance the robot is known to have to that whole group) in all of its columns."""
-        r_rows = self.radius[rows]
-        out = np.empty((len(px), len(self.object_names)))
-        c0, c1 = self._n_static, self._robot_col0
-        if c0:
-            if want[0]:
-                out[:, :c0] = self._static_dist.per_owner(px, py) - r_rows[:, None]
-            else:
-                out[:, :c0] = lo[0][:, None]
-        if c1 > c0:
-            if want[1]:
-                mg = self._mover_geom if mover_geom is None else mover_geom
-                out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg) - r_rows[:, None]
-            else:
-                out[:, c0:c1] = lo[1][:, None]
-        rr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
-        rr -= r_rows[:, None]
-        rr -= self.radius
-        rr[np.arange(len(px)), rows] = np.inf
-        out[:, c1:] = rr
+        clearance the robot is known to have to that whole group) in all of its columns (compiled:
+        ``kernels.clearance_rows``)."""
+        mg = self._mover_geom if mover_geom is None else mover_geom
+        out: FloatArray = clearance_rows(
+            np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(rows, dtype=np.intp),
+            np.ascontiguousarray(rx), np.ascontiguousarray(ry), self.radius, bool(want[0]), bool(want[1]),
+            np.ascontiguousarray(lo, dtype=np.float64), self._static_arrays, self._mover_dist.arrays(mg),
+            self._n_static, self._n_movers)
         return out
 
     def _substep(self, dt: float) -> None:
@@ -632,10 +612,12 @@ class World:
         return moved
 
     def _others_clearance(self, px: FloatArray, py: FloatArray, rows: npt.NDArray[np.intp]) -> float:
-        """Clearance of a robot at (px, py) to everything but the movers."""
-        D = self._distances(px, py, self.drive.x, self.drive.y, rows)
-        keep = np.r_[0 : self._n_static, self._robot_col0 : D.shape[1]]
-        return float(D[0, keep].min()) if len(keep) else float("inf")
+        """Clearance of robot ``rows[0]`` at (px[0], py[0]) to everything but the movers: the smallest entry
+        of its :meth:`_distances` row outside the mover columns (compiled, one point)."""
+        i = int(rows[0])
+        d = self.drive
+        return float(static_robot_clearance(float(px[0]), float(py[0]), i, float(self.radius[i]),
+                                            self._static_arrays, self._n_static, d.x, d.y, self.radius))
 
     def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> None:
         """:meth:`_track_contacts` for the robots ``rows`` (sorted) with their clearance rows ``D``; every

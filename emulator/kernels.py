@@ -1,0 +1,272 @@
+"""Compiled loops (numba) of the world's clearance queries and the sonar's ray casts.
+
+Each function computes, element by element, what a vectorized numpy composition of ``emulator.geometry``
+states over whole arrays, so the world does not pay numpy's per-call overhead for the many small arrays of
+a physics substep. No ``fastmath`` and no fused multiply-add: every operation is the IEEE operation numpy
+does, in the same order, and ``hypot`` and ``sqrt`` are libm's and the CPU's as in numpy, so the values are
+the same bit for bit (minima are exact in any order). tests/test_emulator_kernels.py compares them with the
+numpy expressions.
+
+* :func:`owner_distance`: :func:`emulator.geometry.signed_distance` per owner (point-segment distances,
+  the crossing-number inside test of the closed shapes, point-circle distances);
+* :func:`cast_rays`: the nearest hit of each ray on candidate segments and circles given per ray
+  (:func:`emulator.geometry.ray_segments`, :func:`emulator.geometry.ray_circles`), and on robot bodies
+  (circles skipping the ray's own robot).
+
+The first call of each function compiles it (seconds); ``cache=True`` stores the machine code in
+``__pycache__`` so later processes load it. Where no cache directory is writable the functions are compiled
+without a cache in every process.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+if TYPE_CHECKING:
+    from numba.core.dispatcher import Dispatcher
+
+__all__ = ["cast_rays", "clearance_rows", "owner_distance", "static_robot_clearance", "warm_up"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _jit(fn: F) -> Dispatcher[F]:
+    """``njit(cache=True)``, or plain ``njit`` when numba finds no writable cache directory (it raises then)."""
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError as e:  # "cannot cache function ...: no locator available for file ..."
+        warnings.warn(f"numba: no writable cache directory, {fn.__name__} compiles in every process ({e})",
+                      stacklevel=2)
+        return njit(cache=False)(fn)
+
+
+@_jit
+def _segment_distance(px: float, py: float, s: FloatArray) -> float:
+    """Distance from (px, py) to segment ``s`` = (x1, y1, x2, y2): ``point_segment_distance``'s expressions
+    (a zero-length segment projects to its first point, as its ``nan_to_num`` does)."""
+    ax, ay = s[0], s[1]
+    ex, ey = s[2] - ax, s[3] - ay
+    ll = ex * ex + ey * ey
+    u = 0.0 if ll == 0.0 else ((px - ax) * ex + (py - ay) * ey) / ll
+    if u < 0.0:
+        u = 0.0
+    if u > 1.0:
+        u = 1.0
+    return math.hypot(px - (ax + u * ex), py - (ay + u * ey))
+
+
+@_jit
+def _inside(px: float, py: float, edges: FloatArray, a: int, b: int) -> bool:
+    """Crossing-number test of the closed polygon ``edges[a:b]`` (``points_in_polygons``' expressions)."""
+    crossings = 0
+    for k in range(a, b):
+        x1, y1, y2 = edges[k, 0], edges[k, 1], edges[k, 3]
+        if (y1 > py) != (y2 > py):  # straddles: y2 != y1
+            xi = x1 + (py - y1) * (edges[k, 2] - x1) / (y2 - y1)
+            if px < xi:
+                crossings += 1
+    return crossings % 2 == 1
+
+
+@_jit
+def owner_distance(px: FloatArray, py: FloatArray, segs: FloatArray, seg_owner: IntArray, seg_reach: FloatArray,
+                   poly_edges: FloatArray, poly_start: IntArray, poly_owner: IntArray, circles: FloatArray,
+                   circ_owner: IntArray, n_owners: int) -> FloatArray:
+    """(N, n_owners) signed distances per owner, ``OwnerDistance.per_owner``: per owner the smallest
+    segment distance, negated when the point is inside one of the owner's closed shapes, then the smaller
+    with its circles' ``hypot - r``; ``inf`` for an owner with no element. The inside test runs only for a
+    point within ``seg_reach`` of some edge of a closed shape (a point inside a polygon is within half its
+    bounding box's smaller side of an edge; ``seg_reach`` is -1 for a free segment)."""
+    n = px.shape[0]
+    out = np.full((n, n_owners), np.inf)
+    n_poly = poly_start.shape[0]
+    neg = np.zeros(n_owners, dtype=np.bool_)
+    for i in range(n):
+        x, y = px[i], py[i]
+        row = out[i]
+        near = False
+        for j in range(segs.shape[0]):
+            d = _segment_distance(x, y, segs[j])
+            o = seg_owner[j]
+            if d < row[o]:
+                row[o] = d
+            if d <= seg_reach[j]:
+                near = True
+        if near:
+            neg[:] = False
+            for p in range(n_poly):
+                b = poly_start[p + 1] if p + 1 < n_poly else poly_edges.shape[0]
+                if _inside(x, y, poly_edges, poly_start[p], b):
+                    neg[poly_owner[p]] = True
+            for o in range(n_owners):
+                if neg[o]:
+                    row[o] = -row[o]
+        for j in range(circles.shape[0]):
+            d = math.hypot(x - circles[j, 0], y - circles[j, 1]) - circles[j, 2]
+            o = circ_owner[j]
+            if d < row[o]:
+                row[o] = d
+    return out
+
+
+@_jit
+def _hit_segment(ox: float, oy: float, dx: float, dy: float, s: FloatArray) -> float:
+    """Distance along the ray to segment ``s`` or ``inf`` (``ray_segments``' expressions)."""
+    ax, ay = s[0], s[1]
+    ex, ey = s[2] - ax, s[3] - ay
+    wx, wy = ax - ox, ay - oy
+    denom = dx * ey - dy * ex
+    if denom == 0.0:  # numpy: inv = inf, t and u inf or nan, never a hit
+        return np.inf
+    inv = 1.0 / denom
+    t: float = (wx * ey - wy * ex) * inv
+    u = (wx * dy - wy * dx) * inv
+    if t >= 0.0 and u >= 0.0 and u <= 1.0:
+        return t
+    return np.inf
+
+
+@_jit
+def _hit_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, r: float) -> float:
+    """Distance along the ray to the circle, 0 from inside, or ``inf`` (``ray_circles``' expressions)."""
+    mx, my = ox - cx, oy - cy
+    b = mx * dx + my * dy
+    c = mx * mx + my * my - r * r
+    if c <= 0.0:
+        return 0.0
+    disc = b * b - c
+    if disc >= 0.0:
+        t = -b - math.sqrt(disc)
+        if t >= 0.0:
+            return t
+    return np.inf
+
+
+@_jit
+def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, dist: FloatArray,
+              seg_start: IntArray, seg_idx: IntArray, segs: FloatArray, circ_start: IntArray, circ_idx: IntArray,
+              circles: FloatArray, more_segs: FloatArray, more_circles: FloatArray, per: int,
+              body_start: IntArray, body_idx: IntArray, bodies: FloatArray) -> None:
+    """Lower ``dist`` (one entry per ray) to each ray's nearest hit on: its candidate segments
+    ``segs[seg_idx[seg_start[r]:seg_start[r + 1]]]`` and circles (same layout), every segment of
+    ``more_segs`` and circle of ``more_circles``, and the bodies ``bodies[body_idx[...]]`` (circles) listed
+    for its robot ``r // per`` in the same layout (the robot's own body is not listed)."""
+    for r in range(ox.shape[0]):
+        x, y, ux, uy = ox[r], oy[r], dx[r], dy[r]
+        best = dist[r]
+        for k in range(seg_start[r], seg_start[r + 1]):
+            t = _hit_segment(x, y, ux, uy, segs[seg_idx[k]])
+            if t < best:
+                best = t
+        for k in range(circ_start[r], circ_start[r + 1]):
+            c = circles[circ_idx[k]]
+            t = _hit_circle(x, y, ux, uy, c[0], c[1], c[2])
+            if t < best:
+                best = t
+        for k in range(more_segs.shape[0]):
+            t = _hit_segment(x, y, ux, uy, more_segs[k])
+            if t < best:
+                best = t
+        for k in range(more_circles.shape[0]):
+            t = _hit_circle(x, y, ux, uy, more_circles[k, 0], more_circles[k, 1], more_circles[k, 2])
+            if t < best:
+                best = t
+        robot = r // per
+        for k in range(body_start[robot], body_start[robot + 1]):
+            c = bodies[body_idx[k]]
+            t = _hit_circle(x, y, ux, uy, c[0], c[1], c[2])
+            if t < best:
+                best = t
+        dist[r] = best
+
+
+@_jit
+def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tuple[Any, ...], n_owners: int,
+                           rx: FloatArray, ry: FloatArray, radius: FloatArray) -> float:
+    """Clearance of robot ``i`` (radius ``r_i``) placed at (px, py) to the static owners and to the other
+    robots at (rx, ry): the smallest of ``owner_distance - r_i`` and ``hypot - r_i - radius[j]`` over
+    robots ``j != i``, as ``World._distances`` computes each entry (``inf`` when there is nothing); ``static``
+    is :func:`owner_distance`'s geometry arguments."""
+    best = np.inf
+    if n_owners:
+        segs, seg_owner, seg_reach, poly_edges, poly_start, poly_owner, circles, circ_owner = static
+        row = owner_distance(np.array([px]), np.array([py]), segs, seg_owner, seg_reach, poly_edges, poly_start,
+                             poly_owner, circles, circ_owner, n_owners)[0]
+        for o in range(n_owners):
+            v = row[o] - r_i
+            if v < best:
+                best = v
+    for j in range(rx.shape[0]):
+        if j != i:
+            v = math.hypot(px - rx[j], py - ry[j]) - r_i - radius[j]
+            if v < best:
+                best = v
+    return best
+
+
+@_jit
+def _owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, rows: IntArray, radius: FloatArray,
+                   want: bool, lo: FloatArray, geom: tuple[Any, ...], n_owners: int) -> None:
+    """Columns ``c0 : c0 + n_owners`` of :func:`clearance_rows`: one geometry's owners."""
+    if n_owners == 0:
+        return
+    if not want:
+        for k in range(px.shape[0]):
+            out[k, c0 : c0 + n_owners] = lo[k]
+        return
+    segs, seg_owner, reach, pe, ps, po, circles, circ_owner = geom
+    d = owner_distance(px, py, segs, seg_owner, reach, pe, ps, po, circles, circ_owner, n_owners)
+    for k in range(px.shape[0]):
+        r_k = radius[rows[k]]
+        for o in range(n_owners):
+            out[k, c0 + o] = d[k, o] - r_k
+
+
+@_jit
+def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray,
+                   radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
+                   static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int, n_movers: int) -> FloatArray:
+    """``World._group_rows``: footprint clearances (len(px), static + movers + robots) of the robots ``rows``
+    placed at (px, py): per static owner and mover ``owner_distance - radius[rows[k]]`` (a group not wanted
+    holds the row's lower bound ``lo[g, k]`` instead), per robot ``j`` ``hypot - radius[rows[k]] -
+    radius[j]`` with the robots at (rx, ry), ``inf`` for the row's own robot."""
+    n, n_rob = px.shape[0], rx.shape[0]
+    out = np.empty((n, n_static + n_movers + n_rob))
+    _owner_columns(out, 0, px, py, rows, radius, want_static, lo[0], static, n_static)
+    _owner_columns(out, n_static, px, py, rows, radius, want_movers, lo[1], movers, n_movers)
+    c1 = n_static + n_movers
+    for k in range(n):
+        r_k = radius[rows[k]]
+        for j in range(n_rob):
+            out[k, c1 + j] = math.hypot(px[k] - rx[j], py[k] - ry[j]) - r_k - radius[j]
+        out[k, c1 + rows[k]] = np.inf
+    return out
+
+
+_warmed = False
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel once per process, with the argument types of the real
+    calls, so that no simulated step pays for it; later calls return at once."""
+    global _warmed
+    if _warmed:
+        return
+    f2, i1, f1 = np.zeros((1, 4)), np.zeros(1, dtype=np.intp), np.zeros(1)
+    geom = (f2, i1, f1, f2, i1, i1, np.zeros((1, 3)), i1)
+    owner_distance(f1, f1, *geom, 1)
+    static_robot_clearance(0.0, 0.0, 0, 0.0, geom, 1, f1, f1, f1)
+    clearance_rows(f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), geom, geom, 1, 1)
+    starts = np.zeros(2, dtype=np.intp)
+    cast_rays(f1, f1, f1, f1, f1.copy(), starts, i1, f2, starts, i1, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
+              starts, i1, np.zeros((1, 3)))
+    _warmed = True

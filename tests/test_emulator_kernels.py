@@ -1,0 +1,108 @@
+"""The compiled loops of ``emulator.kernels`` give the numpy expressions' values bit for bit: per-owner signed
+distances, ray casts on segments, circles and robot bodies, clearance rows."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from emulator.geometry import (
+    Box,
+    Circle,
+    OwnerDistance,
+    Polygon,
+    Segment,
+    Shape,
+    build_geometry,
+    ray_circles,
+    ray_segments,
+)
+from emulator.kernels import cast_rays, clearance_rows
+
+
+def _shapes(rng: np.random.Generator, n: int) -> list[Shape]:
+    out: list[Shape] = []
+    for k in range(n):
+        cx, cy = (float(v) for v in rng.uniform(-6, 6, 2))
+        kind = k % 5
+        if kind == 0:
+            out.append(Circle(cx, cy, float(rng.uniform(0.1, 0.6))))
+        elif kind == 1:
+            out.append(Box(cx, cy, float(rng.uniform(0.2, 2.0)), float(rng.uniform(0.2, 2.0)),
+                           float(rng.uniform(0, math.pi))))
+        elif kind == 2:
+            angs = np.sort(rng.uniform(0, 2 * math.pi, 5))
+            r = rng.uniform(0.3, 1.5, 5)
+            out.append(Polygon(tuple((cx + float(a * math.cos(t)), cy + float(a * math.sin(t)))
+                                     for a, t in zip(r, angs, strict=True))))
+        elif kind == 3:
+            out.append(Segment(cx, cy, cx + float(rng.uniform(-2, 2)), cy + float(rng.uniform(-2, 2))))
+        else:
+            out.append(Segment(cx, cy, cx, cy))  # zero length
+    return out
+
+
+def test_owner_distance_equals_numpy() -> None:
+    rng = np.random.default_rng(11)
+    shapes = _shapes(rng, 30)
+    owners = [int(o) for o in rng.integers(0, 8, len(shapes))]
+    od = OwnerDistance(build_geometry(shapes, owners, 9))  # owner 8 has no element
+    for n in (1, 7, 500):
+        px, py = rng.uniform(-7, 7, n), rng.uniform(-7, 7, n)
+        assert np.array_equal(od.per_owner(px, py), od.per_owner_numpy(px, py))
+    moved = od.geom.translated(rng.uniform(-1, 1, (9, 2)), seg_item=od.geom.seg_owner, circ_item=od.geom.circ_owner,
+                               poly_item=od.geom.poly_owner)
+    px, py = rng.uniform(-7, 7, 300), rng.uniform(-7, 7, 300)
+    assert np.array_equal(od.per_owner(px, py, moved), od.per_owner_numpy(px, py, moved))
+
+
+def test_cast_rays_equals_numpy() -> None:
+    rng = np.random.default_rng(12)
+    g = build_geometry(_shapes(rng, 25))
+    more = build_geometry([Circle(1.0, 1.0, 0.4), Box(-2.0, 3.0, 0.5, 0.8, 0.3)])
+    per, n_rob = 6, 5
+    n = per * n_rob
+    ox, oy = rng.uniform(-6, 6, n), rng.uniform(-6, 6, n)
+    ang = rng.uniform(-math.pi, math.pi, n)
+    dx, dy = np.cos(ang), np.sin(ang)
+    bodies = np.stack([rng.uniform(-6, 6, n_rob), rng.uniform(-6, 6, n_rob), np.full(n_rob, 0.25)], axis=1)
+    # every segment and circle a candidate of every ray; each robot sees every other robot's body
+    seg_start = np.arange(n + 1, dtype=np.intp) * len(g.segs)
+    circ_start = np.arange(n + 1, dtype=np.intp) * len(g.circles)
+    others = [[j for j in range(n_rob) if j != i] for i in range(n_rob)]
+    body_start = np.arange(n_rob + 1, dtype=np.intp) * (n_rob - 1)
+    dist = np.full(n, np.inf)
+    cast_rays(ox, oy, dx, dy, dist, seg_start, np.tile(np.arange(len(g.segs), dtype=np.intp), n), g.segs,
+              circ_start, np.tile(np.arange(len(g.circles), dtype=np.intp), n), g.circles, more.segs, more.circles,
+              per, body_start, np.array([j for o in others for j in o], dtype=np.intp), bodies)
+    want = np.minimum(ray_segments(ox, oy, dx, dy, g.segs), ray_circles(ox, oy, dx, dy, g.circles))
+    want = np.minimum(want, ray_segments(ox, oy, dx, dy, more.segs))
+    want = np.minimum(want, ray_circles(ox, oy, dx, dy, more.circles))
+    for r in range(n):
+        want[r] = min(want[r], ray_circles(ox[r : r + 1], oy[r : r + 1], dx[r : r + 1], dy[r : r + 1],
+                                           bodies[others[r // per]])[0])
+    assert np.array_equal(dist, want)
+
+
+def test_clearance_rows_equal_numpy() -> None:
+    rng = np.random.default_rng(13)
+    static = OwnerDistance(build_geometry(_shapes(rng, 20)))
+    movers = OwnerDistance(build_geometry([Circle(0.0, 0.0, 0.3), Box(2.0, 0.0, 0.4, 0.6)]))
+    n_rob = 12
+    rx, ry = rng.uniform(-6, 6, n_rob), rng.uniform(-6, 6, n_rob)
+    radius = rng.uniform(0.2, 0.3, n_rob)
+    rows = np.array([0, 3, 4, 11], dtype=np.intp)
+    px, py = rx[rows] + 0.01, ry[rows] - 0.02
+    got = clearance_rows(px, py, rows, rx, ry, radius, True, True, np.zeros((2, len(rows))), static.arrays(),
+                         movers.arrays(), static.n_owners, movers.n_owners)
+    r = radius[rows][:, None]
+    rr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :]) - r - radius
+    rr[np.arange(len(rows)), rows] = np.inf
+    want = np.concatenate([static.per_owner_numpy(px, py) - r, movers.per_owner_numpy(px, py) - r, rr], axis=1)
+    assert np.array_equal(got, want)
+    lo = rng.uniform(1.0, 2.0, (2, len(rows)))
+    part = clearance_rows(px, py, rows, rx, ry, radius, False, True, lo, static.arrays(), movers.arrays(),
+                          static.n_owners, movers.n_owners)
+    assert np.array_equal(part[:, : static.n_owners], np.repeat(lo[0][:, None], static.n_owners, axis=1))
+    assert np.array_equal(part[:, static.n_owners :], want[:, static.n_owners :])
