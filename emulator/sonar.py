@@ -24,19 +24,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from arcos.params import RobotParams, SonarPose
 from emulator.geometry import Geometry, ray_circles, ray_segments
+from emulator.kernels import cast_rays
 
 __all__ = ["BEAM_WIDTH_RAD", "CULL_MOVE", "CULL_TURN", "SonarRing"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
-_Pairs = tuple[tuple[npt.NDArray[Any], ...], tuple[npt.NDArray[Any], ...]]
+_Lists = tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]
 BEAM_WIDTH_RAD = math.radians(30.0)
 CULL_MOVE = 0.75  # m a robot may move before its rays' static candidates are chosen again
 CULL_TURN = 0.3  # rad a robot may turn before its rays' static candidates are chosen again
@@ -111,35 +111,8 @@ class SonarRing:
                     bodies = np.stack([x, y, radius], axis=1)
                     dist = np.minimum(dist, _ray_bodies(ox, oy, dx, dy, bodies, owner))
             else:
-                cache = self._static_cache
-                if cache is None or cache.geom is not static:
-                    cache = _RayCandidates(static, self)
-                    self._static_cache = cache
-                dist = cache.cast(dist, x, y, th, sel, robots is None, ox, oy, dx, dy)
-                # the moving circles (movers, and the other robots when few) in one pass
-                circles = [g.circles for g in geoms if len(g.circles)]
-                for g in geoms:
-                    if len(g.segs):
-                        dist = np.minimum(dist, ray_segments(ox, oy, dx, dy, g.segs))
-                n_fixed = sum(len(c) for c in circles)
-                few = 1 < self.n_robots <= _SMALL
-                if few:
-                    circles.append(np.stack([x, y, radius], axis=1))
-                if circles:
-                    cc = np.concatenate(circles) if len(circles) > 1 else circles[0]
-                    mx = ox[:, None] - cc[None, :, 0]
-                    my = oy[:, None] - cc[None, :, 1]
-                    b = mx * dx[:, None] + my * dy[:, None]
-                    c = mx * mx + my * my - cc[None, :, 2] ** 2
-                    disc = b * b - c
-                    t = -b - np.sqrt(disc)
-                    t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
-                    if few:
-                        t[np.arange(len(ox)), n_fixed + np.repeat(sel, self.n_sonar * k)] = np.inf
-                    dist = np.minimum(dist, t.min(axis=1))
-                if self.n_robots > _SMALL:
-                    bodies = np.stack([x, y, radius], axis=1)
-                    dist = np.minimum(dist, self._cast_bodies(x, y, sel, bodies, ox, oy, dx, dy).ravel())
+                dist = self._cast_culled(static, geoms, x, y, th, radius, sel, robots is None, ox, oy, dx, dy,
+                                         dist)
         d = dist.reshape(n_sel, self.n_sonar, k).min(axis=2)
         lo = self.min_range[sel][:, None]
         hi = self.max_range[sel][:, None]
@@ -151,29 +124,49 @@ class SonarRing:
 
     # -- culling ----------------------------------------------------------------------------------------
 
+    def _cast_culled(self, static: Geometry, geoms: Sequence[Geometry], x: FloatArray, y: FloatArray,
+                     th: FloatArray, radius: FloatArray, sel: IntArray, all_rows: bool, ox: FloatArray,
+                     oy: FloatArray, dx: FloatArray, dy: FloatArray, dist: FloatArray) -> FloatArray:
+        """``dist`` (the rays of ``sel``, robot-major) lowered to the nearest hits: the culled static
+        candidates, every mover element and the other robots' bodies (all of them up to ``_SMALL`` robots,
+        those within reach beyond), in one compiled pass (``kernels.cast_rays``)."""
+        cache = self._static_cache
+        if cache is None or cache.geom is not static:
+            cache = _RayCandidates(static, self)
+            self._static_cache = cache
+        (seg_start, seg_idx), (circ_start, circ_idx) = cache.candidates(x, y, th, sel, all_rows, ox, oy, dx, dy)
+        more_segs = [g.segs for g in geoms if len(g.segs)]
+        more_circ = [g.circles for g in geoms if len(g.circles)]
+        body_start, body_idx = self._body_lists(x, y, radius, sel)
+        bodies = np.ascontiguousarray(np.stack([x, y, radius], axis=1))
+        cast_rays(np.ascontiguousarray(ox), np.ascontiguousarray(oy), np.ascontiguousarray(dx),
+                  np.ascontiguousarray(dy), dist, seg_start, seg_idx, static.segs, circ_start, circ_idx,
+                  static.circles, _stacked(more_segs, 4), _stacked(more_circ, 3), self.n_sonar * len(self.offsets),
+                  body_start, body_idx, bodies)
+        return dist
+
+    def _body_lists(self, x: FloatArray, y: FloatArray, radius: FloatArray, sel: IntArray) -> tuple[IntArray,
+                                                                                                   IntArray]:
+        """Per robot of ``sel``, the other robots whose bodies its rays are tested against (CSR: starts, indices):
+        every other robot up to ``_SMALL`` robots, beyond that those whose body comes within the robot's reach
+        (module docstring)."""
+        n_sel = len(sel)
+        if self.n_robots <= 1:
+            return np.zeros(n_sel + 1, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        if self.n_robots <= _SMALL:
+            near = np.ones((n_sel, self.n_robots), dtype=bool)
+        else:
+            cd = np.hypot(x[sel][:, None] - x[None, :], y[sel][:, None] - y[None, :])
+            near = cd <= self._reach_cache[sel][:, None] + radius[None, :]
+        near[np.arange(n_sel), sel] = False
+        return _csr(near)
+
     def _reach(self) -> FloatArray:
         """(N,) how far from a robot's centre its rays can see something: max range plus transducer offset."""
         off = np.hypot(self.local[..., 0], self.local[..., 1]).max(axis=1) if self.n_sonar else np.zeros(
             self.n_robots)
         out: FloatArray = self.max_range + off + _CULL_EPS
         return out
-
-    def _cast_bodies(self, x: FloatArray, y: FloatArray, sel: IntArray, bodies: FloatArray, ox: FloatArray,
-                     oy: FloatArray, dx: FloatArray, dy: FloatArray) -> FloatArray:
-        """(n_sel, rays per robot) nearest hits on the other robots' bodies within reach."""
-        reach = self._reach_cache
-        cd = np.hypot(x[sel][:, None] - x[None, :], y[sel][:, None] - y[None, :])
-        near = cd <= reach[sel][:, None] + bodies[None, :, 2]
-        near[np.arange(len(sel)), sel] = False
-        idx, valid = _padded(near)
-        n_sel = len(sel)
-        per = len(ox) // n_sel if n_sel else 0
-        if idx.shape[1] == 0:
-            return np.full((n_sel, per), np.inf)
-        b = bodies[idx]  # (n_sel, K, 3)
-        b[~valid] = np.nan
-        return _ray_circles_t(ox.reshape(n_sel, per, 1), oy.reshape(n_sel, per, 1), dx.reshape(n_sel, per, 1),
-                              dy.reshape(n_sel, per, 1), b[:, None, :, 0], b[:, None, :, 1], b[:, None, :, 2])
 
 
 def _padded_ring(ring: Sequence[SonarPose], n: int) -> list[SonarPose]:
@@ -182,19 +175,26 @@ def _padded_ring(ring: Sequence[SonarPose], n: int) -> list[SonarPose]:
     return poses + [poses[-1]] * (n - len(ring)) if n > len(ring) else poses[:n]
 
 
-def _padded(mask: npt.NDArray[np.bool_]) -> tuple[IntArray, npt.NDArray[np.bool_]]:
-    """Per row, the column indices where ``mask`` is set (ascending), padded to the longest row."""
-    k = int(mask.sum(axis=1).max()) if mask.size else 0
-    order = np.argsort(~mask, axis=1, kind="stable")[:, :k]
-    valid = np.take_along_axis(mask, order, axis=1)
-    return order.astype(np.intp), valid
+def _csr(mask: npt.NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
+    """The set columns of each row of ``mask`` (ascending), as row starts (rows + 1,) and column indices."""
+    start = np.zeros(mask.shape[0] + 1, dtype=np.intp)
+    np.cumsum(mask.sum(axis=1), out=start[1:])
+    idx = (np.flatnonzero(mask) % mask.shape[1]).astype(np.intp) if mask.shape[1] else np.zeros(0, dtype=np.intp)
+    return start, idx
+
+
+def _stacked(arrays: list[FloatArray], cols: int) -> FloatArray:
+    """The rows of ``arrays`` in one C-contiguous (n, cols) array."""
+    if not arrays:
+        return np.zeros((0, cols))
+    return np.ascontiguousarray(np.concatenate(arrays) if len(arrays) > 1 else arrays[0])
 
 
 class _RayCandidates:
     """For every ray of every robot, the static segments and circles it can reach from a pose nearby.
 
-    The candidate pairs (ray, element) are kept sorted by ray, with the element constants gathered, so a
-    cast is a handful of numpy calls over the pairs only (module docstring).
+    The candidates are kept per ray as index lists (row starts and element indices) that the compiled cast
+    (``kernels.cast_rays``) walks (module docstring).
     """
 
     def __init__(self, geom: Geometry, ring: SonarRing) -> None:
@@ -208,10 +208,6 @@ class _RayCandidates:
         half = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) / 2.0
         self.centre = np.concatenate([mid, circ[:, :2]])
         self.size = np.concatenate([half, circ[:, 2]]) + _CULL_EPS
-        # ray_segments' per-segment terms
-        ax, ay = segs[:, 0], segs[:, 1]
-        self.seg_terms = (ax, ay, segs[:, 2] - ax, segs[:, 3] - ay)
-        self.circ_terms = (circ[:, 0], circ[:, 1], circ[:, 2])
         off = np.hypot(ring.local[..., 0], ring.local[..., 1]).max(axis=1) if ring.n_sonar else np.zeros(n)
         self.length = ring.max_range + _CULL_EPS
         self.slack = CULL_MOVE + CULL_TURN * (off + ring.max_range) + _CULL_EPS
@@ -219,12 +215,12 @@ class _RayCandidates:
         self.valid = np.zeros(n, dtype=bool)
         self.mask_seg = np.zeros((n * self.per, self.n_seg), dtype=bool)
         self.mask_circ = np.zeros((n * self.per, len(circ)), dtype=bool)
-        self._all: _Pairs | None = None  # all robots' pairs
+        self._all: tuple[_Lists, _Lists] | None = None  # all robots' candidate lists
 
-    def cast(self, dist: FloatArray, x: FloatArray, y: FloatArray, th: FloatArray, sel: IntArray, all_rows: bool,
-             ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray) -> FloatArray:
-        """``dist`` (rays of ``sel``, robot-major) lowered to the nearest static hits (call it with numpy's
-        division and invalid warnings off)."""
+    def candidates(self, x: FloatArray, y: FloatArray, th: FloatArray, sel: IntArray, all_rows: bool,
+                   ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray) -> tuple[_Lists, _Lists]:
+        """The candidate segments and circles of the rays of ``sel`` (robot-major), as (starts, indices)
+        each; a robot that has left the neighbourhood its candidates were chosen for gets them chosen again."""
         per = self.per
         turn = np.abs(((th[sel] - self.pose[sel, 2]) + np.pi) % (2.0 * np.pi) - np.pi)
         stale = ~self.valid[sel] | (np.hypot(x[sel] - self.pose[sel, 0], y[sel] - self.pose[sel, 1])
@@ -249,59 +245,10 @@ class _RayCandidates:
             self._all = None
         if all_rows:
             if self._all is None:
-                self._all = self._pairs(self.mask_seg, self.mask_circ)
-            pairs = self._all
-        else:
-            rows = (sel[:, None] * per + np.arange(per)).ravel()
-            pairs = self._pairs(self.mask_seg[rows], self.mask_circ[rows])
-        (sr, sstart, srays, ax, ay, ex, ey), (cr, cstart, crays, ccx, ccy, ccr) = pairs
-        if len(sr):
-            rdx, rdy = dx[sr], dy[sr]
-            wx = ax - ox[sr]
-            wy = ay - oy[sr]
-            denom = rdx * ey - rdy * ex
-            inv = 1.0 / denom  # the caller ignores division and invalid warnings
-            t = (wx * ey - wy * ex) * inv
-            u = (wx * rdy - wy * rdx) * inv
-            ok = (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
-            t = np.where(ok, t, np.inf)
-            dist[srays] = np.minimum(dist[srays], np.minimum.reduceat(t, sstart))
-        if len(cr):
-            mx = ox[cr] - ccx
-            my = oy[cr] - ccy
-            b = mx * dx[cr] + my * dy[cr]
-            c = mx * mx + my * my - ccr**2
-            disc = b * b - c
-            t = -b - np.sqrt(disc)
-            t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
-            dist[crays] = np.minimum(dist[crays], np.minimum.reduceat(t, cstart))
-        return dist
-
-    def _pairs(self, mask_seg: npt.NDArray[np.bool_], mask_circ: npt.NDArray[np.bool_]
-               ) -> _Pairs:
-        """The (ray, segment) and (ray, circle) pairs of the masks, sorted by ray: each pair's ray, each ray's
-        first pair and the rays that have one, then the element terms gathered per pair."""
-        out = []
-        for m, cols in ((mask_seg, self.seg_terms), (mask_circ, self.circ_terms)):
-            r, e = np.divmod(np.flatnonzero(m), m.shape[1])  # row-major: sorted by ray
-            start = np.flatnonzero(np.concatenate(([True], r[1:] != r[:-1]))) if len(r) else r
-            out.append((r, start, r[start], *(c[e] for c in cols)))
-        return out[0], out[1]
-
-
-def _ray_circles_t(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, cx: FloatArray,
-                   cy: FloatArray, cr: FloatArray) -> FloatArray:
-    """:func:`emulator.geometry.ray_circles` on broadcast arrays (circles on the last axis; NaN: none)."""
-    mx = ox - cx
-    my = oy - cy
-    b = mx * dx + my * dy
-    c = mx * mx + my * my - cr**2
-    disc = b * b - c
-    with np.errstate(invalid="ignore"):
-        t = -b - np.sqrt(disc)
-    t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
-    result: FloatArray = t.min(axis=-1)
-    return result
+                self._all = (_csr(self.mask_seg), _csr(self.mask_circ))
+            return self._all
+        rows = (sel[:, None] * per + np.arange(per)).ravel()
+        return _csr(self.mask_seg[rows]), _csr(self.mask_circ[rows])
 
 
 def _ray_bodies(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, bodies: FloatArray,
