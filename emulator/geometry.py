@@ -357,6 +357,8 @@ class OwnerDistance:
         self._circ = _grouping(geom.circ_owner)
         self._poly = _grouping(geom.poly_owner)
         self._pre = _SegmentConstants(geom)
+        self._lists = (*_by_owner(geom.seg_owner, self.n_owners), *_by_owner(geom.circ_owner, self.n_owners),
+                       *_by_owner(geom.poly_owner, self.n_owners))
         # the half bounding-box side of each segment's polygon (-1 for a free segment): the inside pre-test
         if len(geom.poly_start):
             e = geom.poly_edges
@@ -383,6 +385,11 @@ class OwnerDistance:
         g = self.geom if geom is None else geom
         return (g.segs, g.seg_owner, self._seg_reach, g.poly_edges, g.poly_start, g.poly_owner, g.circles,
                 g.circ_owner)
+
+    def lists(self) -> tuple[Any, ...]:
+        """Each owner's segments, circles and closed polygons (ascending), as row starts and indices each:
+        what ``kernels.clearance_rows`` takes to compute one owner at a time."""
+        return self._lists
 
     def per_owner_numpy(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
         """:meth:`per_owner` in numpy array operations (the reference the compiled loop is tested against)."""
@@ -442,6 +449,14 @@ class _SegmentConstants:
         counts = np.add.reduceat(cross.astype(np.intp), g.poly_start, axis=1)
         inside: npt.NDArray[np.bool_] = (counts % 2) == 1
         return inside
+
+
+def _by_owner(owner: IntArray, n_owners: int) -> tuple[IntArray, IntArray]:
+    """The elements of each owner (ascending) as row starts (n_owners + 1,) and element indices."""
+    order = np.argsort(owner, kind="stable").astype(np.intp)
+    start = np.zeros(n_owners + 1, dtype=np.intp)
+    np.cumsum(np.bincount(owner, minlength=n_owners)[:n_owners], out=start[1:])
+    return start, order
 
 
 def _grouping(owner: IntArray) -> tuple[IntArray, IntArray, IntArray, bool]:

@@ -232,23 +232,168 @@ def _owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, row
 
 
 @_jit
+def _owner_bounds(geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int
+                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per owner a circle (centre x, y and radius) around all of its segments and circles, enlarged by a
+    relative 1e-9 and 1e-6 m so that ``sqrt(|p - centre|^2) - radius`` is below the distance from p to any
+    of its elements despite rounding; radius ``-inf`` for an owner with no element (distance ``inf``)."""
+    segs, circles = geom[0], geom[6]
+    seg_os, seg_oi, circ_os, circ_oi = lists[0], lists[1], lists[2], lists[3]
+    bx, by, br = np.zeros(n_owners), np.zeros(n_owners), np.full(n_owners, -np.inf)
+    for o in range(n_owners):
+        lo_x, lo_y, hi_x, hi_y = np.inf, np.inf, -np.inf, -np.inf
+        for k in range(seg_os[o], seg_os[o + 1]):
+            s = segs[seg_oi[k]]
+            lo_x, hi_x = min(lo_x, s[0], s[2]), max(hi_x, s[0], s[2])
+            lo_y, hi_y = min(lo_y, s[1], s[3]), max(hi_y, s[1], s[3])
+        for k in range(circ_os[o], circ_os[o + 1]):
+            c = circles[circ_oi[k]]
+            lo_x, hi_x = min(lo_x, c[0] - c[2]), max(hi_x, c[0] + c[2])
+            lo_y, hi_y = min(lo_y, c[1] - c[2]), max(hi_y, c[1] + c[2])
+        if lo_x > hi_x:
+            continue
+        cx, cy = (lo_x + hi_x) / 2.0, (lo_y + hi_y) / 2.0
+        r = 0.0
+        for k in range(seg_os[o], seg_os[o + 1]):
+            s = segs[seg_oi[k]]
+            r = max(r, math.hypot(s[0] - cx, s[1] - cy), math.hypot(s[2] - cx, s[3] - cy))
+        for k in range(circ_os[o], circ_os[o + 1]):
+            c = circles[circ_oi[k]]
+            r = max(r, math.hypot(c[0] - cx, c[1] - cy) + c[2])
+        bx[o], by[o], br[o] = cx, cy, r * (1.0 + 1e-9) + 1e-6
+    return bx, by, br
+
+
+@_jit
+def _owner_value(x: float, y: float, o: int, geom: tuple[Any, ...], lists: tuple[Any, ...]) -> float:
+    """:func:`owner_distance` of one point to one owner, from the owner's own elements (same order, same
+    values)."""
+    segs, reach, poly_edges, poly_start, circles = geom[0], geom[2], geom[3], geom[4], geom[6]
+    seg_os, seg_oi, circ_os, circ_oi, poly_os, poly_oi = lists
+    v = np.inf
+    near = False
+    for k in range(seg_os[o], seg_os[o + 1]):
+        j = seg_oi[k]
+        d = _segment_distance(x, y, segs[j])
+        if d < v:
+            v = d
+        if d <= reach[j]:
+            near = True
+    if near:
+        n_poly = poly_start.shape[0]
+        for k in range(poly_os[o], poly_os[o + 1]):
+            p = poly_oi[k]
+            b = poly_start[p + 1] if p + 1 < n_poly else poly_edges.shape[0]
+            if _inside(x, y, poly_edges, poly_start[p], b):
+                v = -v
+                break
+    for k in range(circ_os[o], circ_os[o + 1]):
+        c = circles[circ_oi[k]]
+        d = math.hypot(x - c[0], y - c[1]) - c[2]
+        if d < v:
+            v = d
+    return v
+
+
+@_jit
+def _pruned_owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, rows: IntArray,
+                          radius: FloatArray, geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int,
+                          keep_below: float) -> None:
+    """:func:`_owner_columns` (all wanted) where an owner whose bound says its clearance exceeds both
+    ``keep_below`` and the row's smallest clearance to this geometry holds that bound instead."""
+    if n_owners == 0:
+        return
+    bx, by, br = _owner_bounds(geom, lists, n_owners)
+    lb = np.empty(n_owners)
+    for k in range(px.shape[0]):
+        x, y, r_k = px[k], py[k], radius[rows[k]]
+        first = 0
+        for o in range(n_owners):
+            ux, uy = x - bx[o], y - by[o]
+            lb[o] = math.sqrt(ux * ux + uy * uy) - br[o] - r_k
+            if lb[o] < lb[first]:
+                first = o
+        best = _owner_value(x, y, first, geom, lists) - r_k
+        out[k, c0 + first] = best
+        for o in range(n_owners):
+            if o == first:
+                continue
+            if lb[o] > keep_below and lb[o] > best:
+                out[k, c0 + o] = lb[o]
+            else:
+                v = _owner_value(x, y, o, geom, lists) - r_k
+                out[k, c0 + o] = v
+                if v < best:
+                    best = v
+
+
+@_jit
+def _robot_columns(out: FloatArray, c1: int, px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray,
+                   ry: FloatArray, radius: FloatArray, prune: bool, keep_below: float) -> None:
+    """The robot columns of :func:`clearance_rows`; when pruning, a robot whose bound ``max(|dx|, |dy|) -
+    radii`` (never above ``hypot - radii``) exceeds ``keep_below`` and the row's smallest robot clearance
+    holds that bound."""
+    n_rob = rx.shape[0]
+    for k in range(px.shape[0]):
+        x, y, own = px[k], py[k], rows[k]
+        r_k = radius[own]
+        if not prune:
+            for j in range(n_rob):
+                out[k, c1 + j] = math.hypot(x - rx[j], y - ry[j]) - r_k - radius[j]
+            out[k, c1 + own] = np.inf
+            continue
+        first = -1
+        first_lb = np.inf
+        for j in range(n_rob):
+            if j == own:
+                out[k, c1 + j] = np.inf
+                continue
+            b = max(abs(x - rx[j]), abs(y - ry[j])) - r_k - radius[j]
+            out[k, c1 + j] = b
+            if first < 0 or b < first_lb:
+                first, first_lb = j, b
+        if first < 0:
+            continue
+        best = math.hypot(x - rx[first], y - ry[first]) - r_k - radius[first]
+        out[k, c1 + first] = best
+        for j in range(n_rob):
+            if j == first or out[k, c1 + j] == np.inf:  # the best so far, or the row's own robot
+                continue
+            b = out[k, c1 + j]
+            if b > keep_below and b > best:
+                continue
+            v = math.hypot(x - rx[j], y - ry[j]) - r_k - radius[j]
+            out[k, c1 + j] = v
+            if v < best:
+                best = v
+
+
+@_jit
 def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray,
                    radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
-                   static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int, n_movers: int) -> FloatArray:
+                   static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int, n_movers: int,
+                   static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...], keep_below: float) -> FloatArray:
     """``World._group_rows``: footprint clearances (len(px), static + movers + robots) of the robots ``rows``
     placed at (px, py): per static owner and mover ``owner_distance - radius[rows[k]]`` (a group not wanted
     holds the row's lower bound ``lo[g, k]`` instead), per robot ``j`` ``hypot - radius[rows[k]] -
-    radius[j]`` with the robots at (rx, ry), ``inf`` for the row's own robot."""
+    radius[j]`` with the robots at (rx, ry), ``inf`` for the row's own robot.
+
+    With ``keep_below`` finite (pruning), an entry may instead hold a lower bound of its value when that
+    bound exceeds ``keep_below`` and the row's smallest entry of the same group (static, movers, robots): each
+    group's smallest entry and every entry up to ``keep_below`` are still the true values. ``*_lists`` are
+    the owners' elements (``OwnerDistance.lists``)."""
     n, n_rob = px.shape[0], rx.shape[0]
     out = np.empty((n, n_static + n_movers + n_rob))
-    _owner_columns(out, 0, px, py, rows, radius, want_static, lo[0], static, n_static)
-    _owner_columns(out, n_static, px, py, rows, radius, want_movers, lo[1], movers, n_movers)
-    c1 = n_static + n_movers
-    for k in range(n):
-        r_k = radius[rows[k]]
-        for j in range(n_rob):
-            out[k, c1 + j] = math.hypot(px[k] - rx[j], py[k] - ry[j]) - r_k - radius[j]
-        out[k, c1 + rows[k]] = np.inf
+    prune = keep_below < np.inf
+    if want_static and prune:
+        _pruned_owner_columns(out, 0, px, py, rows, radius, static, static_lists, n_static, keep_below)
+    else:
+        _owner_columns(out, 0, px, py, rows, radius, want_static, lo[0], static, n_static)
+    if want_movers and prune:
+        _pruned_owner_columns(out, n_static, px, py, rows, radius, movers, mover_lists, n_movers, keep_below)
+    else:
+        _owner_columns(out, n_static, px, py, rows, radius, want_movers, lo[1], movers, n_movers)
+    _robot_columns(out, n_static + n_movers, px, py, rows, rx, ry, radius, prune, keep_below)
     return out
 
 
@@ -265,7 +410,10 @@ def warm_up() -> None:
     geom = (f2, i1, f1, f2, i1, i1, np.zeros((1, 3)), i1)
     owner_distance(f1, f1, *geom, 1)
     static_robot_clearance(0.0, 0.0, 0, 0.0, geom, 1, f1, f1, f1)
-    clearance_rows(f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), geom, geom, 1, 1)
+    lists = (np.zeros(2, dtype=np.intp), i1, np.zeros(2, dtype=np.intp), i1, np.zeros(2, dtype=np.intp), i1)
+    for keep_below in (np.inf, 1.0):
+        clearance_rows(f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), geom, geom, 1, 1, lists, lists,
+                       keep_below)
     starts = np.zeros(2, dtype=np.intp)
     cast_rays(f1, f1, f1, f1, f1.copy(), starts, i1, f2, starts, i1, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))

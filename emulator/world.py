@@ -27,6 +27,14 @@ contact with a given object is counted once, when it starts; it ends when the ga
 is kept as a :class:`ContactEvent` (a robot-robot contact gives one event per robot). Objects are the static
 obstacles one by one, the whole map as one object named ``map``, each mover, and each other robot.
 
+Rows. The substeps keep, per robot checked, a row of clearances to every object (static obstacles, the
+map, movers, robots). Only two things are read from a row: each group's smallest entry (static, movers,
+robots: the budgets below, the cut-back) and whether an entry is within ``CONTACT_RELEASE`` (contacts). So an
+entry may hold a lower bound of its clearance instead (from a circle around the object, or the larger
+coordinate difference between two robots) when that bound is above both ``CONTACT_RELEASE`` and the
+smallest true entry of its group: neither can change. The full matrix behind the queries (:meth:`clearances`,
+:meth:`robot_separation`) holds true values only.
+
 Movers do not react to robots. When a mover overlaps a robot after moving, the robot is pushed out along
 the contact normal (from the mover's nearest surface point through the robot's centre) to just touch it;
 this counts as a contact like any other. If the pushed position would overlap a static obstacle, the map
@@ -142,6 +150,7 @@ class World:
         self.static = build_geometry(shapes, owners, len(names))
         self._static_dist = OwnerDistance(self.static)
         self._static_arrays = self._static_dist.arrays()
+        self._static_lists = self._static_dist.lists()
         self._n_static = len(names)
 
         # movers: shapes built around the origin once, shifted every step
@@ -150,6 +159,7 @@ class World:
         self._mover_items = (self._mover_template.seg_owner, self._mover_template.circ_owner,
                              self._mover_template.poly_owner)
         self._mover_dist = OwnerDistance(self._mover_template)
+        self._mover_lists = self._mover_dist.lists()
         self._mover_geom = self._place_movers(0.0)
         self._mover_t = 0.0
         self._n_movers = len(movers)
@@ -349,7 +359,7 @@ class World:
         to every static object, mover and robot, the robots being at (rx, ry); the movers as placed now
         (or as ``mover_geom``). Each row depends only on its own robot's position (and rx, ry)."""
         own = np.arange(self.n) if rows is None else rows
-        return self._group_rows(px, py, rx, ry, own, _ALL, np.zeros((2, len(px))), mover_geom)
+        return self._group_rows(px, py, rx, ry, own, _ALL, np.zeros((2, len(px))), mover_geom, exact=True)
 
     def _refresh(self) -> None:
         """Recompute the distance matrix and contact flags after a pose changed outside a step."""
@@ -359,17 +369,19 @@ class World:
 
     def _group_rows(self, px: FloatArray, py: FloatArray, rx: FloatArray, ry: FloatArray,
                     rows: npt.NDArray[np.intp], want: npt.NDArray[np.bool_], lo: FloatArray,
-                    mover_geom: Geometry | None = None) -> FloatArray:
+                    mover_geom: Geometry | None = None, *, exact: bool = False) -> FloatArray:
         """:meth:`_distances` of the robots ``rows`` with the static (``want[0]``) or mover (``want[1]``)
         columns computed only when asked for; a group not computed gets the row's lower bound ``lo[g]`` (a
         clearance the robot is known to have to that whole group) in all of its columns (compiled:
-        ``kernels.clearance_rows``)."""
+        ``kernels.clearance_rows``). Unless ``exact``, an entry above ``CONTACT_RELEASE`` and above its
+        group's smallest entry may hold a lower bound of its value (module docstring, "Rows")."""
         mg = self._mover_geom if mover_geom is None else mover_geom
         out: FloatArray = clearance_rows(
             np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(rows, dtype=np.intp),
             np.ascontiguousarray(rx), np.ascontiguousarray(ry), self.radius, bool(want[0]), bool(want[1]),
             np.ascontiguousarray(lo, dtype=np.float64), self._static_arrays, self._mover_dist.arrays(mg),
-            self._n_static, self._n_movers)
+            self._n_static, self._n_movers, self._static_lists, self._mover_lists,
+            np.inf if exact else CONTACT_RELEASE)
         return out
 
     def _substep(self, dt: float) -> None:

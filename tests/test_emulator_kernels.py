@@ -85,6 +85,15 @@ def test_cast_rays_equals_numpy() -> None:
     assert np.array_equal(dist, want)
 
 
+def _rows(static: OwnerDistance, movers: OwnerDistance, px: np.ndarray, py: np.ndarray, rows: np.ndarray,
+          rx: np.ndarray, ry: np.ndarray, radius: np.ndarray, want: tuple[bool, bool], lo: np.ndarray,
+          keep_below: float) -> np.ndarray:
+    out: np.ndarray = clearance_rows(px, py, rows, rx, ry, radius, want[0], want[1], lo, static.arrays(),
+                                     movers.arrays(), static.n_owners, movers.n_owners, static.lists(),
+                                     movers.lists(), keep_below)
+    return out
+
+
 def test_clearance_rows_equal_numpy() -> None:
     rng = np.random.default_rng(13)
     static = OwnerDistance(build_geometry(_shapes(rng, 20)))
@@ -94,15 +103,38 @@ def test_clearance_rows_equal_numpy() -> None:
     radius = rng.uniform(0.2, 0.3, n_rob)
     rows = np.array([0, 3, 4, 11], dtype=np.intp)
     px, py = rx[rows] + 0.01, ry[rows] - 0.02
-    got = clearance_rows(px, py, rows, rx, ry, radius, True, True, np.zeros((2, len(rows))), static.arrays(),
-                         movers.arrays(), static.n_owners, movers.n_owners)
+    got = _rows(static, movers, px, py, rows, rx, ry, radius, (True, True), np.zeros((2, len(rows))), np.inf)
     r = radius[rows][:, None]
     rr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :]) - r - radius
     rr[np.arange(len(rows)), rows] = np.inf
     want = np.concatenate([static.per_owner_numpy(px, py) - r, movers.per_owner_numpy(px, py) - r, rr], axis=1)
     assert np.array_equal(got, want)
     lo = rng.uniform(1.0, 2.0, (2, len(rows)))
-    part = clearance_rows(px, py, rows, rx, ry, radius, False, True, lo, static.arrays(), movers.arrays(),
-                          static.n_owners, movers.n_owners)
+    part = _rows(static, movers, px, py, rows, rx, ry, radius, (False, True), lo, np.inf)
     assert np.array_equal(part[:, : static.n_owners], np.repeat(lo[0][:, None], static.n_owners, axis=1))
     assert np.array_equal(part[:, static.n_owners :], want[:, static.n_owners :])
+
+
+def test_pruned_clearance_rows_keep_minima_and_near_entries() -> None:
+    """With pruning, every group's smallest entry and every entry up to ``keep_below`` are the true values;
+    the others are lower bounds above both."""
+    rng = np.random.default_rng(14)
+    static = OwnerDistance(build_geometry(_shapes(rng, 40), [k // 2 for k in range(40)], 21))
+    movers = OwnerDistance(build_geometry([Circle(0.0, 0.0, 0.3), Box(2.0, 0.0, 0.4, 0.6)]))
+    n_rob = 40
+    rx, ry = rng.uniform(-7, 7, n_rob), rng.uniform(-7, 7, n_rob)
+    radius = np.full(n_rob, 0.25)
+    rows = np.arange(n_rob, dtype=np.intp)
+    lo = np.zeros((2, n_rob))
+    exact = _rows(static, movers, rx, ry, rows, rx, ry, radius, (True, True), lo, np.inf)
+    keep = 0.3
+    got = _rows(static, movers, rx, ry, rows, rx, ry, radius, (True, True), lo, keep)
+    c0, c1 = static.n_owners, static.n_owners + movers.n_owners
+    for cols in (slice(0, c0), slice(c0, c1), slice(c1, None)):
+        g, e = got[:, cols], exact[:, cols]
+        assert np.array_equal(g.min(axis=1), e.min(axis=1))
+        bound = g != e
+        assert (g[bound] < e[bound]).all()
+        assert (g[bound] > keep).all()
+        assert (g >= e.min(axis=1)[:, None]).all()
+    assert (got != exact).any()  # something was pruned
