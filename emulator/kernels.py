@@ -32,7 +32,8 @@ from numba import njit
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cast_rays", "clearance_rows", "owner_distance", "static_robot_clearance", "warm_up"]
+__all__ = ["cast_rays", "clearance_rows", "owner_distance", "robot_rows", "secant_cut", "static_robot_clearance",
+           "warm_up"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -397,6 +398,87 @@ def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArra
     return out
 
 
+@_jit
+def robot_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray, radius: FloatArray,
+               keep_below: float) -> FloatArray:
+    """The robot columns of :func:`clearance_rows` alone, (len(px), len(rx))."""
+    out = np.empty((px.shape[0], rx.shape[0]))
+    _robot_columns(out, 0, px, py, rows, rx, ry, radius, keep_below < np.inf, keep_below)
+    return out
+
+
+@_jit
+def _fraction(hi: float, c0: float, cs: float, shrink: float) -> float:
+    """The secant's next trial fraction ``clip(nan_to_num(hi * c0 / (c0 - cs)) * shrink, 0, 1)``."""
+    den = c0 - cs
+    num = hi * c0
+    if den == 0.0:  # IEEE division: +-inf, or nan for 0 / 0
+        t = np.nan if num == 0.0 or num != num else (np.inf if (num > 0.0) == (math.copysign(1.0, den) > 0.0)
+                                                       else -np.inf)
+    else:
+        t = num / den
+    if t != t:
+        return 0.0
+    if t == np.inf:
+        t = 1.7976931348623157e308
+    elif t == -np.inf:
+        t = -1.7976931348623157e308
+    t = t * shrink
+    if t < 0.0:
+        return 0.0
+    if t > 1.0:
+        return 1.0
+    return t
+
+
+@_jit
+def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: IntArray, ox: FloatArray,
+               oy: FloatArray, radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
+               c0: FloatArray, c1: FloatArray, static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int,
+               n_movers: int, static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...], keep_below: float,
+               shrink: float, tries: int) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+    """``World._substep``'s cut-back of the blocked robots ``b`` (at ``x[k], y[k]`` moving by ``dx[k], dy[k]``;
+    clearance ``c0[k]`` before the move, ``c1[k] < 0`` after it): up to ``tries`` secant steps on the
+    clearance between fraction 0 and the last rejected fraction, each shrunk by ``shrink``, taking the first
+    whose row's smallest entry (:func:`clearance_rows` against the robots at ``ox, oy``) is at least
+    ``min(c0, 0) - 1e-12``. A robot already touching (``c0 <= 0``) stays. Returns the fractions, the rows
+    at the fractions taken and which robots took one (the other rows are undefined)."""
+    n = b.shape[0]
+    s = np.zeros(n)
+    cs = c1.copy()
+    hi = np.ones(n)
+    active = c0 > 0.0
+    took = np.zeros(n, dtype=np.bool_)
+    out = np.empty((n, n_static + n_movers + ox.shape[0]))
+    trial = np.zeros(n)
+    for _ in range(tries):
+        idx = np.flatnonzero(active)
+        if idx.shape[0] == 0:
+            break
+        for k in idx:
+            trial[k] = _fraction(hi[k], c0[k], cs[k], shrink)
+        px = x[idx] + trial[idx] * dx[idx]
+        py = y[idx] + trial[idx] * dy[idx]
+        lo_a = np.empty((2, idx.shape[0]))
+        lo_a[0], lo_a[1] = lo[0][idx], lo[1][idx]
+        rows = clearance_rows(px, py, b[idx], ox, oy, radius, want_static, want_movers, lo_a, static, movers,
+                              n_static, n_movers, static_lists, mover_lists, keep_below)
+        for m in range(idx.shape[0]):
+            k = idx[m]
+            ct = rows[m].min()
+            if ct >= min(c0[k], 0.0) - 1e-12:
+                s[k] = trial[k]
+                out[k] = rows[m]
+                took[k] = True
+                active[k] = False
+            elif trial[k] > 0.0:
+                hi[k] = trial[k]
+                cs[k] = ct
+            else:
+                active[k] = False
+    return s, out, took
+
+
 _warmed = False
 
 
@@ -414,6 +496,9 @@ def warm_up() -> None:
     for keep_below in (np.inf, 1.0):
         clearance_rows(f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), geom, geom, 1, 1, lists, lists,
                        keep_below)
+        secant_cut(f1, f1, f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), f1, f1, geom, geom, 1, 1, lists,
+                   lists, keep_below, 0.999, 4)
+        robot_rows(f1, f1, i1, f1, f1, f1, keep_below)
     starts = np.zeros(2, dtype=np.intp)
     cast_rays(f1, f1, f1, f1, f1.copy(), starts, i1, f2, starts, i1, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))

@@ -65,7 +65,7 @@ from emulator.geometry import (
     ray_circles,
     translate_shape,
 )
-from emulator.kernels import clearance_rows, static_robot_clearance, warm_up
+from emulator.kernels import clearance_rows, robot_rows, secant_cut, static_robot_clearance, warm_up
 from emulator.kinematics import Drive, wrap_angle
 from emulator.mapfile import MobileSimMap
 from emulator.movers import Mover, MoverSet
@@ -78,6 +78,7 @@ FloatArray = npt.NDArray[np.float64]
 CONTACT_EPS = 1e-3  # m: a footprint this close to a surface touches it
 CONTACT_RELEASE = 5e-3  # m: a contact ends when the gap grows beyond this
 _CUT_MARGIN = 1e-3  # relative safety margin of a cut-back translation
+_SECANT_TRIES = 4  # secant steps of a cut-back
 _PUSH_GAP = 1e-6  # m: a pushed robot ends this far outside the mover
 _ALL = np.ones(2, dtype=bool)  # both groups (static, movers) computed
 
@@ -498,30 +499,11 @@ class World:
                     rows0[np.flatnonzero(blocked_at)[fix]] = true0
                     exact0[:, np.flatnonzero(blocked_at)[fix]] = True
                     c0b = r0.min(axis=1)
-            floor = np.minimum(c0b, 0.0)
-            s = np.zeros(len(b))
-            cs = c1[blocked_at]
-            hi = np.ones(len(b))
-            active = c0b > 0.0  # robots already touching stay where they are (s = 0)
-            Db = np.empty((len(b), D.shape[1]))
-            took = np.zeros(len(b), dtype=bool)
-            for _ in range(4):
-                if not active.any():
-                    break
-                # secant between s = 0 (clearance c0b) and the last rejected fraction hi (clearance cs)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    trial = np.where(active, hi * c0b / (c0b - cs), 0.0)
-                trial = np.clip(np.nan_to_num(trial) * (1.0 - _CUT_MARGIN), 0.0, 1.0)
-                px, py = x[b] + trial * dx[b], y[b] + trial * dy[b]
-                Dt = self._group_rows(px, py, ox, oy, b, want, lo_b)
-                ct = Dt.min(axis=1)
-                ok = active & (ct >= floor - 1e-12)
-                s = np.where(ok, trial, s)
-                Db[ok] = Dt[ok]
-                took |= ok
-                active &= ~ok & (trial > 0.0)
-                hi = np.where(active, trial, hi)
-                cs = np.where(active, ct, cs)
+            s, Db, took = secant_cut(x[b], y[b], dx[b], dy[b], b, ox, oy, self.radius, bool(want[0]),
+                                     bool(want[1]), np.ascontiguousarray(lo_b), c0b, c1[blocked_at],
+                                     self._static_arrays, self._mover_dist.arrays(self._mover_geom),
+                                     self._n_static, self._n_movers, self._static_lists, self._mover_lists,
+                                     CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
             # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
@@ -537,10 +519,7 @@ class World:
                 bi = np.flatnonzero(blocked_at)[stay]
                 exact[0, bi] = exact0[0, bi]
             D[blocked_at] = Db
-            rr = (np.hypot(cx[at, None] - cx[None, :], cy[at, None] - cy[None, :]) - self.radius[at, None]
-                  - self.radius)
-            rr[np.arange(len(at)), at] = np.inf
-            D[:, self._robot_col0 :] = rr
+            D[:, self._robot_col0 :] = robot_rows(cx[at], cy[at], at, cx, cy, self.radius, CONTACT_RELEASE)
         c = np.cos(d.th - d.w * dt)
         sn = np.sin(d.th - d.w * dt)
         self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt

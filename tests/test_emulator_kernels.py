@@ -18,7 +18,7 @@ from emulator.geometry import (
     ray_circles,
     ray_segments,
 )
-from emulator.kernels import cast_rays, clearance_rows
+from emulator.kernels import _fraction, cast_rays, clearance_rows
 
 
 def _shapes(rng: np.random.Generator, n: int) -> list[Shape]:
@@ -138,3 +138,15 @@ def test_pruned_clearance_rows_keep_minima_and_near_entries() -> None:
         assert (g[bound] > keep).all()
         assert (g >= e.min(axis=1)[:, None]).all()
     assert (got != exact).any()  # something was pruned
+
+
+def test_secant_fraction_equals_numpy() -> None:
+    """The secant's trial fraction, including a zero denominator (inf, nan) and out-of-range values."""
+    hi = np.array([1.0, 1.0, 0.5, 1.0, 0.3, 1.0, 1.0])
+    c0 = np.array([0.01, 0.02, 0.003, 0.0, 0.004, 0.01, 1e-300])
+    cs = np.array([-0.01, 0.02, -0.001, 0.0, 0.006, -1e-17, -1e-300])
+    shrink = 1.0 - 1e-3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want = np.clip(np.nan_to_num(hi * c0 / (c0 - cs)) * shrink, 0.0, 1.0)
+    got = np.array([_fraction(h, a, c, shrink) for h, a, c in zip(hi, c0, cs, strict=True)])
+    assert np.array_equal(got, want)
