@@ -32,8 +32,8 @@ from numba import njit
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cast_rays", "clearance_rows", "owner_distance", "robot_rows", "secant_cut", "static_robot_clearance",
-           "warm_up"]
+__all__ = ["cast_rays", "clearance_rows", "owner_distance", "push_out", "robot_rows", "secant_cut",
+           "static_robot_clearance", "warm_up"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -479,6 +479,70 @@ def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: 
     return s, out, took
 
 
+@_jit
+def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: float, sth: float,
+             mover_segs: FloatArray, mover_seg_owner: IntArray, mover_circles: FloatArray,
+             mover_circ_owner: IntArray, static: tuple[Any, ...], n_static: int, x: FloatArray, y: FloatArray,
+             radius: FloatArray, gap: float, tries: int) -> tuple[float, float]:
+    """Where ``World._push_by_movers`` puts robot ``i`` (at px, py, radius ``r_i``, heading cos/sin ``cth,
+    sth``) that overlaps mover ``k`` (its clearance ``dm`` < 0): along the normal from the mover's nearest
+    surface point (the nearest circle point or segment point, ties to the smaller coordinates; from inside,
+    through the centre) to ``gap`` outside it; if that overlaps the static objects or the robots at (x, y)
+    more than the robot already does, as far towards it as ``tries`` bisection steps on
+    :func:`static_robot_clearance` allow."""
+    best_d, qx, qy = np.inf, np.inf, np.inf
+    for j in range(mover_circles.shape[0]):
+        if mover_circ_owner[j] != k:
+            continue
+        cx, cy, cr = mover_circles[j, 0], mover_circles[j, 1], mover_circles[j, 2]
+        vx, vy = px - cx, py - cy
+        L = math.hypot(vx, vy)
+        if L == 0.0:
+            L = 1e-12
+        cand = (abs(L - cr), cx + vx / L * cr, cy + vy / L * cr)
+        if cand < (best_d, qx, qy):
+            best_d, qx, qy = cand
+    seg_d, seg_j = np.inf, -1
+    for j in range(mover_segs.shape[0]):
+        if mover_seg_owner[j] == k:
+            d = _segment_distance(px, py, mover_segs[j])
+            if seg_j < 0 or d < seg_d:
+                seg_d, seg_j = d, j
+    if seg_j >= 0:
+        sg = mover_segs[seg_j]
+        ax, ay = sg[0], sg[1]
+        ex, ey = sg[2] - ax, sg[3] - ay
+        ll = ex * ex + ey * ey
+        u = 0.0 if ll == 0.0 else ((px - ax) * ex + (py - ay) * ey) / ll
+        u = min(max(u, 0.0), 1.0)
+        cand = (seg_d, ax + u * ex, ay + u * ey)
+        if cand < (best_d, qx, qy):
+            best_d, qx, qy = cand
+    if dm + r_i < 0.0:  # the centre is inside the mover
+        nx, ny = qx - px, qy - py
+    else:
+        nx, ny = px - qx, py - qy
+    L = math.hypot(nx, ny)
+    if L < 1e-12:
+        nx, ny, L = cth, sth, 1.0
+    newx, newy = qx + nx / L * (r_i + gap), qy + ny / L * (r_i + gap)
+    before = static_robot_clearance(px, py, i, r_i, static, n_static, x, y, radius)
+    after = static_robot_clearance(newx, newy, i, r_i, static, n_static, x, y, radius)
+    floor = min(before, 0.0) - 1e-12
+    if after < floor:
+        lo, hi = 0.0, 1.0
+        for _ in range(tries):
+            mid = (lo + hi) / 2.0
+            c = static_robot_clearance(px + mid * (newx - px), py + mid * (newy - py), i, r_i, static, n_static,
+                                       x, y, radius)
+            if c >= floor:
+                lo = mid
+            else:
+                hi = mid
+        newx, newy = px + lo * (newx - px), py + lo * (newy - py)
+    return newx, newy
+
+
 _warmed = False
 
 
@@ -499,6 +563,7 @@ def warm_up() -> None:
         secant_cut(f1, f1, f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), f1, f1, geom, geom, 1, 1, lists,
                    lists, keep_below, 0.999, 4)
         robot_rows(f1, f1, i1, f1, f1, f1, keep_below)
+    push_out(0.0, 0.0, 0, 0.25, -0.1, 0, 1.0, 0.0, f2, i1, np.zeros((1, 3)), i1, geom, 1, f1, f1, f1, 1e-6, 12)
     starts = np.zeros(2, dtype=np.intp)
     cast_rays(f1, f1, f1, f1, f1.copy(), starts, i1, f2, starts, i1, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))

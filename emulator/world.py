@@ -60,12 +60,11 @@ from emulator.geometry import (
     OwnerDistance,
     Shape,
     build_geometry,
-    point_segment_distance,
     ray_cast,
     ray_circles,
     translate_shape,
 )
-from emulator.kernels import clearance_rows, robot_rows, secant_cut, static_robot_clearance, warm_up
+from emulator.kernels import clearance_rows, push_out, robot_rows, secant_cut, static_robot_clearance, warm_up
 from emulator.kinematics import Drive, wrap_angle
 from emulator.mapfile import MobileSimMap
 from emulator.movers import Mover, MoverSet
@@ -80,6 +79,7 @@ CONTACT_RELEASE = 5e-3  # m: a contact ends when the gap grows beyond this
 _CUT_MARGIN = 1e-3  # relative safety margin of a cut-back translation
 _SECANT_TRIES = 4  # secant steps of a cut-back
 _PUSH_GAP = 1e-6  # m: a pushed robot ends this far outside the mover
+_PUSH_TRIES = 12  # bisection steps of a push limited by the static world
 _ALL = np.ones(2, dtype=bool)  # both groups (static, movers) computed
 
 
@@ -565,35 +565,10 @@ class World:
             k = int(np.argmin(dm[r]))
             px, py = float(d.x[i]), float(d.y[i])
             r_i = float(self.radius[i])
-            cands: list[tuple[float, float, float]] = []  # (distance, qx, qy) nearest surface points
-            for cx_, cy_, cr in g.circles[g.circ_owner == k]:
-                vx, vy = px - cx_, py - cy_
-                L = float(np.hypot(vx, vy)) or 1e-12
-                cands.append((abs(L - cr), cx_ + vx / L * cr, cy_ + vy / L * cr))
-            segs = g.segs[g.seg_owner == k]
-            if len(segs):
-                dist, qx, qy = point_segment_distance(np.array([px]), np.array([py]), segs)
-                j = int(np.argmin(dist[0]))
-                cands.append((float(dist[0, j]), float(qx[0, j]), float(qy[0, j])))
-            _, qx_, qy_ = min(cands)
-            inside = dm[r, k] + r_i < 0.0
-            nx, ny = (qx_ - px, qy_ - py) if inside else (px - qx_, py - qy_)
-            L = float(np.hypot(nx, ny))
-            if L < 1e-12:
-                nx, ny, L = np.cos(d.th[i]), np.sin(d.th[i]), 1.0
-            newx, newy = qx_ + nx / L * (r_i + _PUSH_GAP), qy_ + ny / L * (r_i + _PUSH_GAP)
-            rows_i = np.array([i], dtype=np.intp)
-            before = self._others_clearance(np.array([px]), np.array([py]), rows_i)
-            after = self._others_clearance(np.array([newx]), np.array([newy]), rows_i)
-            floor = min(before, 0.0) - 1e-12
-            if after < floor:
-                lo, hi = 0.0, 1.0  # push as far as the static world allows (bisection; rare)
-                for _ in range(12):
-                    mid = (lo + hi) / 2.0
-                    c = self._others_clearance(np.array([px + mid * (newx - px)]),
-                                               np.array([py + mid * (newy - py)]), rows_i)
-                    lo, hi = (mid, hi) if c >= floor else (lo, mid)
-                newx, newy = px + lo * (newx - px), py + lo * (newy - py)
+            newx, newy = push_out(px, py, i, r_i, float(dm[r, k]), k, float(np.cos(d.th[i])),
+                                  float(np.sin(d.th[i])), g.segs, g.seg_owner, g.circles, g.circ_owner,
+                                  self._static_arrays, self._n_static, d.x, d.y, self.radius, _PUSH_GAP,
+                                  _PUSH_TRIES)
             d.x[i], d.y[i] = newx, newy
             if newx != px or newy != py:
                 moved = True
