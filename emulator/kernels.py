@@ -32,8 +32,8 @@ from numba import njit
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cast_rays", "clearance_rows", "owner_distance", "push_out", "robot_rows", "secant_cut",
-           "static_robot_clearance", "warm_up"]
+__all__ = ["cast_rays", "clearance_rows", "fill_lists", "near_bodies", "owner_distance", "push_out", "robot_rows",
+           "secant_cut", "static_robot_clearance", "warm_up"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -154,22 +154,22 @@ def _hit_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float
 
 @_jit
 def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, dist: FloatArray,
-              seg_start: IntArray, seg_idx: IntArray, segs: FloatArray, circ_start: IntArray, circ_idx: IntArray,
+              seg_count: IntArray, seg_idx: IntArray, segs: FloatArray, circ_count: IntArray, circ_idx: IntArray,
               circles: FloatArray, more_segs: FloatArray, more_circles: FloatArray, per: int,
               body_start: IntArray, body_idx: IntArray, bodies: FloatArray) -> None:
     """Lower ``dist`` (one entry per ray) to each ray's nearest hit on: its candidate segments
-    ``segs[seg_idx[seg_start[r]:seg_start[r + 1]]]`` and circles (same layout), every segment of
-    ``more_segs`` and circle of ``more_circles``, and the bodies ``bodies[body_idx[...]]`` (circles) listed
-    for its robot ``r // per`` in the same layout (the robot's own body is not listed)."""
+    ``segs[seg_idx[r, :seg_count[r]]]`` and circles (same layout), every segment of ``more_segs`` and circle of
+    ``more_circles``, and the bodies ``bodies[body_idx[body_start[q]:body_start[q + 1]]]`` (circles) listed
+    for its robot ``q = r // per`` (the robot's own body is not listed)."""
     for r in range(ox.shape[0]):
         x, y, ux, uy = ox[r], oy[r], dx[r], dy[r]
         best = dist[r]
-        for k in range(seg_start[r], seg_start[r + 1]):
-            t = _hit_segment(x, y, ux, uy, segs[seg_idx[k]])
+        for k in range(seg_count[r]):
+            t = _hit_segment(x, y, ux, uy, segs[seg_idx[r, k]])
             if t < best:
                 best = t
-        for k in range(circ_start[r], circ_start[r + 1]):
-            c = circles[circ_idx[k]]
+        for k in range(circ_count[r]):
+            c = circles[circ_idx[r, k]]
             t = _hit_circle(x, y, ux, uy, c[0], c[1], c[2])
             if t < best:
                 best = t
@@ -188,6 +188,50 @@ def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, di
             if t < best:
                 best = t
         dist[r] = best
+
+
+@_jit
+def fill_lists(near: npt.NDArray[np.bool_], rows: IntArray, count: IntArray, idx: IntArray) -> bool:
+    """Write the set columns of ``near[m]`` (ascending) into ``idx[rows[m]]`` and their number into
+    ``count[rows[m]]``; False (nothing written past the width) when a row has more than ``idx``'s width."""
+    width = idx.shape[1]
+    for m in range(near.shape[0]):
+        r = rows[m]
+        c = 0
+        for j in range(near.shape[1]):
+            if near[m, j]:
+                if c == width:
+                    return False
+                idx[r, c] = j
+                c += 1
+        count[r] = c
+    return True
+
+
+@_jit
+def near_bodies(x: FloatArray, y: FloatArray, sel: IntArray, reach: FloatArray, radius: FloatArray,
+                everyone: bool) -> tuple[IntArray, IntArray]:
+    """Per robot of ``sel``, the other robots whose body comes within its ``reach`` (every other robot when
+    ``everyone``), as row starts and indices (ascending). The test is on squared distances with 1e-6 m to
+    spare, so it keeps every body that ``hypot(...) <= reach + radius`` keeps."""
+    n_sel, n = sel.shape[0], x.shape[0]
+    start = np.zeros(n_sel + 1, dtype=np.intp)
+    idx = np.empty(n_sel * max(n - 1, 0), dtype=np.intp)
+    c = 0
+    for m in range(n_sel):
+        i = sel[m]
+        for j in range(n):
+            if j == i:
+                continue
+            if not everyone:
+                ux, uy = x[i] - x[j], y[i] - y[j]
+                lim = reach[i] + radius[j] + 1e-6
+                if ux * ux + uy * uy > lim * lim:
+                    continue
+            idx[c] = j
+            c += 1
+        start[m + 1] = c
+    return start, idx[:c]
 
 
 @_jit
@@ -564,7 +608,9 @@ def warm_up() -> None:
                    lists, keep_below, 0.999, 4)
         robot_rows(f1, f1, i1, f1, f1, f1, keep_below)
     push_out(0.0, 0.0, 0, 0.25, -0.1, 0, 1.0, 0.0, f2, i1, np.zeros((1, 3)), i1, geom, 1, f1, f1, f1, 1e-6, 12)
-    starts = np.zeros(2, dtype=np.intp)
-    cast_rays(f1, f1, f1, f1, f1.copy(), starts, i1, f2, starts, i1, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
+    starts, i2 = np.zeros(2, dtype=np.intp), np.zeros((1, 1), dtype=np.intp)
+    cast_rays(f1, f1, f1, f1, f1.copy(), i1, i2, f2, i1, i2, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))
+    fill_lists(np.zeros((1, 1), dtype=np.bool_), i1, i1.copy(), i2.copy())
+    near_bodies(f1, f1, i1, f1, f1, False)
     _warmed = True

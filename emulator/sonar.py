@@ -30,13 +30,13 @@ import numpy.typing as npt
 
 from arcos.params import RobotParams, SonarPose
 from emulator.geometry import Geometry, ray_circles, ray_segments
-from emulator.kernels import cast_rays
+from emulator.kernels import cast_rays, fill_lists, near_bodies
 
 __all__ = ["BEAM_WIDTH_RAD", "CULL_MOVE", "CULL_TURN", "SonarRing"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
-_Lists = tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]
+_Lists = tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]  # per ray: candidate count, candidates
 BEAM_WIDTH_RAD = math.radians(30.0)
 CULL_MOVE = 0.75  # m a robot may move before its rays' static candidates are chosen again
 CULL_TURN = 0.3  # rad a robot may turn before its rays' static candidates are chosen again
@@ -134,32 +134,27 @@ class SonarRing:
         if cache is None or cache.geom is not static:
             cache = _RayCandidates(static, self)
             self._static_cache = cache
-        (seg_start, seg_idx), (circ_start, circ_idx) = cache.candidates(x, y, th, sel, all_rows, ox, oy, dx, dy)
+        (seg_count, seg_idx), (circ_count, circ_idx) = cache.candidates(x, y, th, sel, all_rows, ox, oy, dx, dy)
         more_segs = [g.segs for g in geoms if len(g.segs)]
         more_circ = [g.circles for g in geoms if len(g.circles)]
         body_start, body_idx = self._body_lists(x, y, radius, sel)
         bodies = np.ascontiguousarray(np.stack([x, y, radius], axis=1))
         cast_rays(np.ascontiguousarray(ox), np.ascontiguousarray(oy), np.ascontiguousarray(dx),
-                  np.ascontiguousarray(dy), dist, seg_start, seg_idx, static.segs, circ_start, circ_idx,
+                  np.ascontiguousarray(dy), dist, seg_count, seg_idx, static.segs, circ_count, circ_idx,
                   static.circles, _stacked(more_segs, 4), _stacked(more_circ, 3), self.n_sonar * len(self.offsets),
                   body_start, body_idx, bodies)
         return dist
 
     def _body_lists(self, x: FloatArray, y: FloatArray, radius: FloatArray, sel: IntArray) -> tuple[IntArray,
                                                                                                    IntArray]:
-        """Per robot of ``sel``, the other robots whose bodies its rays are tested against (CSR: starts, indices):
+        """Per robot of ``sel``, the other robots whose bodies its rays are tested against (starts, indices):
         every other robot up to ``_SMALL`` robots, beyond that those whose body comes within the robot's reach
-        (module docstring)."""
-        n_sel = len(sel)
+        (module docstring; ``kernels.near_bodies``)."""
         if self.n_robots <= 1:
-            return np.zeros(n_sel + 1, dtype=np.intp), np.zeros(0, dtype=np.intp)
-        if self.n_robots <= _SMALL:
-            near = np.ones((n_sel, self.n_robots), dtype=bool)
-        else:
-            cd = np.hypot(x[sel][:, None] - x[None, :], y[sel][:, None] - y[None, :])
-            near = cd <= self._reach_cache[sel][:, None] + radius[None, :]
-        near[np.arange(n_sel), sel] = False
-        return _csr(near)
+            return np.zeros(len(sel) + 1, dtype=np.intp), np.zeros(0, dtype=np.intp)
+        out: tuple[IntArray, IntArray] = near_bodies(x, y, np.ascontiguousarray(sel, dtype=np.intp),
+                                                     self._reach_cache, radius, self.n_robots <= _SMALL)
+        return out
 
     def _reach(self) -> FloatArray:
         """(N,) how far from a robot's centre its rays can see something: max range plus transducer offset."""
@@ -175,14 +170,6 @@ def _padded_ring(ring: Sequence[SonarPose], n: int) -> list[SonarPose]:
     return poses + [poses[-1]] * (n - len(ring)) if n > len(ring) else poses[:n]
 
 
-def _csr(mask: npt.NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
-    """The set columns of each row of ``mask`` (ascending), as row starts (rows + 1,) and column indices."""
-    start = np.zeros(mask.shape[0] + 1, dtype=np.intp)
-    np.cumsum(mask.sum(axis=1), out=start[1:])
-    idx = (np.flatnonzero(mask) % mask.shape[1]).astype(np.intp) if mask.shape[1] else np.zeros(0, dtype=np.intp)
-    return start, idx
-
-
 def _stacked(arrays: list[FloatArray], cols: int) -> FloatArray:
     """The rows of ``arrays`` in one C-contiguous (n, cols) array."""
     if not arrays:
@@ -193,8 +180,9 @@ def _stacked(arrays: list[FloatArray], cols: int) -> FloatArray:
 class _RayCandidates:
     """For every ray of every robot, the static segments and circles it can reach from a pose nearby.
 
-    The candidates are kept per ray as index lists (row starts and element indices) that the compiled cast
-    (``kernels.cast_rays``) walks (module docstring).
+    The candidates are kept per ray as index lists (a count and a padded row of element indices per ray)
+    that the compiled cast (``kernels.cast_rays``) walks (module docstring); only the rays of the robots that
+    left their neighbourhood are chosen again.
     """
 
     def __init__(self, geom: Geometry, ring: SonarRing) -> None:
@@ -213,9 +201,9 @@ class _RayCandidates:
         self.slack = CULL_MOVE + CULL_TURN * (off + ring.max_range) + _CULL_EPS
         self.pose = np.zeros((n, 3))
         self.valid = np.zeros(n, dtype=bool)
-        self.mask_seg = np.zeros((n * self.per, self.n_seg), dtype=bool)
-        self.mask_circ = np.zeros((n * self.per, len(circ)), dtype=bool)
-        self._all: tuple[_Lists, _Lists] | None = None  # all robots' candidate lists
+        # per ray: how many candidates and which (the first ``count`` entries of its row), segments, circles
+        self.lists = [(np.zeros(n * self.per, dtype=np.intp), np.zeros((n * self.per, 8), dtype=np.intp))
+                      for _ in range(2)]
 
     def candidates(self, x: FloatArray, y: FloatArray, th: FloatArray, sel: IntArray, all_rows: bool,
                    ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray) -> tuple[_Lists, _Lists]:
@@ -238,17 +226,25 @@ class _RayCandidates:
             bound = self.size + np.repeat(self.slack[rob], per)[:, None]  # already with some slack
             near = gx * gx + gy * gy <= bound * bound
             rows = (rob[:, None] * per + np.arange(per)).ravel()
-            self.mask_seg[rows] = near[:, : self.n_seg]
-            self.mask_circ[rows] = near[:, self.n_seg :]
+            self._fill(0, np.ascontiguousarray(near[:, : self.n_seg]), rows)
+            self._fill(1, np.ascontiguousarray(near[:, self.n_seg :]), rows)
             self.pose[rob, 0], self.pose[rob, 1], self.pose[rob, 2] = x[rob], y[rob], th[rob]
             self.valid[rob] = True
-            self._all = None
         if all_rows:
-            if self._all is None:
-                self._all = (_csr(self.mask_seg), _csr(self.mask_circ))
-            return self._all
+            return self.lists[0], self.lists[1]
         rows = (sel[:, None] * per + np.arange(per)).ravel()
-        return _csr(self.mask_seg[rows]), _csr(self.mask_circ[rows])
+        (sc, si), (cc, ci) = self.lists
+        return (sc[rows], si[rows]), (cc[rows], ci[rows])
+
+    def _fill(self, kind: int, near: npt.NDArray[np.bool_], rows: IntArray) -> None:
+        """Store the candidates ``near`` of the rays ``rows`` (kind 0 segments, 1 circles), widening the lists
+        when a ray has more candidates than they hold."""
+        count, idx = self.lists[kind]
+        while not fill_lists(near, rows, count, idx):
+            wider = np.zeros((idx.shape[0], max(2 * idx.shape[1], int(near.sum(axis=1).max()))), dtype=np.intp)
+            wider[:, : idx.shape[1]] = idx
+            idx = wider
+            self.lists[kind] = (count, idx)
 
 
 def _ray_bodies(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, bodies: FloatArray,

@@ -68,14 +68,14 @@ def test_cast_rays_equals_numpy() -> None:
     dx, dy = np.cos(ang), np.sin(ang)
     bodies = np.stack([rng.uniform(-6, 6, n_rob), rng.uniform(-6, 6, n_rob), np.full(n_rob, 0.25)], axis=1)
     # every segment and circle a candidate of every ray; each robot sees every other robot's body
-    seg_start = np.arange(n + 1, dtype=np.intp) * len(g.segs)
-    circ_start = np.arange(n + 1, dtype=np.intp) * len(g.circles)
+    seg_count, circ_count = np.full(n, len(g.segs), dtype=np.intp), np.full(n, len(g.circles), dtype=np.intp)
+    seg_idx = np.tile(np.arange(len(g.segs), dtype=np.intp), (n, 1))
+    circ_idx = np.tile(np.arange(len(g.circles), dtype=np.intp), (n, 1))
     others = [[j for j in range(n_rob) if j != i] for i in range(n_rob)]
     body_start = np.arange(n_rob + 1, dtype=np.intp) * (n_rob - 1)
     dist = np.full(n, np.inf)
-    cast_rays(ox, oy, dx, dy, dist, seg_start, np.tile(np.arange(len(g.segs), dtype=np.intp), n), g.segs,
-              circ_start, np.tile(np.arange(len(g.circles), dtype=np.intp), n), g.circles, more.segs, more.circles,
-              per, body_start, np.array([j for o in others for j in o], dtype=np.intp), bodies)
+    cast_rays(ox, oy, dx, dy, dist, seg_count, seg_idx, g.segs, circ_count, circ_idx, g.circles, more.segs,
+              more.circles, per, body_start, np.array([j for o in others for j in o], dtype=np.intp), bodies)
     want = np.minimum(ray_segments(ox, oy, dx, dy, g.segs), ray_circles(ox, oy, dx, dy, g.circles))
     want = np.minimum(want, ray_segments(ox, oy, dx, dy, more.segs))
     want = np.minimum(want, ray_circles(ox, oy, dx, dy, more.circles))
