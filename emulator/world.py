@@ -444,28 +444,34 @@ class World:
         if want[1]:
             self._sync_movers()
         lo_new = budget[:2, at] + CONTACT_RELEASE
-        # clearances before the move: at the substep's start with the movers where they were then (the last
-        # substep's matrix), or, after a push, at the pushed positions with the movers where they are now
-        if pushed:
-            rows0 = self._distances(x[at], y[at], x, y, at)
-            exact0 = np.ones((2, len(at)), dtype=bool)
-        else:
-            rows0 = self._rows[at]
-            exact0 = self._exact[:, at]
-            need = self._row_tick[at] != tick
-            if need.any():
-                nr = at[need]
-                if want[1] and geom_old is None:
-                    geom_old = self._place_movers(t_old)
-                rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want, budget_old[:2, nr] + CONTACT_RELEASE,
-                                               mover_geom=geom_old)
-                exact0[:, need] = want[:, None]
         cx, cy = x + dx, y + dy
         D = self._group_rows(cx[at], cy[at], cx, cy, at, want, lo_new)
         exact = np.repeat(want[:, None], len(at), axis=1)
         c1 = D.min(axis=1)
-        c0 = rows0.min(axis=1)
-        blocked_at = ((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0) & (c1 < c0)
+        # only a robot that moves into a negative clearance can be blocked: its clearances before the move
+        # decide (at the substep's start with the movers where they were then: the last substep's rows, or,
+        # after a push, at the pushed positions with the movers where they are now)
+        cand = np.flatnonzero(((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0))
+        blocked_at = np.zeros(len(at), dtype=bool)
+        if len(cand):
+            rc = at[cand]
+            if pushed:
+                rows0 = self._distances(x[rc], y[rc], x, y, rc)
+                exact0 = np.ones((2, len(rc)), dtype=bool)
+            else:
+                rows0 = self._rows[rc]
+                exact0 = self._exact[:, rc]
+                need = self._row_tick[rc] != tick
+                if need.any():
+                    nr = rc[need]
+                    if want[1] and geom_old is None:
+                        geom_old = self._place_movers(t_old)
+                    rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want,
+                                                   budget_old[:2, nr] + CONTACT_RELEASE, mover_geom=geom_old)
+                    exact0[:, need] = want[:, None]
+            c0 = rows0.min(axis=1)
+            hit = c1[cand] < c0
+            blocked_at[cand[hit]] = True
         if blocked_at.any():
             b = at[blocked_at]
             blocked = np.zeros(self.n, dtype=bool)
@@ -475,9 +481,9 @@ class World:
             lo_b = lo_new[:, blocked_at]
             # the secant starts from the true clearance before the move: placeholders below the smallest
             # computed value are replaced by the true values
-            r0 = rows0[blocked_at]
-            e0 = exact0[:, blocked_at]
-            c0b = c0[blocked_at]
+            r0 = rows0[hit]
+            e0 = exact0[:, hit]
+            c0b = c0[hit]
             if not e0.all():
                 c0_, c1_ = self._n_static, self._robot_col0
                 groups = ((0, slice(0, c0_)), (1, slice(c0_, c1_)))
@@ -496,8 +502,7 @@ class World:
                     true0 = self._group_rows(x[fb], y[fb], x, y, fb, np.ones(2, dtype=bool), lo_b[:, fix],
                                              mover_geom=geom_old)
                     r0[fix] = true0
-                    rows0[np.flatnonzero(blocked_at)[fix]] = true0
-                    exact0[:, np.flatnonzero(blocked_at)[fix]] = True
+                    e0[:, fix] = True
                     c0b = r0.min(axis=1)
             s, Db, took = secant_cut(x[b], y[b], dx[b], dy[b], b, ox, oy, self.radius, bool(want[0]),
                                      bool(want[1]), np.ascontiguousarray(lo_b), c0b, c1[blocked_at],
@@ -516,8 +521,7 @@ class World:
                 c0_ = self._n_static
                 Ds[:, :c0_] = r0[stay, :c0_]
                 Db[stay] = Ds
-                bi = np.flatnonzero(blocked_at)[stay]
-                exact[0, bi] = exact0[0, bi]
+                exact[0, np.flatnonzero(blocked_at)[stay]] = e0[0, stay]
             D[blocked_at] = Db
             D[:, self._robot_col0 :] = robot_rows(cx[at], cy[at], at, cx, cy, self.radius, CONTACT_RELEASE)
         c = np.cos(d.th - d.w * dt)
