@@ -456,7 +456,7 @@ class World:
         if len(cand):
             rc = at[cand]
             if pushed:
-                rows0 = self._distances(x[rc], y[rc], x, y, rc)
+                rows0 = self._group_rows(x[rc], y[rc], x, y, rc, _ALL, np.zeros((2, len(rc))))
                 exact0 = np.ones((2, len(rc)), dtype=bool)
             else:
                 rows0 = self._rows[rc]
