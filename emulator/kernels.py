@@ -32,8 +32,8 @@ from numba import njit
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cast_rays", "clearance_rows", "fill_lists", "near_bodies", "owner_distance", "push_out", "robot_rows",
-           "secant_cut", "static_robot_clearance", "warm_up"]
+__all__ = ["cast_rays", "clearance_rows", "fill_lists", "near_bodies", "owner_bounds", "owner_distance", "push_out",
+           "robot_rows", "secant_cut", "static_robot_clearance", "warm_up"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -236,22 +236,32 @@ def near_bodies(x: FloatArray, y: FloatArray, sel: IntArray, reach: FloatArray, 
 
 @_jit
 def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tuple[Any, ...], n_owners: int,
-                           rx: FloatArray, ry: FloatArray, radius: FloatArray) -> float:
+                           lists: tuple[Any, ...], bounds: tuple[Any, ...], rx: FloatArray, ry: FloatArray,
+                           radius: FloatArray) -> float:
     """Clearance of robot ``i`` (radius ``r_i``) placed at (px, py) to the static owners and to the other
     robots at (rx, ry): the smallest of ``owner_distance - r_i`` and ``hypot - r_i - radius[j]`` over
     robots ``j != i``, as ``World._distances`` computes each entry (``inf`` when there is nothing); ``static``
-    is :func:`owner_distance`'s geometry arguments."""
+    is :func:`owner_distance`'s geometry arguments, ``lists`` and ``bounds`` its owners' elements and
+    :func:`owner_bounds`. An owner or robot whose lower bound is not below the smallest value so far is
+    skipped (it cannot be the smallest)."""
     best = np.inf
     if n_owners:
-        segs, seg_owner, seg_reach, poly_edges, poly_start, poly_owner, circles, circ_owner = static
-        row = owner_distance(np.array([px]), np.array([py]), segs, seg_owner, seg_reach, poly_edges, poly_start,
-                             poly_owner, circles, circ_owner, n_owners)[0]
+        bx, by, br = bounds
+        lb = np.empty(n_owners)
+        first = 0
         for o in range(n_owners):
-            v = row[o] - r_i
-            if v < best:
-                best = v
+            ux, uy = px - bx[o], py - by[o]
+            lb[o] = math.sqrt(ux * ux + uy * uy) - br[o] - r_i
+            if lb[o] < lb[first]:
+                first = o
+        best = _owner_value(px, py, first, static, lists) - r_i
+        for o in range(n_owners):
+            if o != first and lb[o] < best:
+                v = _owner_value(px, py, o, static, lists) - r_i
+                if v < best:
+                    best = v
     for j in range(rx.shape[0]):
-        if j != i:
+        if j != i and max(abs(px - rx[j]), abs(py - ry[j])) - r_i - radius[j] < best:
             v = math.hypot(px - rx[j], py - ry[j]) - r_i - radius[j]
             if v < best:
                 best = v
@@ -277,7 +287,7 @@ def _owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, row
 
 
 @_jit
-def _owner_bounds(geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int
+def owner_bounds(geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int
                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Per owner a circle (centre x, y and radius) around all of its segments and circles, enlarged by a
     relative 1e-9 and 1e-6 m so that ``sqrt(|p - centre|^2) - radius`` is below the distance from p to any
@@ -343,12 +353,13 @@ def _owner_value(x: float, y: float, o: int, geom: tuple[Any, ...], lists: tuple
 @_jit
 def _pruned_owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, rows: IntArray,
                           radius: FloatArray, geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int,
-                          keep_below: float) -> None:
+                          bounds: tuple[Any, ...], keep_below: float) -> None:
     """:func:`_owner_columns` (all wanted) where an owner whose bound says its clearance exceeds both
-    ``keep_below`` and the row's smallest clearance to this geometry holds that bound instead."""
+    ``keep_below`` and the row's smallest clearance to this geometry holds that bound instead; ``bounds``
+    are :func:`owner_bounds` (computed here when they are not given: empty arrays)."""
     if n_owners == 0:
         return
-    bx, by, br = _owner_bounds(geom, lists, n_owners)
+    bx, by, br = bounds if bounds[0].shape[0] == n_owners else owner_bounds(geom, lists, n_owners)
     lb = np.empty(n_owners)
     for k in range(px.shape[0]):
         x, y, r_k = px[k], py[k], radius[rows[k]]
@@ -417,7 +428,8 @@ def _robot_columns(out: FloatArray, c1: int, px: FloatArray, py: FloatArray, row
 def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray,
                    radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
                    static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int, n_movers: int,
-                   static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...], keep_below: float) -> FloatArray:
+                   static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...], static_bounds: tuple[Any, ...],
+                   keep_below: float) -> FloatArray:
     """``World._group_rows``: footprint clearances (len(px), static + movers + robots) of the robots ``rows``
     placed at (px, py): per static owner and mover ``owner_distance - radius[rows[k]]`` (a group not wanted
     holds the row's lower bound ``lo[g, k]`` instead), per robot ``j`` ``hypot - radius[rows[k]] -
@@ -426,16 +438,19 @@ def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArra
     With ``keep_below`` finite (pruning), an entry may instead hold a lower bound of its value when that
     bound exceeds ``keep_below`` and the row's smallest entry of the same group (static, movers, robots): each
     group's smallest entry and every entry up to ``keep_below`` are still the true values. ``*_lists`` are
-    the owners' elements (``OwnerDistance.lists``)."""
+    the owners' elements (``OwnerDistance.lists``), ``static_bounds`` the static owners' :func:`owner_bounds`
+    (the movers' are computed here)."""
     n, n_rob = px.shape[0], rx.shape[0]
     out = np.empty((n, n_static + n_movers + n_rob))
     prune = keep_below < np.inf
     if want_static and prune:
-        _pruned_owner_columns(out, 0, px, py, rows, radius, static, static_lists, n_static, keep_below)
+        _pruned_owner_columns(out, 0, px, py, rows, radius, static, static_lists, n_static, static_bounds,
+                              keep_below)
     else:
         _owner_columns(out, 0, px, py, rows, radius, want_static, lo[0], static, n_static)
     if want_movers and prune:
-        _pruned_owner_columns(out, n_static, px, py, rows, radius, movers, mover_lists, n_movers, keep_below)
+        _pruned_owner_columns(out, n_static, px, py, rows, radius, movers, mover_lists, n_movers,
+                              (np.zeros(0), np.zeros(0), np.zeros(0)), keep_below)
     else:
         _owner_columns(out, n_static, px, py, rows, radius, want_movers, lo[1], movers, n_movers)
     _robot_columns(out, n_static + n_movers, px, py, rows, rx, ry, radius, prune, keep_below)
@@ -479,8 +494,9 @@ def _fraction(hi: float, c0: float, cs: float, shrink: float) -> float:
 def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: IntArray, ox: FloatArray,
                oy: FloatArray, radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
                c0: FloatArray, c1: FloatArray, static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int,
-               n_movers: int, static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...], keep_below: float,
-               shrink: float, tries: int) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+               n_movers: int, static_lists: tuple[Any, ...], mover_lists: tuple[Any, ...],
+               static_bounds: tuple[Any, ...], keep_below: float, shrink: float, tries: int
+               ) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
     """``World._substep``'s cut-back of the blocked robots ``b`` (at ``x[k], y[k]`` moving by ``dx[k], dy[k]``;
     clearance ``c0[k]`` before the move, ``c1[k] < 0`` after it): up to ``tries`` secant steps on the
     clearance between fraction 0 and the last rejected fraction, each shrunk by ``shrink``, taking the first
@@ -506,7 +522,7 @@ def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: 
         lo_a = np.empty((2, idx.shape[0]))
         lo_a[0], lo_a[1] = lo[0][idx], lo[1][idx]
         rows = clearance_rows(px, py, b[idx], ox, oy, radius, want_static, want_movers, lo_a, static, movers,
-                              n_static, n_movers, static_lists, mover_lists, keep_below)
+                              n_static, n_movers, static_lists, mover_lists, static_bounds, keep_below)
         for m in range(idx.shape[0]):
             k = idx[m]
             ct = rows[m].min()
@@ -526,8 +542,9 @@ def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: 
 @_jit
 def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: float, sth: float,
              mover_segs: FloatArray, mover_seg_owner: IntArray, mover_circles: FloatArray,
-             mover_circ_owner: IntArray, static: tuple[Any, ...], n_static: int, x: FloatArray, y: FloatArray,
-             radius: FloatArray, gap: float, tries: int) -> tuple[float, float]:
+             mover_circ_owner: IntArray, static: tuple[Any, ...], n_static: int, static_lists: tuple[Any, ...],
+             static_bounds: tuple[Any, ...], x: FloatArray, y: FloatArray, radius: FloatArray, gap: float,
+             tries: int) -> tuple[float, float]:
     """Where ``World._push_by_movers`` puts robot ``i`` (at px, py, radius ``r_i``, heading cos/sin ``cth,
     sth``) that overlaps mover ``k`` (its clearance ``dm`` < 0): along the normal from the mover's nearest
     surface point (the nearest circle point or segment point, ties to the smaller coordinates; from inside,
@@ -570,15 +587,17 @@ def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: f
     if L < 1e-12:
         nx, ny, L = cth, sth, 1.0
     newx, newy = qx + nx / L * (r_i + gap), qy + ny / L * (r_i + gap)
-    before = static_robot_clearance(px, py, i, r_i, static, n_static, x, y, radius)
-    after = static_robot_clearance(newx, newy, i, r_i, static, n_static, x, y, radius)
+    before = static_robot_clearance(px, py, i, r_i, static, n_static, static_lists, static_bounds, x, y,
+                                    radius)
+    after = static_robot_clearance(newx, newy, i, r_i, static, n_static, static_lists, static_bounds, x, y,
+                                   radius)
     floor = min(before, 0.0) - 1e-12
     if after < floor:
         lo, hi = 0.0, 1.0
         for _ in range(tries):
             mid = (lo + hi) / 2.0
             c = static_robot_clearance(px + mid * (newx - px), py + mid * (newy - py), i, r_i, static, n_static,
-                                       x, y, radius)
+                                       static_lists, static_bounds, x, y, radius)
             if c >= floor:
                 lo = mid
             else:
@@ -599,15 +618,17 @@ def warm_up() -> None:
     f2, i1, f1 = np.zeros((1, 4)), np.zeros(1, dtype=np.intp), np.zeros(1)
     geom = (f2, i1, f1, f2, i1, i1, np.zeros((1, 3)), i1)
     owner_distance(f1, f1, *geom, 1)
-    static_robot_clearance(0.0, 0.0, 0, 0.0, geom, 1, f1, f1, f1)
     lists = (np.zeros(2, dtype=np.intp), i1, np.zeros(2, dtype=np.intp), i1, np.zeros(2, dtype=np.intp), i1)
+    bounds = owner_bounds(geom, lists, 1)
+    static_robot_clearance(0.0, 0.0, 0, 0.0, geom, 1, lists, bounds, f1, f1, f1)
     for keep_below in (np.inf, 1.0):
         clearance_rows(f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), geom, geom, 1, 1, lists, lists,
-                       keep_below)
+                       bounds, keep_below)
         secant_cut(f1, f1, f1, f1, i1, f1, f1, f1, True, True, np.zeros((2, 1)), f1, f1, geom, geom, 1, 1, lists,
-                   lists, keep_below, 0.999, 4)
+                   lists, bounds, keep_below, 0.999, 4)
         robot_rows(f1, f1, i1, f1, f1, f1, keep_below)
-    push_out(0.0, 0.0, 0, 0.25, -0.1, 0, 1.0, 0.0, f2, i1, np.zeros((1, 3)), i1, geom, 1, f1, f1, f1, 1e-6, 12)
+    push_out(0.0, 0.0, 0, 0.25, -0.1, 0, 1.0, 0.0, f2, i1, np.zeros((1, 3)), i1, geom, 1, lists, bounds, f1, f1, f1,
+             1e-6, 12)
     starts, i2 = np.zeros(2, dtype=np.intp), np.zeros((1, 1), dtype=np.intp)
     cast_rays(f1, f1, f1, f1, f1.copy(), i1, i2, f2, i1, i2, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))

@@ -64,7 +64,15 @@ from emulator.geometry import (
     ray_circles,
     translate_shape,
 )
-from emulator.kernels import clearance_rows, push_out, robot_rows, secant_cut, static_robot_clearance, warm_up
+from emulator.kernels import (
+    clearance_rows,
+    owner_bounds,
+    push_out,
+    robot_rows,
+    secant_cut,
+    static_robot_clearance,
+    warm_up,
+)
 from emulator.kinematics import Drive, wrap_angle
 from emulator.mapfile import MobileSimMap
 from emulator.movers import Mover, MoverSet
@@ -153,6 +161,7 @@ class World:
         self._static_arrays = self._static_dist.arrays()
         self._static_lists = self._static_dist.lists()
         self._n_static = len(names)
+        self._static_bounds = owner_bounds(self._static_arrays, self._static_lists, self._n_static)
 
         # movers: shapes built around the origin once, shifted every step
         self.movers = MoverSet(movers)
@@ -381,7 +390,7 @@ class World:
             np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(rows, dtype=np.intp),
             np.ascontiguousarray(rx), np.ascontiguousarray(ry), self.radius, bool(want[0]), bool(want[1]),
             np.ascontiguousarray(lo, dtype=np.float64), self._static_arrays, self._mover_dist.arrays(mg),
-            self._n_static, self._n_movers, self._static_lists, self._mover_lists,
+            self._n_static, self._n_movers, self._static_lists, self._mover_lists, self._static_bounds,
             np.inf if exact else CONTACT_RELEASE)
         return out
 
@@ -508,7 +517,7 @@ class World:
                                      bool(want[1]), np.ascontiguousarray(lo_b), c0b, c1[blocked_at],
                                      self._static_arrays, self._mover_dist.arrays(self._mover_geom),
                                      self._n_static, self._n_movers, self._static_lists, self._mover_lists,
-                                     CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
+                                     self._static_bounds, CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
             # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
@@ -571,8 +580,8 @@ class World:
             r_i = float(self.radius[i])
             newx, newy = push_out(px, py, i, r_i, float(dm[r, k]), k, float(np.cos(d.th[i])),
                                   float(np.sin(d.th[i])), g.segs, g.seg_owner, g.circles, g.circ_owner,
-                                  self._static_arrays, self._n_static, d.x, d.y, self.radius, _PUSH_GAP,
-                                  _PUSH_TRIES)
+                                  self._static_arrays, self._n_static, self._static_lists, self._static_bounds,
+                                  d.x, d.y, self.radius, _PUSH_GAP, _PUSH_TRIES)
             d.x[i], d.y[i] = newx, newy
             if newx != px or newy != py:
                 moved = True
@@ -587,7 +596,8 @@ class World:
         i = int(rows[0])
         d = self.drive
         return float(static_robot_clearance(float(px[0]), float(py[0]), i, float(self.radius[i]),
-                                            self._static_arrays, self._n_static, d.x, d.y, self.radius))
+                                            self._static_arrays, self._n_static, self._static_lists,
+                                            self._static_bounds, d.x, d.y, self.radius))
 
     def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> None:
         """:meth:`_track_contacts` for the robots ``rows`` (sorted) with their clearance rows ``D``; every

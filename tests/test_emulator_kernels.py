@@ -18,7 +18,7 @@ from emulator.geometry import (
     ray_circles,
     ray_segments,
 )
-from emulator.kernels import _fraction, cast_rays, clearance_rows
+from emulator.kernels import _fraction, cast_rays, clearance_rows, owner_bounds, static_robot_clearance
 
 
 def _shapes(rng: np.random.Generator, n: int) -> list[Shape]:
@@ -90,7 +90,8 @@ def _rows(static: OwnerDistance, movers: OwnerDistance, px: np.ndarray, py: np.n
           keep_below: float) -> np.ndarray:
     out: np.ndarray = clearance_rows(px, py, rows, rx, ry, radius, want[0], want[1], lo, static.arrays(),
                                      movers.arrays(), static.n_owners, movers.n_owners, static.lists(),
-                                     movers.lists(), keep_below)
+                                     movers.lists(), owner_bounds(static.arrays(), static.lists(), static.n_owners),
+                                     keep_below)
     return out
 
 
@@ -150,3 +151,22 @@ def test_secant_fraction_equals_numpy() -> None:
         want = np.clip(np.nan_to_num(hi * c0 / (c0 - cs)) * shrink, 0.0, 1.0)
     got = np.array([_fraction(h, a, c, shrink) for h, a, c in zip(hi, c0, cs, strict=True)])
     assert np.array_equal(got, want)
+
+
+def test_static_robot_clearance_is_the_smallest_entry() -> None:
+    """The push's clearance (owners and robots skipped by their bounds) is the smallest true entry."""
+    rng = np.random.default_rng(15)
+    static = OwnerDistance(build_geometry(_shapes(rng, 30)))
+    bounds = owner_bounds(static.arrays(), static.lists(), static.n_owners)
+    n_rob = 30
+    rx, ry = rng.uniform(-7, 7, n_rob), rng.uniform(-7, 7, n_rob)
+    radius = np.full(n_rob, 0.25)
+    for _ in range(200):
+        i = int(rng.integers(n_rob))
+        px, py = float(rng.uniform(-7, 7)), float(rng.uniform(-7, 7))
+        got = static_robot_clearance(px, py, i, 0.25, static.arrays(), static.n_owners, static.lists(), bounds,
+                                     rx, ry, radius)
+        rr = np.hypot(px - rx, py - ry) - 0.25 - radius
+        rr[i] = np.inf
+        want = min(float((static.per_owner_numpy(np.array([px]), np.array([py])) - 0.25).min()), float(rr.min()))
+        assert got == want
