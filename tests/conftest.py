@@ -1,4 +1,5 @@
-"""Shared fixtures: where the golden data lives (``tests/data``), and a guard against leaked threads."""
+"""Shared fixtures: where the golden data lives (``tests/data``), a guard against leaked threads, and the
+emulator's compiled kernels loaded once per session."""
 
 from __future__ import annotations
 
@@ -14,6 +15,16 @@ DATA = Path(__file__).resolve().parent / "data"  # recorded conversations and th
 @pytest.fixture
 def data_dir() -> Path:
     return DATA
+
+
+@pytest.fixture(scope="session", autouse=True)
+def emulator_kernels() -> None:
+    """Compile the emulator's kernels, or load them from numba's cache, before the first test: with an empty
+    cache that takes seconds, which would otherwise count against the start-up timeouts of the tests that run
+    an emulator in another process (those then load the cache)."""
+    from emulator.kernels import warm_up
+
+    warm_up()
 
 
 @pytest.fixture(autouse=True)

@@ -170,3 +170,31 @@ def test_static_robot_clearance_is_the_smallest_entry() -> None:
         rr[i] = np.inf
         want = min(float((static.per_owner_numpy(np.array([px]), np.array([py])) - 0.25).min()), float(rr.min()))
         assert got == want
+
+
+def test_warm_up_compiled_the_types_of_the_real_calls() -> None:
+    """A world compiles its kernels when built (``kernels.warm_up``) with the types its steps and casts use,
+    so no step compiles a new specialization."""
+    from emulator import kernels
+    from emulator.movers import Mover
+    from emulator.world import RobotSpec, World
+
+    rng = np.random.default_rng(16)
+    robots = [RobotSpec(f"r{k}", start=(float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)), 0.0))
+              for k in range(30)]
+    movers = [Mover("m", Box(0.0, 0.0, 0.6, 0.6), ((-3.0, 0.0), (3.0, 0.0)), 1.0)]
+    w = World(robots, rng, obstacles=[(f"o{k}", s) for k, s in enumerate(_shapes(rng, 10))], movers=movers,
+              sonar_noise=0.001)
+    for step in range(30):
+        if step % 10 == 0:
+            for i in range(w.n):
+                w.drive.set_vel(i, float(rng.uniform(-0.3, 0.8)))
+                w.drive.set_rot_vel(i, float(rng.uniform(-1.0, 1.0)))
+        w.step(0.1)
+        w.all_sonar_ranges()
+        w.sonar_ranges(step % w.n)
+    assert sum(w.contact_counts()) > 0
+    for name in kernels.__all__:
+        fn = getattr(kernels, name)
+        if name != "warm_up":
+            assert len(fn.signatures) == 1, (name, fn.signatures)
