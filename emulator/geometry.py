@@ -1,4 +1,5 @@
-"""Plane geometry for the emulated world: shapes, ray casting and clearances (plain numpy).
+"""Plane geometry for the emulated world: shapes, ray casting and clearances (numpy; the per-owner
+distances of :class:`OwnerDistance` in a compiled loop, ``emulator.kernels``).
 
 Shapes are frozen dataclasses in world coordinates (metres, radians). For the vectorized queries a set of
 shapes is flattened into a :class:`Geometry`: an ``(M, 4)`` array of segments ``x1 y1 x2 y2``, a ``(K, 3)``

@@ -207,7 +207,7 @@ class _RayCandidates:
 
     def candidates(self, x: FloatArray, y: FloatArray, th: FloatArray, sel: IntArray, all_rows: bool,
                    ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray) -> tuple[_Lists, _Lists]:
-        """The candidate segments and circles of the rays of ``sel`` (robot-major), as (starts, indices)
+        """The candidate segments and circles of the rays of ``sel`` (robot-major), as (counts, index rows)
         each; a robot that has left the neighbourhood its candidates were chosen for gets them chosen again."""
         per = self.per
         turn = np.abs(((th[sel] - self.pose[sel, 2]) + np.pi) % (2.0 * np.pi) - np.pi)

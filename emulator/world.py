@@ -1,4 +1,5 @@
-"""The emulated world: robots, static obstacles, a MobileSim map and movers, stepped in plain numpy.
+"""The emulated world: robots, static obstacles, a MobileSim map and movers, stepped in numpy and
+compiled loops (``emulator.kernels``).
 
 ``World.step(dt)`` advances simulated time ``t`` by ``dt`` in fixed physics substeps (``physics_dt``, default
 10 ms, well under the 100 ms SIP period; the remainder is carried to the next call). Each substep:
@@ -402,8 +403,9 @@ class World:
         robot's own step; for the movers also the fastest mover's travel; for the robots the largest step
         of any robot and any push by a mover. A robot whose budgets stay positive can neither
         touch nor be cut back nor be pushed, and is not in contact with anything, so only the robots whose
-        budget ran out ("at risk") get their rows of the clearance matrix computed; every value computed is
-        the one the full matrix would have (rows are independent of each other).
+        budget ran out ("at risk") get their rows of the clearance matrix computed; every row computed is
+        the one the full matrix would have (rows are independent of each other), up to the lower bounds a
+        row may hold (module docstring, "Rows").
 
         Within a row, the static and mover columns are computed only when some robot at risk has run out
         of that budget; otherwise they hold the lower bound ``budget + CONTACT_RELEASE`` (> CONTACT_RELEASE).
