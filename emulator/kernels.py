@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
 __all__ = ["cast_rays", "clearance_rows", "fill_lists", "near_bodies", "owner_bounds", "owner_distance", "push_out",
-           "robot_rows", "secant_cut", "static_robot_clearance", "warm_up"]
+           "robot_rows", "secant_cut", "static_robot_clearance", "track_rows", "warm_up"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -606,6 +606,40 @@ def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: f
     return newx, newy
 
 
+@_jit
+def track_rows(D: FloatArray, rows: IntArray, in_contact: npt.NDArray[np.bool_], c0: int, c1: int, eps: float,
+               release: float) -> tuple[IntArray, npt.NDArray[np.bool_], FloatArray]:
+    """``World._track_rows`` and ``World._budgets`` on the clearance rows ``D`` of the robots ``rows``: an
+    entry touches at ``<= eps``; a contact starts when it touches and holds while ``<= release``
+    (``in_contact[rows[k]]`` is updated in place). Returns the (row, column) pairs whose contact started
+    (row-major order), whether each row touches anything, and the budgets (3, rows): each group's smallest
+    entry (static ``:c0``, movers ``c0:c1``, robots ``c1:``) less ``release``."""
+    n, m = D.shape
+    pairs = np.empty((n * m, 2), dtype=np.intp)
+    n_new = 0
+    touched = np.zeros(n, dtype=np.bool_)
+    budgets = np.full((3, n), np.inf)
+    for k in range(n):
+        i = rows[k]
+        for j in range(m):
+            v = D[k, j]
+            t = v <= eps
+            prev = in_contact[i, j]
+            state = v <= release if prev else t
+            if state and not prev:
+                pairs[n_new, 0], pairs[n_new, 1] = k, j
+                n_new += 1
+            in_contact[i, j] = state
+            if t:
+                touched[k] = True
+            g = 0 if j < c0 else (1 if j < c1 else 2)
+            if v < budgets[g, k]:
+                budgets[g, k] = v
+        for g in range(3):
+            budgets[g, k] -= release
+    return pairs[:n_new], touched, budgets
+
+
 _warmed = False
 
 
@@ -629,6 +663,7 @@ def warm_up() -> None:
         robot_rows(f1, f1, i1, f1, f1, f1, keep_below)
     push_out(0.0, 0.0, 0, 0.25, -0.1, 0, 1.0, 0.0, f2, i1, np.zeros((1, 3)), i1, geom, 1, lists, bounds, f1, f1, f1,
              1e-6, 12)
+    track_rows(np.zeros((1, 1)), i1, np.zeros((1, 1), dtype=np.bool_), 0, 0, 1e-3, 5e-3)
     starts, i2 = np.zeros(2, dtype=np.intp), np.zeros((1, 1), dtype=np.intp)
     cast_rays(f1, f1, f1, f1, f1.copy(), i1, i2, f2, i1, i2, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))

@@ -72,6 +72,7 @@ from emulator.kernels import (
     robot_rows,
     secant_cut,
     static_robot_clearance,
+    track_rows,
     warm_up,
 )
 from emulator.kinematics import Drive, wrap_angle
@@ -542,8 +543,7 @@ class World:
         self._rows[at] = D
         self._exact[:, at] = exact
         self._row_tick[at] = tick + 1
-        self._track_rows(at, D)
-        nb = self._budgets(D)
+        nb = self._track_rows(at, D)
         # a group left at its placeholder keeps its budget exactly (no rounding through the placeholder)
         keep = ~exact
         nb[:2][keep] = budget[:2, at][keep]
@@ -601,22 +601,21 @@ class World:
                                             self._static_arrays, self._n_static, self._static_lists,
                                             self._static_bounds, d.x, d.y, self.radius))
 
-    def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> None:
+    def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> FloatArray:
         """:meth:`_track_contacts` for the robots ``rows`` (sorted) with their clearance rows ``D``; every
-        other robot is farther than ``CONTACT_RELEASE`` from everything (so in contact with nothing)."""
-        prev = self._in_contact[rows]
-        touch = D <= CONTACT_EPS
-        state = np.where(prev, D <= CONTACT_RELEASE, touch)
-        new = state & ~prev
-        if new.any():
-            for r, j in zip(*np.nonzero(new), strict=True):
-                i = int(rows[r])
-                self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
-                self._contact_counts[i] += 1
-        self._in_contact[rows] = state
+        other robot is farther than ``CONTACT_RELEASE`` from everything (so in contact with nothing).
+        Returns the rows' :meth:`_budgets` (compiled together: ``kernels.track_rows``)."""
+        new, touched, budgets = track_rows(D, rows, self._in_contact, self._n_static, self._robot_col0,
+                                           CONTACT_EPS, CONTACT_RELEASE)
+        for r, j in new:
+            i = int(rows[r])
+            self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
+            self._contact_counts[i] += 1
         stalled = np.zeros(self.n, dtype=bool)
-        stalled[rows] = touch.any(axis=1)
+        stalled[rows] = touched
         self._stalled = stalled
+        out: FloatArray = budgets
+        return out
 
     def _track_contacts(self, D: FloatArray) -> None:
         """Start and end contacts from the clearance matrix (module docstring), set the stall flags."""
