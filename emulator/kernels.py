@@ -32,8 +32,10 @@ from numba import njit
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher
 
-__all__ = ["cast_rays", "clearance_rows", "fill_lists", "near_bodies", "owner_bounds", "owner_distance", "push_out",
-           "robot_rows", "secant_cut", "static_robot_clearance", "track_rows", "warm_up"]
+__all__ = [
+    "cast_rays", "clearance_rows", "fill_lists", "near_bodies", "near_elements", "owner_bounds", "owner_distance",
+    "push_out", "robot_rows", "secant_cut", "static_robot_clearance", "track_rows", "warm_up",
+]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -188,6 +190,24 @@ def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, di
             if t < best:
                 best = t
         dist[r] = best
+
+
+@_jit
+def near_elements(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, length: FloatArray,
+                  slack: FloatArray, centre: FloatArray, size: FloatArray) -> npt.NDArray[np.bool_]:
+    """(rays, elements): does element e's bounding circle (``centre[e]``, ``size[e]``) come within
+    ``slack[r]`` of ray r's first ``length[r]`` metres (the sonar's culling test, same expressions)."""
+    n, m = ox.shape[0], centre.shape[0]
+    out = np.empty((n, m), dtype=np.bool_)
+    for r in range(n):
+        for e in range(m):
+            wx = centre[e, 0] - ox[r]
+            wy = centre[e, 1] - oy[r]
+            along = min(max(wx * dx[r] + wy * dy[r], 0.0), length[r])
+            gx, gy = wx - along * dx[r], wy - along * dy[r]
+            bound = size[e] + slack[r]
+            out[r, e] = gx * gx + gy * gy <= bound * bound
+    return out
 
 
 @_jit
@@ -668,5 +688,6 @@ def warm_up() -> None:
     cast_rays(f1, f1, f1, f1, f1.copy(), i1, i2, f2, i1, i2, np.zeros((1, 3)), f2, np.zeros((1, 3)), 1,
               starts, i1, np.zeros((1, 3)))
     fill_lists(np.zeros((1, 1), dtype=np.bool_), i1, i1.copy(), i2.copy())
+    near_elements(f1, f1, f1, f1, f1, f1, np.zeros((1, 2)), f1)
     near_bodies(f1, f1, i1, f1, f1, False)
     _warmed = True

@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from arcos.params import RobotParams, SonarPose
 from emulator.geometry import Geometry, ray_circles, ray_segments
-from emulator.kernels import cast_rays, fill_lists, near_bodies
+from emulator.kernels import cast_rays, fill_lists, near_bodies, near_elements
 
 __all__ = ["BEAM_WIDTH_RAD", "CULL_MOVE", "CULL_TURN", "SonarRing"]
 
@@ -194,7 +194,7 @@ class _RayCandidates:
         # bounding circles of the elements: segments (midpoint, half length), then the circles
         mid = (segs[:, :2] + segs[:, 2:]) / 2.0
         half = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) / 2.0
-        self.centre = np.concatenate([mid, circ[:, :2]])
+        self.centre = np.ascontiguousarray(np.concatenate([mid, circ[:, :2]]))
         self.size = np.concatenate([half, circ[:, 2]]) + _CULL_EPS
         off = np.hypot(ring.local[..., 0], ring.local[..., 1]).max(axis=1) if ring.n_sonar else np.zeros(n)
         self.length = ring.max_range + _CULL_EPS
@@ -217,14 +217,8 @@ class _RayCandidates:
             li = np.flatnonzero(stale)
             rob = sel[li]
             local = (li[:, None] * per + np.arange(per)).ravel()
-            rox, roy, rdx, rdy = ox[local], oy[local], dx[local], dy[local]
-            length = np.repeat(self.length[rob], per)[:, None]
-            wx = self.centre[None, :, 0] - rox[:, None]
-            wy = self.centre[None, :, 1] - roy[:, None]
-            along = np.minimum(np.maximum(wx * rdx[:, None] + wy * rdy[:, None], 0.0), length)
-            gx, gy = wx - along * rdx[:, None], wy - along * rdy[:, None]
-            bound = self.size + np.repeat(self.slack[rob], per)[:, None]  # already with some slack
-            near = gx * gx + gy * gy <= bound * bound
+            near = near_elements(ox[local], oy[local], dx[local], dy[local], np.repeat(self.length[rob], per),
+                                 np.repeat(self.slack[rob], per), self.centre, self.size)  # with some slack
             rows = (rob[:, None] * per + np.arange(per)).ravel()
             self._fill(0, np.ascontiguousarray(near[:, : self.n_seg]), rows)
             self._fill(1, np.ascontiguousarray(near[:, self.n_seg :]), rows)
