@@ -8,6 +8,11 @@ polygons) and 5 movers, robots placed free. Two driving patterns, commands renew
 * ``rtf_<n>_crash``: random velocity commands every second, so robots run into things and stay pressed
   against them (stalled) - the expensive case, every substep then runs the contact resolution.
 
+On this 2-core VM (AMD EPYC, Python 3.11, numpy 2.4, numba 0.68) with other jobs loading it (load average
+4.4-4.8), four runs of ``python bench/emulator.py --no-sip`` gave rtf_8 82-87, rtf_32 33-35, rtf_128 17.3-17.8
+and rtf_128_crash 14.8-15.5. Most of a step is the compiled clearance, contact and sonar loops of
+``emulator/kernels.py``.
+
 The last output line is a JSON object of the figures (simulated seconds per wall-clock second), followed by
 the SIP period jitter with 16 connected clients at speed 1 (``bench/emulator_sip.py``: ``sip_jitter_ms_p50``,
 ``sip_jitter_ms_p99``, ``sip_jitter_ms_max`` and the machine's scheduling baseline), measured side by side
