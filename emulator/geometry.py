@@ -1,4 +1,5 @@
-"""Plane geometry for the emulated world: shapes, ray casting and clearances (plain numpy).
+"""Plane geometry for the emulated world: shapes, ray casting and clearances (numpy; the per-owner
+distances of :class:`OwnerDistance` in a compiled loop, ``emulator.kernels``).
 
 Shapes are frozen dataclasses in world coordinates (metres, radians). For the vectorized queries a set of
 shapes is flattened into a :class:`Geometry`: an ``(M, 4)`` array of segments ``x1 y1 x2 y2``, a ``(K, 3)``
@@ -16,9 +17,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from emulator.kernels import owner_distance
 
 __all__ = [
     "Box",
@@ -354,6 +358,8 @@ class OwnerDistance:
         self._circ = _grouping(geom.circ_owner)
         self._poly = _grouping(geom.poly_owner)
         self._pre = _SegmentConstants(geom)
+        self._lists = (*_by_owner(geom.seg_owner, self.n_owners), *_by_owner(geom.circ_owner, self.n_owners),
+                       *_by_owner(geom.poly_owner, self.n_owners))
         # the half bounding-box side of each segment's polygon (-1 for a free segment): the inside pre-test
         if len(geom.poly_start):
             e = geom.poly_edges
@@ -361,18 +367,40 @@ class OwnerDistance:
             half = np.array([min(np.ptp(e[a:b, [0, 2]]), np.ptp(e[a:b, [1, 3]])) / 2.0
                              for a, b in zip(geom.poly_start, stops, strict=True)])
             self._seg_reach = np.where(geom.seg_poly >= 0, half[np.maximum(geom.seg_poly, 0)] * (1.0 + 1e-9)
-                                       + 1e-9, -1.0)[None, :]
+                                       + 1e-9, -1.0)
         else:
-            self._seg_reach = np.full((1, len(geom.segs)), -1.0)
+            self._seg_reach = np.full(len(geom.segs), -1.0)
 
     def per_owner(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
+        """(N, n_owners) signed distances of the points to each owner (compiled: ``kernels.owner_distance``)."""
+        g = self.geom if geom is None else geom
+        out: FloatArray = owner_distance(np.ascontiguousarray(px, dtype=np.float64),
+                                         np.ascontiguousarray(py, dtype=np.float64), g.segs, g.seg_owner,
+                                         self._seg_reach, g.poly_edges, g.poly_start, g.poly_owner, g.circles,
+                                         g.circ_owner, self.n_owners)
+        return out
+
+    def arrays(self, geom: Geometry | None = None) -> tuple[Any, ...]:
+        """The geometry's arrays (default the construction geometry; or a translated copy of it) as
+        :func:`kernels.owner_distance` takes them after the points, without the owner count."""
+        g = self.geom if geom is None else geom
+        return (g.segs, g.seg_owner, self._seg_reach, g.poly_edges, g.poly_start, g.poly_owner, g.circles,
+                g.circ_owner)
+
+    def lists(self) -> tuple[Any, ...]:
+        """Each owner's segments, circles and closed polygons (ascending), as row starts and indices each:
+        what ``kernels.clearance_rows`` takes to compute one owner at a time."""
+        return self._lists
+
+    def per_owner_numpy(self, px: FloatArray, py: FloatArray, geom: Geometry | None = None) -> FloatArray:
+        """:meth:`per_owner` in numpy array operations (the reference the compiled loop is tested against)."""
         g = self.geom if geom is None else geom
         out = np.full((len(px), self.n_owners), np.inf)
         if len(g.segs):
             pre = self._pre if geom is None or geom is self.geom else _SegmentConstants(g)
             d = pre.distance(px, py)
             _reduce_into(out, d, self._seg)
-            if len(g.poly_start) and bool((d <= self._seg_reach).any()):
+            if len(g.poly_start) and bool((d <= self._seg_reach[None, :]).any()):
                 inside = pre.inside(px, py, g)
                 if inside.any():
                     order, starts, cols, identity = self._poly
@@ -422,6 +450,14 @@ class _SegmentConstants:
         counts = np.add.reduceat(cross.astype(np.intp), g.poly_start, axis=1)
         inside: npt.NDArray[np.bool_] = (counts % 2) == 1
         return inside
+
+
+def _by_owner(owner: IntArray, n_owners: int) -> tuple[IntArray, IntArray]:
+    """The elements of each owner (ascending) as row starts (n_owners + 1,) and element indices."""
+    order = np.argsort(owner, kind="stable").astype(np.intp)
+    start = np.zeros(n_owners + 1, dtype=np.intp)
+    np.cumsum(np.bincount(owner, minlength=n_owners)[:n_owners], out=start[1:])
+    return start, order
 
 
 def _grouping(owner: IntArray) -> tuple[IntArray, IntArray, IntArray, bool]:

@@ -1,4 +1,5 @@
-"""The emulated world: robots, static obstacles, a MobileSim map and movers, stepped in plain numpy.
+"""The emulated world: robots, static obstacles, a MobileSim map and movers, stepped in numpy and
+compiled loops (``emulator.kernels``).
 
 ``World.step(dt)`` advances simulated time ``t`` by ``dt`` in fixed physics substeps (``physics_dt``, default
 10 ms, well under the 100 ms SIP period; the remainder is carried to the next call). Each substep:
@@ -27,6 +28,14 @@ contact with a given object is counted once, when it starts; it ends when the ga
 is kept as a :class:`ContactEvent` (a robot-robot contact gives one event per robot). Objects are the static
 obstacles one by one, the whole map as one object named ``map``, each mover, and each other robot.
 
+Rows. The substeps keep, per robot checked, a row of clearances to every object (static obstacles, the
+map, movers, robots). Only two things are read from a row: each group's smallest entry (static, movers,
+robots: the budgets below, the cut-back) and whether an entry is within ``CONTACT_RELEASE`` (contacts). So an
+entry may hold a lower bound of its clearance instead (from a circle around the object, or the larger
+coordinate difference between two robots) when that bound is above both ``CONTACT_RELEASE`` and the
+smallest true entry of its group: neither can change. The full matrix behind the queries (:meth:`clearances`,
+:meth:`robot_separation`) holds true values only.
+
 Movers do not react to robots. When a mover overlaps a robot after moving, the robot is pushed out along
 the contact normal (from the mover's nearest surface point through the robot's centre) to just touch it;
 this counts as a contact like any other. If the pushed position would overlap a static obstacle, the map
@@ -52,10 +61,19 @@ from emulator.geometry import (
     OwnerDistance,
     Shape,
     build_geometry,
-    point_segment_distance,
     ray_cast,
     ray_circles,
     translate_shape,
+)
+from emulator.kernels import (
+    clearance_rows,
+    owner_bounds,
+    push_out,
+    robot_rows,
+    secant_cut,
+    static_robot_clearance,
+    track_rows,
+    warm_up,
 )
 from emulator.kinematics import Drive, wrap_angle
 from emulator.mapfile import MobileSimMap
@@ -69,7 +87,10 @@ FloatArray = npt.NDArray[np.float64]
 CONTACT_EPS = 1e-3  # m: a footprint this close to a surface touches it
 CONTACT_RELEASE = 5e-3  # m: a contact ends when the gap grows beyond this
 _CUT_MARGIN = 1e-3  # relative safety margin of a cut-back translation
+_SECANT_TRIES = 4  # secant steps of a cut-back
 _PUSH_GAP = 1e-6  # m: a pushed robot ends this far outside the mover
+_PUSH_TRIES = 12  # bisection steps of a push limited by the static world
+_ALL = np.ones(2, dtype=bool)  # both groups (static, movers) computed
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +133,7 @@ class World:
             raise ValueError("a world needs at least one robot")
         if physics_dt <= 0.0:
             raise ValueError("physics_dt must be > 0")
+        warm_up()
         self.robots = tuple(robots)
         self.rng = rng
         self.physics_dt = physics_dt
@@ -138,7 +160,10 @@ class World:
         self.obstacles = tuple(obstacles)
         self.static = build_geometry(shapes, owners, len(names))
         self._static_dist = OwnerDistance(self.static)
+        self._static_arrays = self._static_dist.arrays()
+        self._static_lists = self._static_dist.lists()
         self._n_static = len(names)
+        self._static_bounds = owner_bounds(self._static_arrays, self._static_lists, self._n_static)
 
         # movers: shapes built around the origin once, shifted every step
         self.movers = MoverSet(movers)
@@ -146,6 +171,7 @@ class World:
         self._mover_items = (self._mover_template.seg_owner, self._mover_template.circ_owner,
                              self._mover_template.poly_owner)
         self._mover_dist = OwnerDistance(self._mover_template)
+        self._mover_lists = self._mover_dist.lists()
         self._mover_geom = self._place_movers(0.0)
         self._mover_t = 0.0
         self._n_movers = len(movers)
@@ -344,20 +370,8 @@ class World:
         """Footprint clearances (len(px), objects) of the robots ``rows`` (default all) placed at (px, py)
         to every static object, mover and robot, the robots being at (rx, ry); the movers as placed now
         (or as ``mover_geom``). Each row depends only on its own robot's position (and rx, ry)."""
-        r_rows = self.radius if rows is None else self.radius[rows]
-        out = np.empty((len(px), len(self.object_names)))
-        c0, c1 = self._n_static, self._robot_col0
-        if c0:
-            out[:, :c0] = self._static_dist.per_owner(px, py)
-        if c1 > c0:
-            mg = self._mover_geom if mover_geom is None else mover_geom
-            out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg)
-        out[:, c1:] = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
-        out -= r_rows[:, None]
-        out[:, c1:] -= self.radius
         own = np.arange(self.n) if rows is None else rows
-        out[np.arange(len(px)), c1 + own] = np.inf
-        return out
+        return self._group_rows(px, py, rx, ry, own, _ALL, np.zeros((2, len(px))), mover_geom, exact=True)
 
     def _refresh(self) -> None:
         """Recompute the distance matrix and contact flags after a pose changed outside a step."""
@@ -367,29 +381,19 @@ class World:
 
     def _group_rows(self, px: FloatArray, py: FloatArray, rx: FloatArray, ry: FloatArray,
                     rows: npt.NDArray[np.intp], want: npt.NDArray[np.bool_], lo: FloatArray,
-                    mover_geom: Geometry | None = None) -> FloatArray:
+                    mover_geom: Geometry | None = None, *, exact: bool = False) -> FloatArray:
         """:meth:`_distances` of the robots ``rows`` with the static (``want[0]``) or mover (``want[1]``)
         columns computed only when asked for; a group not computed gets the row's lower bound ``lo[g]`` (a
-        clearance the robot is known to have to that whole group) in all of its columns."""
-        r_rows = self.radius[rows]
-        out = np.empty((len(px), len(self.object_names)))
-        c0, c1 = self._n_static, self._robot_col0
-        if c0:
-            if want[0]:
-                out[:, :c0] = self._static_dist.per_owner(px, py) - r_rows[:, None]
-            else:
-                out[:, :c0] = lo[0][:, None]
-        if c1 > c0:
-            if want[1]:
-                mg = self._mover_geom if mover_geom is None else mover_geom
-                out[:, c0:c1] = self._mover_dist.per_owner(px, py, mg) - r_rows[:, None]
-            else:
-                out[:, c0:c1] = lo[1][:, None]
-        rr = np.hypot(px[:, None] - rx[None, :], py[:, None] - ry[None, :])
-        rr -= r_rows[:, None]
-        rr -= self.radius
-        rr[np.arange(len(px)), rows] = np.inf
-        out[:, c1:] = rr
+        clearance the robot is known to have to that whole group) in all of its columns (compiled:
+        ``kernels.clearance_rows``). Unless ``exact``, an entry above ``CONTACT_RELEASE`` and above its
+        group's smallest entry may hold a lower bound of its value (module docstring, "Rows")."""
+        mg = self._mover_geom if mover_geom is None else mover_geom
+        out: FloatArray = clearance_rows(
+            np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(rows, dtype=np.intp),
+            np.ascontiguousarray(rx), np.ascontiguousarray(ry), self.radius, bool(want[0]), bool(want[1]),
+            np.ascontiguousarray(lo, dtype=np.float64), self._static_arrays, self._mover_dist.arrays(mg),
+            self._n_static, self._n_movers, self._static_lists, self._mover_lists, self._static_bounds,
+            np.inf if exact else CONTACT_RELEASE)
         return out
 
     def _substep(self, dt: float) -> None:
@@ -400,8 +404,9 @@ class World:
         robot's own step; for the movers also the fastest mover's travel; for the robots the largest step
         of any robot and any push by a mover. A robot whose budgets stay positive can neither
         touch nor be cut back nor be pushed, and is not in contact with anything, so only the robots whose
-        budget ran out ("at risk") get their rows of the clearance matrix computed; every value computed is
-        the one the full matrix would have (rows are independent of each other).
+        budget ran out ("at risk") get their rows of the clearance matrix computed; every row computed is
+        the one the full matrix would have (rows are independent of each other), up to the lower bounds a
+        row may hold (module docstring, "Rows").
 
         Within a row, the static and mover columns are computed only when some robot at risk has run out
         of that budget; otherwise they hold the lower bound ``budget + CONTACT_RELEASE`` (> CONTACT_RELEASE).
@@ -451,28 +456,34 @@ class World:
         if want[1]:
             self._sync_movers()
         lo_new = budget[:2, at] + CONTACT_RELEASE
-        # clearances before the move: at the substep's start with the movers where they were then (the last
-        # substep's matrix), or, after a push, at the pushed positions with the movers where they are now
-        if pushed:
-            rows0 = self._distances(x[at], y[at], x, y, at)
-            exact0 = np.ones((2, len(at)), dtype=bool)
-        else:
-            rows0 = self._rows[at]
-            exact0 = self._exact[:, at]
-            need = self._row_tick[at] != tick
-            if need.any():
-                nr = at[need]
-                if want[1] and geom_old is None:
-                    geom_old = self._place_movers(t_old)
-                rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want, budget_old[:2, nr] + CONTACT_RELEASE,
-                                               mover_geom=geom_old)
-                exact0[:, need] = want[:, None]
         cx, cy = x + dx, y + dy
         D = self._group_rows(cx[at], cy[at], cx, cy, at, want, lo_new)
         exact = np.repeat(want[:, None], len(at), axis=1)
         c1 = D.min(axis=1)
-        c0 = rows0.min(axis=1)
-        blocked_at = ((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0) & (c1 < c0)
+        # only a robot that moves into a negative clearance can be blocked: its clearances before the move
+        # decide (at the substep's start with the movers where they were then: the last substep's rows, or,
+        # after a push, at the pushed positions with the movers where they are now)
+        cand = np.flatnonzero(((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0))
+        blocked_at = np.zeros(len(at), dtype=bool)
+        if len(cand):
+            rc = at[cand]
+            if pushed:
+                rows0 = self._group_rows(x[rc], y[rc], x, y, rc, _ALL, np.zeros((2, len(rc))))
+                exact0 = np.ones((2, len(rc)), dtype=bool)
+            else:
+                rows0 = self._rows[rc]
+                exact0 = self._exact[:, rc]
+                need = self._row_tick[rc] != tick
+                if need.any():
+                    nr = rc[need]
+                    if want[1] and geom_old is None:
+                        geom_old = self._place_movers(t_old)
+                    rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want,
+                                                   budget_old[:2, nr] + CONTACT_RELEASE, mover_geom=geom_old)
+                    exact0[:, need] = want[:, None]
+            c0 = rows0.min(axis=1)
+            hit = c1[cand] < c0
+            blocked_at[cand[hit]] = True
         if blocked_at.any():
             b = at[blocked_at]
             blocked = np.zeros(self.n, dtype=bool)
@@ -482,9 +493,9 @@ class World:
             lo_b = lo_new[:, blocked_at]
             # the secant starts from the true clearance before the move: placeholders below the smallest
             # computed value are replaced by the true values
-            r0 = rows0[blocked_at]
-            e0 = exact0[:, blocked_at]
-            c0b = c0[blocked_at]
+            r0 = rows0[hit]
+            e0 = exact0[:, hit]
+            c0b = c0[hit]
             if not e0.all():
                 c0_, c1_ = self._n_static, self._robot_col0
                 groups = ((0, slice(0, c0_)), (1, slice(c0_, c1_)))
@@ -503,33 +514,13 @@ class World:
                     true0 = self._group_rows(x[fb], y[fb], x, y, fb, np.ones(2, dtype=bool), lo_b[:, fix],
                                              mover_geom=geom_old)
                     r0[fix] = true0
-                    rows0[np.flatnonzero(blocked_at)[fix]] = true0
-                    exact0[:, np.flatnonzero(blocked_at)[fix]] = True
+                    e0[:, fix] = True
                     c0b = r0.min(axis=1)
-            floor = np.minimum(c0b, 0.0)
-            s = np.zeros(len(b))
-            cs = c1[blocked_at]
-            hi = np.ones(len(b))
-            active = c0b > 0.0  # robots already touching stay where they are (s = 0)
-            Db = np.empty((len(b), D.shape[1]))
-            took = np.zeros(len(b), dtype=bool)
-            for _ in range(4):
-                if not active.any():
-                    break
-                # secant between s = 0 (clearance c0b) and the last rejected fraction hi (clearance cs)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    trial = np.where(active, hi * c0b / (c0b - cs), 0.0)
-                trial = np.clip(np.nan_to_num(trial) * (1.0 - _CUT_MARGIN), 0.0, 1.0)
-                px, py = x[b] + trial * dx[b], y[b] + trial * dy[b]
-                Dt = self._group_rows(px, py, ox, oy, b, want, lo_b)
-                ct = Dt.min(axis=1)
-                ok = active & (ct >= floor - 1e-12)
-                s = np.where(ok, trial, s)
-                Db[ok] = Dt[ok]
-                took |= ok
-                active &= ~ok & (trial > 0.0)
-                hi = np.where(active, trial, hi)
-                cs = np.where(active, ct, cs)
+            s, Db, took = secant_cut(x[b], y[b], dx[b], dy[b], b, ox, oy, self.radius, bool(want[0]),
+                                     bool(want[1]), np.ascontiguousarray(lo_b), c0b, c1[blocked_at],
+                                     self._static_arrays, self._mover_dist.arrays(self._mover_geom),
+                                     self._n_static, self._n_movers, self._static_lists, self._mover_lists,
+                                     self._static_bounds, CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
             cx[b] = x[b] + s * dx[b]
             cy[b] = y[b] + s * dy[b]
             # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
@@ -542,13 +533,9 @@ class World:
                 c0_ = self._n_static
                 Ds[:, :c0_] = r0[stay, :c0_]
                 Db[stay] = Ds
-                bi = np.flatnonzero(blocked_at)[stay]
-                exact[0, bi] = exact0[0, bi]
+                exact[0, np.flatnonzero(blocked_at)[stay]] = e0[0, stay]
             D[blocked_at] = Db
-            rr = (np.hypot(cx[at, None] - cx[None, :], cy[at, None] - cy[None, :]) - self.radius[at, None]
-                  - self.radius)
-            rr[np.arange(len(at)), at] = np.inf
-            D[:, self._robot_col0 :] = rr
+            D[:, self._robot_col0 :] = robot_rows(cx[at], cy[at], at, cx, cy, self.radius, CONTACT_RELEASE)
         c = np.cos(d.th - d.w * dt)
         sn = np.sin(d.th - d.w * dt)
         self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
@@ -556,8 +543,7 @@ class World:
         self._rows[at] = D
         self._exact[:, at] = exact
         self._row_tick[at] = tick + 1
-        self._track_rows(at, D)
-        nb = self._budgets(D)
+        nb = self._track_rows(at, D)
         # a group left at its placeholder keeps its budget exactly (no rounding through the placeholder)
         keep = ~exact
         nb[:2][keep] = budget[:2, at][keep]
@@ -594,35 +580,10 @@ class World:
             k = int(np.argmin(dm[r]))
             px, py = float(d.x[i]), float(d.y[i])
             r_i = float(self.radius[i])
-            cands: list[tuple[float, float, float]] = []  # (distance, qx, qy) nearest surface points
-            for cx_, cy_, cr in g.circles[g.circ_owner == k]:
-                vx, vy = px - cx_, py - cy_
-                L = float(np.hypot(vx, vy)) or 1e-12
-                cands.append((abs(L - cr), cx_ + vx / L * cr, cy_ + vy / L * cr))
-            segs = g.segs[g.seg_owner == k]
-            if len(segs):
-                dist, qx, qy = point_segment_distance(np.array([px]), np.array([py]), segs)
-                j = int(np.argmin(dist[0]))
-                cands.append((float(dist[0, j]), float(qx[0, j]), float(qy[0, j])))
-            _, qx_, qy_ = min(cands)
-            inside = dm[r, k] + r_i < 0.0
-            nx, ny = (qx_ - px, qy_ - py) if inside else (px - qx_, py - qy_)
-            L = float(np.hypot(nx, ny))
-            if L < 1e-12:
-                nx, ny, L = np.cos(d.th[i]), np.sin(d.th[i]), 1.0
-            newx, newy = qx_ + nx / L * (r_i + _PUSH_GAP), qy_ + ny / L * (r_i + _PUSH_GAP)
-            rows_i = np.array([i], dtype=np.intp)
-            before = self._others_clearance(np.array([px]), np.array([py]), rows_i)
-            after = self._others_clearance(np.array([newx]), np.array([newy]), rows_i)
-            floor = min(before, 0.0) - 1e-12
-            if after < floor:
-                lo, hi = 0.0, 1.0  # push as far as the static world allows (bisection; rare)
-                for _ in range(12):
-                    mid = (lo + hi) / 2.0
-                    c = self._others_clearance(np.array([px + mid * (newx - px)]),
-                                               np.array([py + mid * (newy - py)]), rows_i)
-                    lo, hi = (mid, hi) if c >= floor else (lo, mid)
-                newx, newy = px + lo * (newx - px), py + lo * (newy - py)
+            newx, newy = push_out(px, py, i, r_i, float(dm[r, k]), k, float(np.cos(d.th[i])),
+                                  float(np.sin(d.th[i])), g.segs, g.seg_owner, g.circles, g.circ_owner,
+                                  self._static_arrays, self._n_static, self._static_lists, self._static_bounds,
+                                  d.x, d.y, self.radius, _PUSH_GAP, _PUSH_TRIES)
             d.x[i], d.y[i] = newx, newy
             if newx != px or newy != py:
                 moved = True
@@ -632,27 +593,29 @@ class World:
         return moved
 
     def _others_clearance(self, px: FloatArray, py: FloatArray, rows: npt.NDArray[np.intp]) -> float:
-        """Clearance of a robot at (px, py) to everything but the movers."""
-        D = self._distances(px, py, self.drive.x, self.drive.y, rows)
-        keep = np.r_[0 : self._n_static, self._robot_col0 : D.shape[1]]
-        return float(D[0, keep].min()) if len(keep) else float("inf")
+        """Clearance of robot ``rows[0]`` at (px[0], py[0]) to everything but the movers: the smallest entry
+        of its :meth:`_distances` row outside the mover columns (compiled, one point)."""
+        i = int(rows[0])
+        d = self.drive
+        return float(static_robot_clearance(float(px[0]), float(py[0]), i, float(self.radius[i]),
+                                            self._static_arrays, self._n_static, self._static_lists,
+                                            self._static_bounds, d.x, d.y, self.radius))
 
-    def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> None:
+    def _track_rows(self, rows: npt.NDArray[np.intp], D: FloatArray) -> FloatArray:
         """:meth:`_track_contacts` for the robots ``rows`` (sorted) with their clearance rows ``D``; every
-        other robot is farther than ``CONTACT_RELEASE`` from everything (so in contact with nothing)."""
-        prev = self._in_contact[rows]
-        touch = D <= CONTACT_EPS
-        state = np.where(prev, D <= CONTACT_RELEASE, touch)
-        new = state & ~prev
-        if new.any():
-            for r, j in zip(*np.nonzero(new), strict=True):
-                i = int(rows[r])
-                self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
-                self._contact_counts[i] += 1
-        self._in_contact[rows] = state
+        other robot is farther than ``CONTACT_RELEASE`` from everything (so in contact with nothing).
+        Returns the rows' :meth:`_budgets` (compiled together: ``kernels.track_rows``)."""
+        new, touched, budgets = track_rows(D, rows, self._in_contact, self._n_static, self._robot_col0,
+                                           CONTACT_EPS, CONTACT_RELEASE)
+        for r, j in new:
+            i = int(rows[r])
+            self.contact_events.append(ContactEvent(self.t, self.robots[i].name, self.object_names[j]))
+            self._contact_counts[i] += 1
         stalled = np.zeros(self.n, dtype=bool)
-        stalled[rows] = touch.any(axis=1)
+        stalled[rows] = touched
         self._stalled = stalled
+        out: FloatArray = budgets
+        return out
 
     def _track_contacts(self, D: FloatArray) -> None:
         """Start and end contacts from the clearance matrix (module docstring), set the stall flags."""
