@@ -98,7 +98,6 @@ class FitnessKind(enum.StrEnum):
     CLEARANCE_STATIC = "clearance-static"  # CLEARANCE in the cycles in which nothing is seen moving, else PAPER
     CLEARANCE_APPROACH = "clearance-approach"  # CLEARANCE, a point's clearance grown by its approach over the horizon
     CLEARANCE_MIXED = "clearance-mixed"  # CLEARANCE for static points, eq. 17's 1 / Dist_j for moving ones
-    CLEARANCE_RECOVER = "clearance-recover"  # CLEARANCE, and PAPER (in metres) during a stall recovery
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,7 +26,6 @@ from controller.planner.prediction import Prediction, predict
 from controller.planner.recovery import StallDetector
 from controller.planner.safety import safe_speed, stopping_speed
 from controller.planner.tuning import FieldChoice, FieldTuner, Params, Tuning
-from controller.pso import FitnessKind
 
 __all__ = ["Dcf2Planner", "Dvsf2Planner", "FieldPlanner", "PlannerOutput"]
 
@@ -108,12 +107,10 @@ class FieldPlanner:
         self._stall.update(d_goal)
         scene = predict(x, y, pts, approach, velocity, cfg.prediction, cfg.robot.radius)
         recovering = self._stall.recovering and not scene.moving
-        paper_recovery = recovering and cfg.pso.fitness is FitnessKind.CLEARANCE_RECOVER
-        unit = cfg.recovery.unit if recovering and not paper_recovery else 1.0
+        unit = cfg.recovery.unit if recovering else 1.0
         choice = self._tuner.choose(x, y, theta, v_measured, self.goal, scene.points, cfg.phi1 / unit,
                                     cfg.phi2 * unit, scene.moving, scene.rate,
-                                    None if scene.rate is None else scene.rate > cfg.prediction.approach_min,
-                                    paper_recovery)
+                                    None if scene.rate is None else scene.rate > cfg.prediction.approach_min)
         v, w, evading = self._evade(choice, x, y, theta, v_measured, scene, w_measured)
         if not evading:
             v = self._capped(v, x, y, theta, d_goal, scene)

@@ -52,7 +52,7 @@ class FieldTuner:
     """The field-and-swarm stage of one planner (its swarm, warm start and escape latch)."""
 
     __slots__ = ("_idle", "_side", "_swarm", "_warm", "approach", "clearance", "cycle", "escape", "escape_release",
-                 "field", "fixed", "horizon_steps", "m_nearest", "mixed", "recover_paper", "static_only",
+                 "field", "fixed", "horizon_steps", "m_nearest", "mixed", "static_only",
                  "tuning")
 
     def __init__(self, field: FieldSettings, tuning: Tuning, fixed: Params, bounds: PsoBounds, pso: PsoSettings,
@@ -67,7 +67,6 @@ class FieldTuner:
         self.static_only = pso.fitness is FitnessKind.CLEARANCE_STATIC
         self.approach = pso.fitness is FitnessKind.CLEARANCE_APPROACH
         self.mixed = pso.fitness is FitnessKind.CLEARANCE_MIXED
-        self.recover_paper = pso.fitness is FitnessKind.CLEARANCE_RECOVER
         self.escape = escape
         self.escape_release = escape_release
         self.cycle = cycle
@@ -88,13 +87,12 @@ class FieldTuner:
 
     def choose(self, x: float, y: float, theta: float, v_r: float, goal: tuple[float, float], points: FloatArray,
                phi1: float, phi2: float, moving: bool = False, rate: FloatArray | None = None,
-               moving_points: NDArray[np.bool_] | None = None, recovering: bool = False) -> FieldChoice:
+               moving_points: NDArray[np.bool_] | None = None) -> FieldChoice:
         """X for this cycle and the field's control for it (eqs. 5-19)."""
         fit = CycleFitness(
             x, y, theta, v_r, goal, points, self.field, phi1=phi1, phi2=phi2, m_nearest=self.m_nearest,
             horizon_steps=self.horizon_steps, escape_side=self._side if self.escape else None,
-            clearance=None if (moving and self.static_only) or (recovering and self.recover_paper)
-            else self.clearance,
+            clearance=None if moving and self.static_only else self.clearance,
             rate=rate if self.approach else None, moving=moving_points if self.mixed else None,
         )
         if self._swarm is not None:
