@@ -12,8 +12,7 @@ Per control cycle ``pack`` builds the inputs once:
 - ``consts`` (``N_CONSTS``,): the robot state, the field's constants and the cycle's settings (indices below);
 - ``points`` (M, 5): per obstacle point the unit vector of eq. 10 (``UX``, ``UY``), D_j (``DJ``), cos θ of
   eq. 15 (``COS``) and the floor of eq. 13 in that direction (``FLOOR``);
-- ``nearest`` (K, 3): the m nearest points of eq. 18, world frame, and each one's clearance
-  (``pso.clearance_cost``; 0 for eqs. 16-17).
+- ``nearest`` (K, 2): the m nearest points of eq. 18, world frame.
 
 ``fitness_many`` evaluates P parameter vectors; ``swarm_run`` is ``ParticleSwarm.optimize``'s loop with the
 random numbers drawn beforehand (``swarm_draws`` of them, in the order the Python loop draws them).
@@ -52,8 +51,7 @@ SPEED, V_MAX, E_R_MAX, R_R, F_MAX = 5, 6, 7, 8, 9  # max(|v_r|, v_floor) of eq. 
 DT, W_MAX, HAS_ROT, K_ROT, SLOWDOWN = 10, 11, 12, 13, 14  # Δt, the ω clamp, braking cap 2·rot_decel, flags
 GOAL_X, GOAL_Y, ATT_X, ATT_Y = 15, 16, 17, 18  # the goal and the unit vector of eq. 9 (0 at the goal)
 PHI1, PHI2, STEPS, ESCAPE, SIDE, AWAY = 19, 20, 21, 22, 23, 24  # eq. 18, eq. 4's steps, the escape
-CLEARANCE_FIT, GOAL_DIST, PROGRESS_UNIT = 25, 26, 27  # pso.FitnessKind.CLEARANCE's terms
-N_CONSTS = 28
+N_CONSTS = 25
 # columns of ``points``
 UX, UY, DJ, COS, FLOOR = 0, 1, 2, 3, 4
 
@@ -75,7 +73,7 @@ def _jit(fn: F) -> Dispatcher[F]:
 def pack(
     x: float, y: float, theta_t: float, v_r: float, goal: tuple[float, float], geometry: ObstacleGeometry,
     nearest: FloatArray, settings: FieldSettings, *, phi1: float, phi2: float, horizon_steps: int,
-    escape_side: float | None, clearance: FloatArray | None = None,
+    escape_side: float | None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The kernel's inputs for one cycle: ``(consts, points (M, 5), nearest (K, 2))``, C-contiguous float64."""
     s = settings
@@ -92,9 +90,6 @@ def pack(
     if dist != 0.0:
         c[ATT_X], c[ATT_Y] = dx / dist, dy / dist
     c[PHI1], c[PHI2], c[STEPS] = phi1, phi2, float(horizon_steps)
-    if clearance is not None:  # pso.progress_cost and pso.clearance_cost instead of eqs. 16 and 17
-        c[CLEARANCE_FIT], c[GOAL_DIST] = 1.0, dist
-        c[PROGRESS_UNIT] = s.v_max * s.dt * horizon_steps
     # the escape of field.escape_force: None off, 0 chooses per particle, otherwise the sign is the latched side
     c[ESCAPE] = 0.0 if escape_side is None else 1.0
     c[SIDE] = 0.0 if escape_side is None else float(np.sign(escape_side))
@@ -107,10 +102,7 @@ def pack(
         pts[:, FLOOR] = direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)
     else:
         pts[:, FLOOR] = s.d_max_floor
-    near = np.zeros((nearest.shape[0], 3))  # x, y and the point's clearance (pso.clearance_cost)
-    near[:, :2] = nearest
-    if clearance is not None:
-        near[:, 2] = clearance
+    near = np.ascontiguousarray(nearest, dtype=np.float64).reshape(-1, 2)
     return c, pts, near
 
 
@@ -211,27 +203,14 @@ def _particle(
         reach = step * gain
         xp = c[X] + reach * math.cos(mid)
         yp = c[Y] + reach * math.sin(mid)
-    # eqs. 16-18, or the progress and clearance terms (pso.progress_cost, pso.clearance_cost)
+    # eqs. 16-18
     path = math.hypot(xp - c[GOAL_X], yp - c[GOAL_Y])
     dist = 0.0
-    if c[CLEARANCE_FIT] != 0.0:
-        path = (path - c[GOAL_DIST]) / c[PROGRESS_UNIT]
-        for k in range(near.shape[0]):
-            d = math.hypot(xp - near[k, 0], yp - near[k, 1])
-            if near[k, 2] > 0.0:
-                short = 1.0 - (d - c[R_R]) / near[k, 2]
-                if short > 0.0:
-                    dist += short * short
-            else:  # a clearance of 0 marks a moving point: eq. 17's 1 / Dist_j
-                if d < _EPS:
-                    d = _EPS
-                dist += 1.0 / d
-    else:
-        for k in range(near.shape[0]):
-            d = math.hypot(xp - near[k, 0], yp - near[k, 1])
-            if d < _EPS:
-                d = _EPS
-            dist += 1.0 / d
+    for k in range(near.shape[0]):
+        d = math.hypot(xp - near[k, 0], yp - near[k, 1])
+        if d < _EPS:
+            d = _EPS
+        dist += 1.0 / d
     result: float = c[PHI1] * path + c[PHI2] * dist
     return result
 

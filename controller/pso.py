@@ -20,7 +20,6 @@ module does not import numba, so a command line that only parses its arguments s
 
 from __future__ import annotations
 
-import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,18 +33,15 @@ from controller.field import FieldSettings, field_control, field_force, obstacle
 __all__ = [
     "DEFAULT_BOUNDS",
     "CycleFitness",
-    "FitnessKind",
     "ParticleSwarm",
     "PsoBounds",
     "PsoResult",
     "PsoSettings",
-    "clearance_cost",
     "compiled_kernel",
     "dist_cost",
     "fitness",
     "path_cost",
     "predict_position",
-    "progress_cost",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -90,19 +86,9 @@ class PsoBounds:
 DEFAULT_BOUNDS = PsoBounds(lower=(1.0, 1.1, 1.0, 1.0, 0.1), upper=(6.0, 3.0, 30.0, 20.0, 0.6))
 
 
-class FitnessKind(enum.StrEnum):
-    """What eq. 18 weighs."""
-
-    PAPER = "paper"  # eqs. 16 and 17: Path and Σ 1 / Dist_j, in metres
-    CLEARANCE = "clearance"  # progress_cost and clearance_cost: dimensionless
-    CLEARANCE_STATIC = "clearance-static"  # CLEARANCE in the cycles in which nothing is seen moving, else PAPER
-    CLEARANCE_APPROACH = "clearance-approach"  # CLEARANCE, a point's clearance grown by its approach over the horizon
-    CLEARANCE_MIXED = "clearance-mixed"  # CLEARANCE for static points, eq. 17's 1 / Dist_j for moving ones
-
-
 @dataclass(frozen=True, slots=True)
 class PsoSettings:
-    """Swarm size, iterations, the m of eq. 18, the update coefficients and what the fitness weighs."""
+    """Swarm size, iterations, the m of eq. 18 and the update coefficients."""
 
     particles: int = 16
     iterations: int = 8
@@ -111,14 +97,10 @@ class PsoSettings:
     c1: float = 1.49618
     c2: float = 1.49618
     v_clamp: float = 0.25  # fraction of each bound's width per iteration
-    fitness: FitnessKind = FitnessKind.PAPER
-    clearance: float = 0.5  # m, the edge distance inside which clearance_cost counts a point
 
     def __post_init__(self) -> None:
         if self.particles < 1 or self.iterations < 1 or self.m_nearest < 1:
             raise ValueError("particles, iterations and m_nearest must be at least 1")
-        if not self.clearance > 0.0:
-            raise ValueError(f"clearance must be positive, got {self.clearance}")
         if not 0.0 < self.v_clamp <= 1.0:
             raise ValueError("v_clamp must lie in (0, 1]")
 
@@ -165,14 +147,9 @@ def path_cost(xp: FloatArray, yp: FloatArray, goal: tuple[float, float]) -> Floa
 def nearest_obstacles(points: FloatArray, centre: FloatArray, m: int) -> FloatArray:
     """The m points of eq. 18 nearest to the robot (K ≤ m, 2), from the points (M, 2) and their distances
     ``centre`` (M,) to the robot."""
-    return points[nearest_index(centre, m)]
-
-
-def nearest_index(centre: FloatArray, m: int) -> NDArray[np.intp]:
-    """The indices of the m smallest of ``centre`` (all of them when there are m or fewer)."""
-    if centre.shape[0] <= m:
-        return np.arange(centre.shape[0])
-    return np.argpartition(centre, m - 1)[:m]
+    if points.shape[0] <= m:
+        return points
+    return points[np.argpartition(centre, m - 1)[:m]]
 
 
 def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 1e-3) -> FloatArray:
@@ -184,30 +161,6 @@ def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 
         return np.zeros(np.shape(xp))
     d = np.hypot(xp[:, None] - nearest[:, 0], yp[:, None] - nearest[:, 1])
     out: FloatArray = (1.0 / np.maximum(d, eps)).sum(axis=1)
-    return out
-
-
-def progress_cost(xp: FloatArray, yp: FloatArray, x: float, y: float, goal: tuple[float, float],
-                  unit: float) -> FloatArray:
-    """Eq. 16 made dimensionless: the change of the goal distance over the horizon in units of ``unit`` (the
-    most a robot can cover, v_max · Δt · steps): −1 is full speed straight at the goal; ``(P,)``."""
-    out: FloatArray = (path_cost(xp, yp, goal) - math.hypot(x - goal[0], y - goal[1])) / unit
-    return out
-
-
-def clearance_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, r_r: float,
-                   clearance: float | FloatArray) -> FloatArray:
-    """Eq. 17 made dimensionless and local: ``Σ_j max(0, 1 − e_j / clearance)²`` over the m nearest points,
-    e_j = |p − A_j| − R_r the edge distance at the predicted position; a point more than ``clearance`` m
-    away costs nothing, one at the edge 1; ``(P,)``."""
-    if nearest.shape[0] == 0:
-        return np.zeros(np.shape(xp))
-    e = np.hypot(xp[:, None] - nearest[:, 0], yp[:, None] - nearest[:, 1]) - r_r
-    c = np.broadcast_to(np.asarray(clearance, dtype=np.float64), (nearest.shape[0],))
-    moving = c <= 0.0  # a clearance of 0 marks a moving point: eq. 17's 1 / Dist_j
-    short = np.maximum(1.0 - e / np.where(moving, 1.0, c), 0.0) ** 2
-    inverse = 1.0 / np.maximum(e + r_r, 1e-3)
-    out: FloatArray = np.where(moving, inverse, short).sum(axis=1)
     return out
 
 
@@ -237,8 +190,8 @@ class CycleFitness:
     cycle's state for the kernel once, on first use.
     """
 
-    __slots__ = ("_clearance", "_escape_side", "_geometry", "_goal", "_inputs", "_nearest", "_phi1", "_phi2",
-                 "_settings", "_state", "_steps")
+    __slots__ = ("_escape_side", "_geometry", "_goal", "_inputs", "_nearest", "_phi1", "_phi2", "_settings",
+                 "_state", "_steps")
 
     def __init__(
         self,
@@ -255,9 +208,6 @@ class CycleFitness:
         m_nearest: int = 5,
         horizon_steps: int = 1,
         escape_side: float | None = None,
-        clearance: float | None = None,
-        rate: FloatArray | None = None,
-        moving: NDArray[np.bool_] | None = None,
     ) -> None:
         self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
@@ -266,16 +216,7 @@ class CycleFitness:
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        near = nearest_index(g.centre, m_nearest)
-        self._nearest: FloatArray = points[near]
-        # None: eqs. 16-17; else each nearest point's clearance (m), grown by its approach ``rate`` (m/s) over
-        # the horizon when one is given
-        self._clearance: FloatArray | None = None
-        if clearance is not None:
-            grow = 0.0 if rate is None else np.maximum(rate[near], 0.0) * settings.dt * horizon_steps
-            self._clearance = clearance + np.zeros(near.shape[0]) + grow
-            if moving is not None:
-                self._clearance[moving[near]] = 0.0
+        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property
@@ -290,7 +231,6 @@ class CycleFitness:
             self._inputs = compiled_kernel().pack(
                 x, y, theta_t, v_r, self._goal, self._geometry, self._nearest, self._settings,
                 phi1=self._phi1, phi2=self._phi2, horizon_steps=self._steps, escape_side=self._escape_side,
-                clearance=self._clearance,
             )
         return self._inputs
 
@@ -320,12 +260,7 @@ class CycleFitness:
         x, y, theta_t, _ = self._state
         v, w, _max_rep, _side = self.controls(params)
         xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._steps)
-        if self._clearance is None:
-            return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1,
-                           self._phi2)
-        s = self._settings
-        return fitness(progress_cost(xp, yp, x, y, self._goal, s.v_max * s.dt * self._steps),
-                       clearance_cost(xp, yp, self._nearest, s.r_r, self._clearance), self._phi1, self._phi2)
+        return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
         """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.kernel``)."""

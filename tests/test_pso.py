@@ -16,13 +16,11 @@ from controller.pso import (
     ParticleSwarm,
     PsoBounds,
     PsoSettings,
-    clearance_cost,
     dist_cost,
     fitness,
     nearest_obstacles,
     path_cost,
     predict_position,
-    progress_cost,
 )
 
 A = np.array
@@ -56,18 +54,6 @@ def test_costs_eqs_16_17_18() -> None:
     np.testing.assert_allclose(dist, [1.5])
     np.testing.assert_allclose(fitness(path, dist, 0.3, 0.7), [2.55])
     np.testing.assert_allclose(dist_cost(xp, yp, np.zeros((0, 2))), [0.0])
-
-
-def test_progress_and_clearance_costs_are_dimensionless() -> None:
-    # robot at (0, 0), goal (3, 4) 5 m away; over the horizon it can cover unit = 0.64 m
-    xp, yp = A([0.0, 0.384, 0.0, -0.384]), A([0.0, 0.512, 0.0, -0.512])  # still, full speed at it, away
-    progress = progress_cost(xp, yp, 0.0, 0.0, (3.0, 4.0), 0.64)
-    np.testing.assert_allclose(progress, [0.0, -1.0, 0.0, 1.0], atol=1e-12)
-    # R_r = 0.25, clearance 0.5: a point 1 m from the centre (e = 0.75) costs 0, one at 0.5 m (e = 0.25) 0.25,
-    # one touching the disc (e = 0) 1
-    pts = A([[1.0, 0.0], [0.0, 0.5], [-0.25, 0.0]])
-    np.testing.assert_allclose(clearance_cost(A([0.0]), A([0.0]), pts, 0.25, 0.5), [0.0 + 0.25 + 1.0])
-    np.testing.assert_allclose(clearance_cost(A([0.0]), A([0.0]), np.zeros((0, 2)), 0.25, 0.5), [0.0])
 
 
 def test_m_nearest_selection() -> None:
@@ -168,8 +154,7 @@ def _reference_optimize(
 
 def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     """A random cycle: 0-40 points around a random pose, speeds including negative and 0, every escape mode,
-    horizons 1 and 20, floors equal and different, rot_decel None and set, the goal sometimes at the robot,
-    both fitness kinds."""
+    horizons 1 and 20, floors equal and different, rot_decel None and set, the goal sometimes at the robot."""
     m = int(rng.integers(0, 41))
     x0, y0 = (float(c) for c in rng.uniform(-3, 3, 2))
     ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.05, 3.0, m)
@@ -186,9 +171,6 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     return CycleFitness(
         x0, y0, float(rng.uniform(-4, 4)), v_r, goal, pts, settings_, m_nearest=int(rng.integers(1, 8)),
         horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
-        clearance=(None, None, 0.5, 0.2)[(case // 4) % 4],  # eqs. 16-17, or FitnessKind.CLEARANCE
-        rate=np.linspace(-0.2, 0.5, m) if (case // 16) % 2 else None,  # approach speeds (CLEARANCE_APPROACH)
-        moving=np.arange(m) % 3 == 0 if (case // 32) % 2 else None,  # moving points (CLEARANCE_MIXED)
     )
 
 

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.field import FieldSettings
-from controller.pso import CycleFitness, FitnessKind, ParticleSwarm, PsoBounds, PsoSettings, compiled_kernel
+from controller.pso import CycleFitness, ParticleSwarm, PsoBounds, PsoSettings, compiled_kernel
 
 __all__ = ["FieldChoice", "FieldTuner", "Params", "Tuning"]
 
@@ -51,9 +51,8 @@ def _params(x: FloatArray) -> Params:
 class FieldTuner:
     """The field-and-swarm stage of one planner (its swarm, warm start and escape latch)."""
 
-    __slots__ = ("_idle", "_side", "_swarm", "_warm", "approach", "clearance", "cycle", "escape", "escape_release",
-                 "field", "fixed", "horizon_steps", "m_nearest", "mixed", "static_only",
-                 "tuning")
+    __slots__ = ("_idle", "_side", "_swarm", "_warm", "cycle", "escape", "escape_release", "field", "fixed",
+                 "horizon_steps", "m_nearest", "tuning")
 
     def __init__(self, field: FieldSettings, tuning: Tuning, fixed: Params, bounds: PsoBounds, pso: PsoSettings,
                  *, horizon_steps: int, escape: bool, escape_release: float, cycle: float,
@@ -63,10 +62,6 @@ class FieldTuner:
         self.fixed = fixed
         self.horizon_steps = horizon_steps
         self.m_nearest = pso.m_nearest
-        self.clearance = pso.clearance if pso.fitness is not FitnessKind.PAPER else None
-        self.static_only = pso.fitness is FitnessKind.CLEARANCE_STATIC
-        self.approach = pso.fitness is FitnessKind.CLEARANCE_APPROACH
-        self.mixed = pso.fitness is FitnessKind.CLEARANCE_MIXED
         self.escape = escape
         self.escape_release = escape_release
         self.cycle = cycle
@@ -86,14 +81,11 @@ class FieldTuner:
         self._idle = 0
 
     def choose(self, x: float, y: float, theta: float, v_r: float, goal: tuple[float, float], points: FloatArray,
-               phi1: float, phi2: float, moving: bool = False, rate: FloatArray | None = None,
-               moving_points: NDArray[np.bool_] | None = None) -> FieldChoice:
+               phi1: float, phi2: float) -> FieldChoice:
         """X for this cycle and the field's control for it (eqs. 5-19)."""
         fit = CycleFitness(
             x, y, theta, v_r, goal, points, self.field, phi1=phi1, phi2=phi2, m_nearest=self.m_nearest,
             horizon_steps=self.horizon_steps, escape_side=self._side if self.escape else None,
-            clearance=None if moving and self.static_only else self.clearance,
-            rate=rate if self.approach else None, moving=moving_points if self.mixed else None,
         )
         if self._swarm is not None:
             result = self._swarm.optimize(fit, self._warm)
