@@ -50,6 +50,8 @@ def parse_seeds(text: str) -> list[int]:
     try:
         for part in text.split(","):
             a, _, b = part.strip().partition("-")
+            if b and int(b) < int(a):
+                raise SweepError(f"seeds: {part.strip()!r} runs backwards (want A-B with A <= B)")
             out.extend(range(int(a), int(b) + 1) if b else [int(a)])
     except ValueError:
         raise SweepError(f"seeds: want A-B, A,B,C or a mix, got {text!r}") from None
@@ -111,6 +113,8 @@ class Grid:
         for preset in self.presets:
             for sets in self.overrides:
                 planner_settings(preset, sets)
+        if not self.seeds:
+            raise SweepError("seeds: the grid has none")
         for world in self.worlds:
             if world not in WORLDS:
                 raise SweepError(f"world: {world!r} is not one of {', '.join(WORLDS)}")

@@ -42,6 +42,10 @@ def test_parse_seeds() -> None:
     assert parse_seeds("0-3,7, 9-10") == [0, 1, 2, 3, 7, 9, 10]
     with pytest.raises(SweepError, match="seeds"):
         parse_seeds("a-b")
+    with pytest.raises(SweepError, match="runs backwards"):
+        parse_seeds("19-10")
+    with pytest.raises(SweepError, match="the grid has none"):
+        Grid((FIG2A,), seeds=()).cells()
 
 
 def test_grid_file_and_cells(tmp_path: Path) -> None:
