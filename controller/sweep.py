@@ -47,14 +47,15 @@ class SweepError(ValueError):
 def parse_seeds(text: str) -> list[int]:
     """``0-19``, ``3,5,8`` or a mix (``0-4,9``)."""
     out: list[int] = []
-    try:
-        for part in text.split(","):
-            a, _, b = part.strip().partition("-")
-            if b and int(b) < int(a):
-                raise SweepError(f"seeds: {part.strip()!r} runs backwards (want A-B with A <= B)")
-            out.extend(range(int(a), int(b) + 1) if b else [int(a)])
-    except ValueError:
-        raise SweepError(f"seeds: want A-B, A,B,C or a mix, got {text!r}") from None
+    for part in text.split(","):
+        a, _, b = part.strip().partition("-")
+        try:
+            first, last = int(a), int(b or a)
+        except ValueError:
+            raise SweepError(f"seeds: want A-B, A,B,C or a mix, got {text!r}") from None
+        if last < first:
+            raise SweepError(f"seeds: {part.strip()!r} runs backwards (want A-B with A <= B)")
+        out.extend(range(first, last + 1))
     return out
 
 
