@@ -103,7 +103,7 @@ def plot(path: Path, runs: Runs, robots: Robots, scenarios: list[str], variants:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, (ax_s, ax_t) = plt.subplots(1, 2, figsize=(12, 5.5), sharey=True)
+    fig, (ax_s, ax_t) = plt.subplots(1, 2, figsize=(12, 6.2), sharey=True)
     height = 0.8 / len(variants)
     y0 = np.arange(len(scenarios))
     for j, v in enumerate(variants):
@@ -120,8 +120,9 @@ def plot(path: Path, runs: Runs, robots: Robots, scenarios: list[str], variants:
     ax_s.set_xlim(0, 1)
     ax_s.set_xlabel("success rate (95 % Wilson interval)")
     ax_t.set_xlabel("median time to goal of the robots that reached it (s)")
-    ax_s.legend(loc="lower left", fontsize="small")
-    fig.tight_layout()
+    handles, labels = ax_s.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(variants), fontsize="small", frameon=False)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(path, dpi=150)
     plt.close(fig)
 
