@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from controller.planner import PRESETS
 from controller.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
 from controller.sweep_stats import paired_difference, paired_metric, variant_of, wilson
 
@@ -119,7 +120,7 @@ def test_sweep_bad_grid_exits_2_with_one_line(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "controller", "sweep", str(FIG2A), "--preset", "nope", "--out",
                         str(tmp_path / "o")], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert r.returncode == 2
-    known = "dcf2, dvsf2, paper, paper-dvsf2"
+    known = ", ".join(PRESETS)
     assert r.stderr.strip().splitlines() == [f"error: preset: unknown preset 'nope' (known: {known})"]
 
 
