@@ -12,13 +12,13 @@ written, tuned per cycle and fixed), and, where the ``bench`` extra's pyrvo is i
 knowledge of every agent's position and velocity (``bench/orca.py``; holonomic, not a sonar planner: a
 reference, labelled so).
 
-The runs go through ``controller sweep``'s machinery into ``OUT/runs.csv`` (resumable: cells already there
-are skipped), with its ``summary.md``. ``--doc`` gets the tables: per scenario and planner the successes,
-the runs with a contact by kind, the medians of time to goal, path over straight line and turning per metre
-over the robots that reached their goals; and for dcf2 against each baseline the paired differences of
-success (bootstrap interval) and time to goal (bootstrap interval and sign test), with the figure
-``docs/img/comparison.png``. The last output line is one JSON object: per planner the successes and runs,
-and the wall time.
+The runs go through ``controller sweep``'s machinery into ``OUT/runs.csv`` (resumable: cells already there are
+skipped), with its ``summary.md``. ``--doc`` gets the tables: per scenario and planner the successes, the runs
+with a contact by kind, the medians of time to goal, path over straight line and turning per metre over the
+robots that reached their goals, and the median of every robot's smallest clearance; and for dcf2 against each
+baseline the paired differences of success (bootstrap interval) and time to goal (bootstrap interval and sign
+test), with the figure ``docs/img/comparison.png``. The last output line is one JSON object: per planner the
+successes and runs, and the wall time.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from controller.sweep import Grid, parse_seeds, read_table, run_sweep
-from controller.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, wilson
+from controller.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, variant_of, wilson
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = tuple(sorted((ROOT / "scenarios").glob("paper-*.toml")))
@@ -57,9 +57,20 @@ def _median(values: list[float]) -> str:
     return f"{statistics.median(values):.2f}" if values else "–"
 
 
-def planner_table(runs: Runs, robots: Robots, scenarios: list[str], variants: list[str]) -> list[str]:
+def clearances(table: list[dict[str, str]]) -> dict[tuple[str, str], list[float]]:
+    """(scenario, variant) -> every robot's smallest clearance to an obstacle (m), reached or not."""
+    out: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for r in table:
+        if r["min_clearance_m"]:
+            out[(r["scenario"], variant_of(r))].append(float(r["min_clearance_m"]))
+    return out
+
+
+def planner_table(runs: Runs, robots: Robots, clear: dict[tuple[str, str], list[float]], scenarios: list[str],
+                  variants: list[str]) -> list[str]:
     lines = ["| scenario | planner | success | contact runs (static / robot / mover) | median time to goal (s) | "
-             "median path / straight line | median turning (rad/m) |", "|---|---|---|---|---|---|---|"]
+             "median path / straight line | median turning (rad/m) | median min clearance (m) |",
+             "|---|---|---|---|---|---|---|---|"]
     for sc in scenarios:
         for v in variants:
             recs = list(runs.get((sc, v), {}).values())
@@ -72,7 +83,8 @@ def planner_table(runs: Runs, robots: Robots, scenarios: list[str], variants: li
             lines.append(f"| {sc} | {label(v)} | {ok}/{len(recs)} | {contact} ({' / '.join(map(str, kinds))}) | "
                          f"{_median([m['time_to_goal_s'] for m in rob])} | "
                          f"{_median([m['path_ratio'] for m in rob])} | "
-                         f"{_median([m['turning_rad_per_m'] for m in rob if 'turning_rad_per_m' in m])} |")
+                         f"{_median([m['turning_rad_per_m'] for m in rob if 'turning_rad_per_m' in m])} | "
+                         f"{_median(clear.get((sc, v), []))} |")
     return lines
 
 
@@ -149,7 +161,8 @@ def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) 
             "reached their goals. " + ORCA_LABEL + " knows every agent's position and velocity exactly and "
             "moves holonomically: a reference for what perfect information buys, not a sonar planner.", "",
             f"![success and time to goal per scenario and planner]({figure.relative_to(doc.parent)})", "",
-            "## Per scenario", "", *planner_table(runs, robots, scenarios, variants), "", "## Totals", "",
+            "## Per scenario", "",
+            *planner_table(runs, robots, clearances(table), scenarios, variants), "", "## Totals", "",
             "| planner | success |", "|---|---|",
             *[f"| {p} | {s}/{n} |" for p, (s, n) in totals.items()], "",
             "## dcf2 against each baseline, paired by scenario and seed", "",

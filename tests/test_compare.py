@@ -1,0 +1,33 @@
+"""bench/compare.py's document: tables and figure from a sweep table of several planners."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from bench.compare import label, write_doc
+from controller.sweep import COLUMNS
+
+
+def _row(preset: str, seed: int, robot: str, time_s: float, success: bool) -> dict[str, str]:
+    row = dict.fromkeys(COLUMNS, "")
+    row.update(scenario="paper-fig5", planner="dcf2", preset=preset, world="perturbed", seed=str(seed),
+               robot=robot, success="true" if success else "false", reached="true", time_to_goal_s=str(time_s),
+               path_length_m="4.0", straight_line_m="3.2", min_clearance_m="0.2", collisions="0" if success else "1",
+               contacts="" if success else "mover", turning_rad_per_m="2.0", sim_time_s=str(time_s + 1.0))
+    return row
+
+
+def test_the_document_counts_successes_and_pairs_the_times(tmp_path: Path) -> None:
+    table = [_row("dcf2", s, r, 20.0 + s, True) for s in range(6) for r in ("r1", "r2")]
+    table += [_row("dvsf2", s, r, 15.0 + s, s != 0) for s in range(6) for r in ("r1", "r2")]
+    doc = tmp_path / "docs" / "comparison.md"
+    doc.parent.mkdir()
+    totals = write_doc(doc, table, "0-5", "python bench/compare.py --seeds 0-5")
+    assert totals == {"dcf2": [6, 6], "dvsf2": [5, 6]}
+    text = doc.read_text()
+    assert "| paper-fig5 | dcf2 | 6/6 | 0 (0 / 0 / 0) | 22.50 | 1.25 | 2.00 | 0.20 |" in text
+    assert "| paper-fig5 | dvsf2 | 5/6 | 1 (0 / 0 / 1) | 17.50 |" in text
+    # dcf2 is 5 s slower in each of the 12 robot pairs; it won the one run dvsf2 lost
+    assert "| dvsf2 | paper-fig5 | +16.7 pp (" in text and "| 12 | +5.00 (+5.00 – +5.00) | 0 / 12 | 0.00049 |" in text
+    assert (doc.parent / "img" / "comparison.png").stat().st_size > 10_000
+    assert label("orca preset=perfect-state world=perturbed") == "ORCA (perfect state, holonomic)"
