@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 from collections import defaultdict
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -176,21 +177,24 @@ def _rates_section(runs: dict[tuple[str, str], dict[int, dict[str, object]]], sc
     return lines
 
 
+def _pair_cells(variants: list[str], scenarios: list[str]) -> Iterator[tuple[str, str, list[str], str]]:
+    """Every two variants × every scenario and "all": (a, b, the scenarios to pool, the row's scenario name)."""
+    for a, b in itertools.combinations(variants, 2):
+        for sc in [*scenarios, "all"]:
+            yield a, b, scenarios if sc == "all" else [sc], f"**{sc}**" if sc == "all" else sc
+
+
 def _paired_section(runs: dict[tuple[str, str], dict[int, dict[str, object]]], scenarios: list[str],
                     variants: list[str]) -> list[str]:
     lines = ["## Paired differences", "", "Success of a minus success of b over the runs both have (same scenario "
              "and seed); 95 % percentile bootstrap interval over the pairs.", "",
              "| a | b | scenario | pairs | difference | 95 % bootstrap | a only | b only |",
              "|---|---|---|---|---|---|---|---|"]
-    for a, b in itertools.combinations(variants, 2):
-        for sc in [*scenarios, "all"]:
-            pick = scenarios if sc == "all" else [sc]
-            sa = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, a), {}).items()}
-            sb = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, b), {}).items()}
-            p = paired_difference(sa, sb)  # type: ignore[arg-type]
-            if p is None:
-                continue
-            name = f"**{sc}**" if sc == "all" else sc
+    for a, b, pick, name in _pair_cells(variants, scenarios):
+        sa = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, a), {}).items()}
+        sb = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, b), {}).items()}
+        p = paired_difference(sa, sb)  # type: ignore[arg-type]
+        if p is not None:
             lines.append(f"| {a} | {b} | {name} | {p.pairs} | {100 * p.mean:+.1f} pp | {100 * p.low:+.1f} – "
                          f"{100 * p.high:+.1f} pp | {p.a_only} | {p.b_only} |")
     return lines
@@ -203,16 +207,12 @@ def _metrics_section(robots: dict[tuple[str, str], dict[tuple[int, str], dict[st
              "was lower; a two-sided sign test.", "",
              "| a | b | scenario | metric | pairs | mean a − b | 95 % bootstrap | a lower | b lower | sign test p |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    for a, b in itertools.combinations(variants, 2):
-        for sc in [*scenarios, "all"]:
-            pick = scenarios if sc == "all" else [sc]
-            for key, label in METRICS:
-                va = {(s, k): m[key] for s in pick for k, m in robots.get((s, a), {}).items() if key in m}
-                vb = {(s, k): m[key] for s in pick for k, m in robots.get((s, b), {}).items() if key in m}
-                p = paired_metric(va, vb)
-                if p is None:
-                    continue
-                name = f"**{sc}**" if sc == "all" else sc
+    for a, b, pick, name in _pair_cells(variants, scenarios):
+        for key, label in METRICS:
+            va = {(s, k): m[key] for s in pick for k, m in robots.get((s, a), {}).items() if key in m}
+            vb = {(s, k): m[key] for s in pick for k, m in robots.get((s, b), {}).items() if key in m}
+            p = paired_metric(va, vb)
+            if p is not None:
                 lines.append(f"| {a} | {b} | {name} | {label} | {p.pairs} | {p.mean:+.3g} | {p.low:+.3g} – "
                              f"{p.high:+.3g} | {p.a_lower} | {p.b_lower} | {p.sign_p:.2g} |")
     return lines
