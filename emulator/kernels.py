@@ -255,6 +255,19 @@ def near_bodies(x: FloatArray, y: FloatArray, sel: IntArray, reach: FloatArray, 
 
 
 @_jit
+def _owner_lower_bounds(x: float, y: float, r: float, bx: FloatArray, by: FloatArray, br: FloatArray,
+                        lb: FloatArray) -> int:
+    """Each owner's lower bound on the clearance of a disc of radius ``r`` at (x, y) (its bounding circle,
+    ``owner_bounds``) into ``lb``; returns the owner with the smallest."""
+    first = 0
+    for o in range(lb.shape[0]):
+        ux, uy = x - bx[o], y - by[o]
+        lb[o] = math.sqrt(ux * ux + uy * uy) - br[o] - r
+        if lb[o] < lb[first]:
+            first = o
+    return first
+
+@_jit
 def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tuple[Any, ...], n_owners: int,
                            lists: tuple[Any, ...], bounds: tuple[Any, ...], rx: FloatArray, ry: FloatArray,
                            radius: FloatArray) -> float:
@@ -268,12 +281,7 @@ def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tup
     if n_owners:
         bx, by, br = bounds
         lb = np.empty(n_owners)
-        first = 0
-        for o in range(n_owners):
-            ux, uy = px - bx[o], py - by[o]
-            lb[o] = math.sqrt(ux * ux + uy * uy) - br[o] - r_i
-            if lb[o] < lb[first]:
-                first = o
+        first = _owner_lower_bounds(px, py, r_i, bx, by, br, lb)
         best = _owner_value(px, py, first, static, lists) - r_i
         for o in range(n_owners):
             if o != first and lb[o] < best:
@@ -383,12 +391,7 @@ def _pruned_owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArr
     lb = np.empty(n_owners)
     for k in range(px.shape[0]):
         x, y, r_k = px[k], py[k], radius[rows[k]]
-        first = 0
-        for o in range(n_owners):
-            ux, uy = x - bx[o], y - by[o]
-            lb[o] = math.sqrt(ux * ux + uy * uy) - br[o] - r_k
-            if lb[o] < lb[first]:
-                first = o
+        first = _owner_lower_bounds(x, y, r_k, bx, by, br, lb)
         best = _owner_value(x, y, first, geom, lists) - r_k
         out[k, c0 + first] = best
         for o in range(n_owners):
