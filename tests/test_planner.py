@@ -683,14 +683,3 @@ def test_scan_only_memory_holds_the_newest_scan_alone() -> None:
     assert pts.tolist() == [[1.5, 0.5]] and approach.tolist() == [0.0]
     mem.add(0.2, np.zeros((0, 2)))
     assert mem.points(0.2).shape == (0, 2)
-
-
-def test_obstacle_points_keep_the_nearest_point_of_each_group() -> None:
-    from controller.planner.obstacles import obstacle_points
-
-    wall = np.array([[1.0, 0.1 * k] for k in range(-6, 7)])
-    post = np.array([[0.0, 2.0], [0.0, 2.2]])
-    pts = np.concatenate((wall, post))
-    out = obstacle_points(0.0, 0.0, pts, 0.5)
-    assert out.tolist() == [[1.0, 0.0], [0.0, 2.0]]
-    assert obstacle_points(0.0, 0.0, pts, 0.0) is pts

@@ -55,7 +55,6 @@ class FieldOptions:
     heading_slowdown: bool = True  # v · max(cos Δθ, 0) after eq. 7: turn (nearly) in place towards a force behind
     escape: bool = True  # local-minimum escape along the obstacle (field.escape_force)
     escape_release: float = 2.0  # s without escape before the latched side is released
-    cluster_link: float = 0.0  # m, echoes closer than this are one obstacle, one A_j (obstacles.obstacle_points)
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 
 from controller.planner.config import PlannerConfig
 from controller.planner.evasion import Evasion
-from controller.planner.obstacles import obstacle_points
 from controller.planner.prediction import Prediction, predict
 from controller.planner.recovery import StallDetector
 from controller.planner.safety import safe_speed, stopping_speed
@@ -109,8 +108,7 @@ class FieldPlanner:
         scene = predict(x, y, pts, approach, velocity, cfg.prediction, cfg.robot.radius)
         recovering = self._stall.recovering and not scene.moving
         unit = cfg.recovery.unit if recovering else 1.0
-        field_points = obstacle_points(x, y, scene.points, cfg.field.cluster_link)
-        choice = self._tuner.choose(x, y, theta, v_measured, self.goal, field_points, cfg.phi1 / unit,
+        choice = self._tuner.choose(x, y, theta, v_measured, self.goal, scene.points, cfg.phi1 / unit,
                                     cfg.phi2 * unit)
         v, w, evading = self._evade(choice, x, y, theta, v_measured, scene, w_measured)
         if not evading:
