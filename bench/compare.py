@@ -43,6 +43,14 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = tuple(sorted((ROOT / "scenarios").glob("paper-*.toml")))
 PRESETS = ("dcf2", "dvsf2", "dvsf2-tuned", "paper", "paper-dvsf2")
 ORCA_LABEL = "ORCA (perfect state, holonomic)"
+#: dcf2 with eq. 13's longest lobe shortened through the swarm's box: k_v's lower bound (1.1 in ``dcf2``) and the
+#: warm start inside it. At v_max, E_r ≤ 1 / k_v, and D_max ahead ≤ k_r E_r R_r / (1 − E_r): 3 m at k_v = 1.5 and
+#: k_r = 6, 1.5 m at 2, 1 m at 2.5 (15 m at 1.1).
+LOBES: dict[str, tuple[str, ...]] = {
+    "1.5": ("bounds.lower=1,1.5,1,1,0.1",),
+    "2": ("bounds.lower=1,2,1,1,0.1", "fixed_params=3,2,10,5,0.3"),
+    "2.5": ("bounds.lower=1,2.5,1,1,0.1", "fixed_params=3,2.5,10,5,0.3"),
+}
 Runs = dict[tuple[str, str], dict[int, dict[str, object]]]
 Robots = dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]]
 
@@ -50,7 +58,12 @@ Robots = dict[tuple[str, str], dict[tuple[int, str], dict[str, float]]]
 def label(variant: str) -> str:
     """A sweep variant ("dcf2 preset=paper world=perturbed", "orca preset=perfect-state ...") as a name."""
     words = dict(w.split("=", 1) for w in variant.split()[1:] if "=" in w)
-    return ORCA_LABEL if variant.startswith("orca") else words.get("preset", variant.split()[0])
+    if variant.startswith("orca"):
+        return ORCA_LABEL
+    name = words.get("preset", variant.split()[0])
+    if "bounds.lower" in words:
+        return f"{name}, k_v ≥ {words['bounds.lower'].split(',')[1]}"
+    return name
 
 
 def _median(values: list[float]) -> str:
@@ -139,16 +152,71 @@ def plot(path: Path, runs: Runs, robots: Robots, scenarios: list[str], variants:
     plt.close(fig)
 
 
+def _pooled(runs: Runs, robots: Robots, v: str, scenarios: list[str]) -> tuple[int, int, list[dict[str, float]]]:
+    """Successes, runs and the robots that reached their goals, over ``scenarios``."""
+    recs = [r for sc in scenarios for r in runs.get((sc, v), {}).values()]
+    return sum(bool(r["success"]) for r in recs), len(recs), [m for sc in scenarios for m in
+                                                            robots.get((sc, v), {}).values()]
+
+
+def tradeoff_table(runs: Runs, robots: Robots, scenarios: list[str], ours: str, variants: list[str]) -> list[str]:
+    """Per planner over every scenario: success, median time, the paired time against dcf2, static path, turning."""
+    lines = ["| planner | success (95 %) | median time to goal (s) | time to goal − dcf2's, s (95 %) | "
+             "median path / straight line, fig4a and fig4b | median turning (rad/m) |", "|---|---|---|---|---|---|"]
+    static = [sc for sc in scenarios if sc.startswith("paper-fig4")]
+    for v in variants:
+        ok, n, rob = _pooled(runs, robots, v, scenarios)
+        rate = wilson(ok, n)
+        cell = "–"
+        if v != ours:
+            t = paired_metric(*({(sc, *k): m["time_to_goal_s"] for sc in scenarios
+                                 for k, m in robots.get((sc, x), {}).items()} for x in (v, ours)))
+            cell = "–" if t is None else f"{t.mean:+.2f} ({t.low:+.2f} – {t.high:+.2f})"
+        path = [m["path_ratio"] for m in _pooled(runs, robots, v, static)[2]]
+        lines.append(f"| {label(v)} | {ok}/{n}: {100 * rate.rate:.1f} % ({100 * rate.low:.1f} – "
+                     f"{100 * rate.high:.1f}) | {_median([m['time_to_goal_s'] for m in rob])} | {cell} | "
+                     f"{_median(path)} | "
+                     f"{_median([m['turning_rad_per_m'] for m in rob if 'turning_rad_per_m' in m])} |")
+    return lines
+
+
+def plot_tradeoff(path: Path, runs: Runs, robots: Robots, scenarios: list[str], variants: list[str]) -> None:
+    """Success rate (Wilson interval) against the median time to goal, a point per planner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    for v in variants:
+        ok, n, rob = _pooled(runs, robots, v, scenarios)
+        r = wilson(ok, n)
+        t = statistics.median([m["time_to_goal_s"] for m in rob]) if rob else float("nan")
+        lobe = "k_v" in label(v)
+        ax.errorbar([t], [r.rate], yerr=[[r.rate - r.low], [r.high - r.rate]], fmt="s" if lobe else "o",
+                    capsize=3, color="tab:blue" if label(v).startswith("dcf2") else None)
+        ax.annotate(label(v), (t, r.rate), textcoords="offset points", xytext=(6, 4), fontsize="small")
+    ax.set_xlabel("median time to goal of the robots that reached it, all scenarios (s)")
+    ax.set_ylabel("runs at the goal without contact (95 % Wilson interval)")
+    ax.grid(alpha=0.4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
 def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) -> dict[str, list[int]]:
     """The comparison's tables and figure; returns planner -> [successes, runs]."""
     runs, robots = runs_of(table), robots_of(table)
     scenarios = sorted({s for s, _ in runs})
-    order = (*PRESETS, ORCA_LABEL)
-    variants = sorted({v for _, v in runs}, key=lambda v: order.index(label(v)) if label(v) in order else 99)
+    order = ("dcf2", *(f"dcf2, k_v ≥ {k}" for k in LOBES), *PRESETS[1:], ORCA_LABEL)
+    every = sorted({v for _, v in runs}, key=lambda v: order.index(label(v)) if label(v) in order else 99)
+    variants = [v for v in every if "k_v" not in label(v)]  # the presets and ORCA; ``every`` adds the lobes
     ours = next(v for v in variants if label(v) == "dcf2")
     figure = doc.parent / "img" / "comparison.png"
+    tradeoff = doc.parent / "img" / "comparison-tradeoff.png"
     figure.parent.mkdir(parents=True, exist_ok=True)
     plot(figure, runs, robots, scenarios, variants)
+    plot_tradeoff(tradeoff, runs, robots, scenarios, every)
     totals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     for (_, v), recs in runs.items():
         totals[label(v)][0] += sum(bool(r["success"]) for r in recs.values())
@@ -169,7 +237,15 @@ def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) 
             "Success: the mean of the paired differences of 0/1 successes with a 95 % percentile bootstrap "
             "interval. Time to goal: per robot that reached its goal in both runs, dcf2's time minus the "
             "baseline's, mean with a 95 % bootstrap interval, the pairs in which each was faster and a two-sided "
-            "sign test.", "", *paired_table(runs, robots, scenarios, ours, [v for v in variants if v != ours]), ""]
+            "sign test.", "", *paired_table(runs, robots, scenarios, ours, [v for v in variants if v != ours]), "",
+            "## Caution against speed", "",
+            "dcf2's swarm keeps k_v at the lower edge of its box, where eq. 13's lobe is longest (up to 15 m "
+            "ahead at v_max with k_r = 6), so the robot gives way to everything early and widely. Raising k_v's "
+            "lower bound (`--set bounds.lower=1,K,1,1,0.1`, with the warm start `fixed_params` inside the box) "
+            "caps the lobe at 3 m (k_v ≥ 1.5), 1.5 m (2) and 1 m (2.5). Over every scenario, paired times per "
+            "robot that reached its goal in both runs:", "",
+            *tradeoff_table(runs, robots, scenarios, ours, every), "",
+            f"![success against time to goal per planner]({tradeoff.relative_to(doc.parent)})", ""]
     doc.write_text("\n".join(text))
     return dict(totals)
 
@@ -184,6 +260,10 @@ def main() -> None:
     start = time.perf_counter()
     grid = Grid(PAPER, presets=PRESETS, worlds=("perturbed",), seeds=tuple(parse_seeds(args.seeds)))
     table, ran = run_sweep(grid, args.out, jobs=args.jobs, progress=True)
+    lobes = Grid(PAPER, presets=("dcf2",), overrides=tuple(LOBES.values()), worlds=("perturbed",),
+                 seeds=grid.seeds)
+    table, ran_lobes = run_sweep(lobes, args.out, jobs=args.jobs, progress=True)
+    ran += ran_lobes
     try:
         import pyrvo  # noqa: F401  (the bench extra's)
     except ImportError as e:
