@@ -188,17 +188,20 @@ def plot_tradeoff(path: Path, runs: Runs, robots: Robots, scenarios: list[str], 
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    others = iter(("tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:gray"))
     for v in variants:
         ok, n, rob = _pooled(runs, robots, v, scenarios)
         r = wilson(ok, n)
         t = statistics.median([m["time_to_goal_s"] for m in rob]) if rob else float("nan")
         lobe = "k_v" in label(v)
         ax.errorbar([t], [r.rate], yerr=[[r.rate - r.low], [r.high - r.rate]], fmt="s" if lobe else "o",
-                    capsize=3, color="tab:blue" if label(v).startswith("dcf2") else None)
-        ax.annotate(label(v), (t, r.rate), textcoords="offset points", xytext=(6, 4), fontsize="small")
+                    capsize=3, color="tab:blue" if label(v).startswith("dcf2") else next(others))
+        ax.annotate(label(v), (t, r.rate), textcoords="offset points", xytext=(6, -12 if lobe else 4),
+                    fontsize="small")
     ax.set_xlabel("median time to goal of the robots that reached it, all scenarios (s)")
     ax.set_ylabel("runs at the goal without contact (95 % Wilson interval)")
     ax.grid(alpha=0.4)
+    ax.margins(x=0.15)
     fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)
@@ -217,7 +220,7 @@ def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) 
     figure.parent.mkdir(parents=True, exist_ok=True)
     plot(figure, runs, robots, scenarios, variants)
     plot_tradeoff(tradeoff, runs, robots, scenarios, every)
-    totals: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    totals: dict[str, list[int]] = {label(v): [0, 0] for v in every}
     for (_, v), recs in runs.items():
         totals[label(v)][0] += sum(bool(r["success"]) for r in recs.values())
         totals[label(v)][1] += len(recs)
