@@ -93,6 +93,7 @@ class PsoSettings:
     particles: int = 16
     iterations: int = 8
     m_nearest: int = 5
+    track: bool = False  # eq. 17 for a moving point: the closest approach over the horizon along its velocity
     w: float = 0.7298
     c1: float = 1.49618
     c2: float = 1.49618
@@ -208,6 +209,7 @@ class CycleFitness:
         m_nearest: int = 5,
         horizon_steps: int = 1,
         escape_side: float | None = None,
+        tracked: tuple[FloatArray, FloatArray] | None = None,
     ) -> None:
         self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
@@ -216,7 +218,11 @@ class CycleFitness:
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
+        if tracked is None:
+            self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
+        else:  # the seen points with their velocities (M, 4), the m nearest of them
+            seen = np.concatenate((tracked[0], tracked[1]), axis=1)
+            self._nearest = nearest_obstacles(seen, np.hypot(seen[:, 0] - x, seen[:, 1] - y), m_nearest)
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property

@@ -266,3 +266,16 @@ def test_nearest_obstacles_are_the_m_nearest_points() -> None:
     assert sorted(map(tuple, as_points.tolist())) == sorted(map(tuple, box.tolist()))
     assert nearest_obstacles(pts, centre, 1).tolist() == [[1.0, 0.0]]
     assert nearest_obstacles(pts, centre, 9).shape == (6, 2)
+
+
+def test_a_tracked_mover_counts_at_its_closest_approach_over_the_horizon() -> None:
+    # a point 1 m ahead and 0.8 m to the side, crossing towards the robot's line at 0.5 m/s
+    seen = np.array([[1.0, 0.8]])
+    fit_static = CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20,
+                              tracked=(seen, np.zeros((1, 2))))
+    fit_moving = CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20,
+                              tracked=(seen, np.array([[0.0, -0.5]])))
+    x = np.array([[3.0, 1.5, 10.0, 5.0, 0.3]])
+    assert fit_moving(x)[0] > fit_static(x)[0] + 0.5
+    assert fit_static(x)[0] == pytest.approx(
+        CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20)(x)[0])
