@@ -168,9 +168,14 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     )[int(rng.integers(0, 5))]
     goal = (x0, y0) if case % 23 == 0 else (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)))
     v_r = (0.0, float(rng.uniform(-0.4, 0.4)), -0.05)[case % 3]
+    tracked = None
+    if case % 5 == 1:  # pso.track: about half the points move at up to 0.6 m/s
+        vel = rng.uniform(-0.6, 0.6, (m, 2)) * (rng.uniform(size=(m, 1)) < 0.5)
+        tracked = (pts, vel)
     return CycleFitness(
         x0, y0, float(rng.uniform(-4, 4)), v_r, goal, pts, settings_, m_nearest=int(rng.integers(1, 8)),
         horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
+        tracked=tracked,
     )
 
 
