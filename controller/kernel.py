@@ -102,9 +102,7 @@ def pack(
         pts[:, FLOOR] = direction_floor(g.cos_theta, s.d_max_floor, s.d_max_floor_side)
     else:
         pts[:, FLOOR] = s.d_max_floor
-    near_in = np.asarray(nearest, dtype=np.float64)
-    near = np.zeros((near_in.shape[0], 4))
-    near[:, : near_in.shape[1]] = near_in  # (x, y) or (x, y, vx, vy): a moving point's velocity
+    near = np.ascontiguousarray(nearest, dtype=np.float64).reshape(-1, 2)
     return c, pts, near
 
 
@@ -209,34 +207,12 @@ def _particle(
     path = math.hypot(xp - c[GOAL_X], yp - c[GOAL_Y])
     dist = 0.0
     for k in range(near.shape[0]):
-        if near[k, 2] == 0.0 and near[k, 3] == 0.0:
-            d = math.hypot(xp - near[k, 0], yp - near[k, 1])
-        else:
-            d = _closest_approach(c, near, k, v, w)
+        d = math.hypot(xp - near[k, 0], yp - near[k, 1])
         if d < _EPS:
             d = _EPS
         dist += 1.0 / d
     result: float = c[PHI1] * path + c[PHI2] * dist
     return result
-
-
-@_jit
-def _closest_approach(c: FloatArray, near: FloatArray, k: int, v: float, w: float) -> float:
-    """The smallest distance over the horizon's steps between the robot under (v, ω) (eq. 4 step by step) and
-    the moving point ``near[k]`` at the same time along its velocity."""
-    x = c[X]
-    y = c[Y]
-    th = c[THETA]
-    best = math.inf
-    for i in range(int(c[STEPS])):
-        x += v * c[DT] * math.cos(th)
-        y += v * c[DT] * math.sin(th)
-        th += w * c[DT]
-        t = (i + 1) * c[DT]
-        d = math.hypot(x - (near[k, 0] + near[k, 2] * t), y - (near[k, 1] + near[k, 3] * t))
-        if d < best:
-            best = d
-    return best
 
 
 @_jit

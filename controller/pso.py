@@ -93,7 +93,6 @@ class PsoSettings:
     particles: int = 16
     iterations: int = 8
     m_nearest: int = 5
-    track: bool = False  # eq. 17 for a moving point: the closest approach over the horizon along its velocity
     w: float = 0.7298
     c1: float = 1.49618
     c2: float = 1.49618
@@ -165,29 +164,6 @@ def dist_cost(xp: FloatArray, yp: FloatArray, nearest: FloatArray, eps: float = 
     return out
 
 
-def tracked_dist_cost(x: float, y: float, theta_t: float, v: FloatArray, w: FloatArray, dt: float, steps: int,
-                      nearest: FloatArray, eps: float = 1e-3) -> FloatArray:
-    """Eq. 17 with ``PsoSettings.track``: ``Σ_j 1 / Dist_j`` over ``nearest`` (K, 4: x, y, vx, vy), where a
-    point with a velocity counts at its closest approach over the horizon: the robot after each of the
-    ``steps`` steps of eq. 4 under (v, ω), the point the same time along its velocity. A point without one
-    counts at the predicted position, as in ``dist_cost``. ``(P,)``."""
-    if nearest.shape[0] == 0:
-        return np.zeros(np.shape(v))
-    k = np.arange(steps)
-    heading = theta_t + np.asarray(w)[:, None] * dt * k  # θ before each step (P, n)
-    px = x + np.cumsum(np.asarray(v)[:, None] * dt * np.cos(heading), axis=1)
-    py = y + np.cumsum(np.asarray(v)[:, None] * dt * np.sin(heading), axis=1)
-    t = dt * (k + 1)
-    ax = nearest[:, 0, None] + nearest[:, 2, None] * t  # (K, n)
-    ay = nearest[:, 1, None] + nearest[:, 3, None] * t
-    along = np.hypot(px[:, None, :] - ax[None], py[:, None, :] - ay[None]).min(axis=2)  # (P, K)
-    end = np.hypot(px[:, -1, None] - nearest[:, 0], py[:, -1, None] - nearest[:, 1])
-    moving = (nearest[:, 2] != 0.0) | (nearest[:, 3] != 0.0)
-    d = np.where(moving, along, end)
-    out: FloatArray = (1.0 / np.maximum(d, eps)).sum(axis=1)
-    return out
-
-
 def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) -> FloatArray:
     """Eq. 18: ``fitness = φ1 · Path + φ2 · Σ_j Dist_j`` (to minimize)."""
     out: FloatArray = phi1 * path + phi2 * dist_sum
@@ -232,7 +208,6 @@ class CycleFitness:
         m_nearest: int = 5,
         horizon_steps: int = 1,
         escape_side: float | None = None,
-        tracked: tuple[FloatArray, FloatArray] | None = None,
     ) -> None:
         self._escape_side = escape_side
         self._state = (x, y, theta_t, v_r)
@@ -241,11 +216,7 @@ class CycleFitness:
         self._phi1, self._phi2 = phi1, phi2
         self._steps = horizon_steps
         self._geometry = g = obstacle_geometry(x, y, theta_t, points, settings.r_r)
-        if tracked is None:
-            self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
-        else:  # the seen points with their velocities (M, 4), the m nearest of them
-            seen = np.concatenate((tracked[0], tracked[1]), axis=1)
-            self._nearest = nearest_obstacles(seen, np.hypot(seen[:, 0] - x, seen[:, 1] - y), m_nearest)
+        self._nearest: FloatArray = nearest_obstacles(points, g.centre, m_nearest)
         self._inputs: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     @property
@@ -289,11 +260,7 @@ class CycleFitness:
         x, y, theta_t, _ = self._state
         v, w, _max_rep, _side = self.controls(params)
         xp, yp = predict_position(x, y, theta_t, v, w, self._settings.dt, self._steps)
-        if self._nearest.shape[1] == 4:
-            dist = tracked_dist_cost(x, y, theta_t, v, w, self._settings.dt, self._steps, self._nearest)
-        else:
-            dist = dist_cost(xp, yp, self._nearest)
-        return fitness(path_cost(xp, yp, self._goal), dist, self._phi1, self._phi2)
+        return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
         """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.kernel``)."""

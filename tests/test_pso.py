@@ -168,14 +168,9 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     )[int(rng.integers(0, 5))]
     goal = (x0, y0) if case % 23 == 0 else (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)))
     v_r = (0.0, float(rng.uniform(-0.4, 0.4)), -0.05)[case % 3]
-    tracked = None
-    if case % 5 == 1:  # pso.track: about half the points move at up to 0.6 m/s
-        vel = rng.uniform(-0.6, 0.6, (m, 2)) * (rng.uniform(size=(m, 1)) < 0.5)
-        tracked = (pts, vel)
     return CycleFitness(
         x0, y0, float(rng.uniform(-4, 4)), v_r, goal, pts, settings_, m_nearest=int(rng.integers(1, 8)),
         horizon_steps=(1, 20, 7)[int(rng.integers(0, 3))], escape_side=(None, 0.0, 1.0, -1.0)[case % 4],
-        tracked=tracked,
     )
 
 
@@ -271,16 +266,3 @@ def test_nearest_obstacles_are_the_m_nearest_points() -> None:
     assert sorted(map(tuple, as_points.tolist())) == sorted(map(tuple, box.tolist()))
     assert nearest_obstacles(pts, centre, 1).tolist() == [[1.0, 0.0]]
     assert nearest_obstacles(pts, centre, 9).shape == (6, 2)
-
-
-def test_a_tracked_mover_counts_at_its_closest_approach_over_the_horizon() -> None:
-    # a point 1 m ahead and 0.8 m to the side, crossing towards the robot's line at 0.5 m/s
-    seen = np.array([[1.0, 0.8]])
-    fit_static = CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20,
-                              tracked=(seen, np.zeros((1, 2))))
-    fit_moving = CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20,
-                              tracked=(seen, np.array([[0.0, -0.5]])))
-    x = np.array([[3.0, 1.5, 10.0, 5.0, 0.3]])
-    assert fit_moving(x)[0] > fit_static(x)[0] + 0.5
-    assert fit_static(x)[0] == pytest.approx(
-        CycleFitness(0.0, 0.0, 0.0, 0.4, (5.0, 0.0), seen, FieldSettings(), horizon_steps=20)(x)[0])

@@ -108,12 +108,8 @@ class FieldPlanner:
         scene = predict(x, y, pts, approach, velocity, cfg.prediction, cfg.robot.radius)
         recovering = self._stall.recovering and not scene.moving
         unit = cfg.recovery.unit if recovering else 1.0
-        tracked = None
-        if cfg.pso.track:
-            vel = scene.velocity if scene.velocity is not None else np.zeros_like(scene.seen)
-            tracked = (scene.seen, vel)
         choice = self._tuner.choose(x, y, theta, v_measured, self.goal, scene.points, cfg.phi1 / unit,
-                                    cfg.phi2 * unit, tracked)
+                                    cfg.phi2 * unit)
         v, w, evading = self._evade(choice, x, y, theta, v_measured, scene, w_measured)
         if not evading:
             v = self._capped(v, x, y, theta, d_goal, scene)

@@ -38,15 +38,13 @@ class Prediction:
 
     ``points`` (N, 2): what the field, the swarm, the evasion and the safety cap see (the seen points and the
     predicted copies); ``rate`` (N,): their approach speeds, or None when nothing is seen moving; ``seen``
-    (M, 2): the points as the sonar saw them; ``moving``: something was seen moving; ``velocity`` (M, 2): the
-    seen points' velocities (capped, 0 for points not moving), None without.
+    (M, 2): the points as the sonar saw them; ``moving``: something was seen moving.
     """
 
     points: FloatArray
     rate: FloatArray | None
     seen: FloatArray
     moving: bool
-    velocity: FloatArray | None = None
 
 
 def predict(
@@ -65,8 +63,8 @@ def predict(
     rate = np.where(rate > s.approach_min, rate, 0.0)
     if velocity is not None:
         vel = np.asarray(velocity, dtype=np.float64).reshape(-1, 2)
-        pts, rate, all_vel = sweep_points(x, y, points, rate, vel, s.horizon_s, radius, s.approach_max)
-        return Prediction(pts, rate, points, True, all_vel[: points.shape[0]])
+        pts, rate, _vel = sweep_points(x, y, points, rate, vel, s.horizon_s, radius, s.approach_max)
+        return Prediction(pts, rate, points, True)
     return Prediction(predict_points(x, y, points, rate, s.horizon_s, radius), rate, points, True)
 
 

@@ -81,12 +81,11 @@ class FieldTuner:
         self._idle = 0
 
     def choose(self, x: float, y: float, theta: float, v_r: float, goal: tuple[float, float], points: FloatArray,
-               phi1: float, phi2: float, tracked: tuple[FloatArray, FloatArray] | None = None) -> FieldChoice:
-        """X for this cycle and the field's control for it (eqs. 5-19). ``tracked``: the seen points and their
-        velocities for eq. 17 (``PsoSettings.track``)."""
+               phi1: float, phi2: float) -> FieldChoice:
+        """X for this cycle and the field's control for it (eqs. 5-19)."""
         fit = CycleFitness(
             x, y, theta, v_r, goal, points, self.field, phi1=phi1, phi2=phi2, m_nearest=self.m_nearest,
-            horizon_steps=self.horizon_steps, escape_side=self._side if self.escape else None, tracked=tracked,
+            horizon_steps=self.horizon_steps, escape_side=self._side if self.escape else None,
         )
         if self._swarm is not None:
             result = self._swarm.optimize(fit, self._warm)
