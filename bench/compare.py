@@ -10,15 +10,19 @@ their own get one sample per seed and every planner meets the same starts: the r
 values ``bench/tune_dvsf2.py`` chose by PSO over training runs), ``paper`` and ``paper-dvsf2`` (eqs. 4-19 as
 written, tuned per cycle and fixed), and, where the ``bench`` extra's pyrvo is installed, ORCA with perfect
 knowledge of every agent's position and velocity (``bench/orca.py``; holonomic, not a sonar planner: a
-reference, labelled so).
+reference, labelled so). Beside them run three variants of ``dcf2`` whose swarm box bounds k_v from below
+(``LOBES``: eq. 13's lobe at most 3, 1.5 and 1 m long instead of 15 m), which show how dcf2 trades caution for
+speed.
 
 The runs go through ``controller sweep``'s machinery into ``OUT/runs.csv`` (resumable: cells already there are
 skipped), with its ``summary.md``. ``--doc`` gets the tables: per scenario and planner the successes, the runs
 with a contact by kind, the medians of time to goal, path over straight line and turning per metre over the
 robots that reached their goals, and the median of every robot's smallest clearance; and for dcf2 against each
 baseline the paired differences of success (bootstrap interval) and time to goal (bootstrap interval and sign
-test), with the figure ``docs/img/comparison.png``. The last output line is one JSON object: per planner the
-successes and runs, and the wall time.
+test), with the figure ``docs/img/comparison.png``; and over every scenario per planner, the lobe variants
+included, the success rate, the median time, the paired time against dcf2, the static path and the turning,
+with ``docs/img/comparison-tradeoff.png`` (success against time). The last output line is one JSON object: per
+planner the successes and runs, and the wall time.
 """
 
 from __future__ import annotations
