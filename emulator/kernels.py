@@ -267,6 +267,7 @@ def _owner_lower_bounds(x: float, y: float, r: float, bx: FloatArray, by: FloatA
             first = o
     return first
 
+
 @_jit
 def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tuple[Any, ...], n_owners: int,
                            lists: tuple[Any, ...], bounds: tuple[Any, ...], rx: FloatArray, ry: FloatArray,
