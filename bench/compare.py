@@ -40,6 +40,8 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from controller.planner.config import RobotModel
+from controller.pso import DEFAULT_BOUNDS
 from controller.sweep import Grid, parse_seeds, read_table, run_sweep
 from controller.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, variant_of, wilson
 
@@ -47,9 +49,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = tuple(sorted((ROOT / "scenarios").glob("paper-*.toml")))
 PRESETS = ("dcf2", "dvsf2", "dvsf2-tuned", "paper", "paper-dvsf2")
 ORCA_LABEL = "ORCA (perfect state, holonomic)"
-#: dcf2 with eq. 13's longest lobe shortened through the swarm's box: k_v's lower bound (1.1 in ``dcf2``) and the
-#: warm start inside it. At v_max, E_r ≤ 1 / k_v, and D_max ahead ≤ k_r E_r R_r / (1 − E_r): 3 m at k_v = 1.5 and
-#: k_r = 6, 1.5 m at 2, 1 m at 2.5 (15 m at 1.1).
+#: dcf2 with eq. 13's longest lobe shortened through the swarm's box: k_v's lower bound (``lobe_m``) and the
+#: warm start inside it.
 LOBES: dict[str, tuple[str, ...]] = {
     "1.5": ("bounds.lower=1,1.5,1,1,0.1",),
     "2": ("bounds.lower=1,2,1,1,0.1", "fixed_params=3,2,10,5,0.3"),
@@ -68,6 +69,19 @@ def label(variant: str) -> str:
     if "bounds.lower" in words:
         return f"{name}, k_v ≥ {words['bounds.lower'].split(',')[1]}"
     return name
+
+
+def lobe_m(k_v: float) -> float:
+    """The longest lobe ahead (m) the swarm's box allows with k_v at least ``k_v``: at v_max E_r = 1 / k_v (eq. 14)
+    and D_max = k_r E_r R_r / (1 − E_r) (eq. 13) at the box's largest k_r."""
+    e_r = 1.0 / k_v
+    return DEFAULT_BOUNDS.upper[0] * e_r * RobotModel().radius / (1.0 - e_r)
+
+
+def _lobes_text() -> str:
+    """"3 m (k_v ≥ 1.5), 1.5 m (2) and 1 m (2.5)" from ``LOBES``."""
+    parts = [f"{lobe_m(float(k)):g} m ({'k_v ≥ ' if i == 0 else ''}{k})" for i, k in enumerate(LOBES)]
+    return ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def _median(values: list[float]) -> str:
@@ -246,10 +260,11 @@ def write_doc(doc: Path, table: list[dict[str, str]], seeds: str, command: str) 
             "baseline's, mean with a 95 % bootstrap interval, the pairs in which each was faster and a two-sided "
             "sign test.", "", *paired_table(runs, robots, scenarios, ours, [v for v in variants if v != ours]), "",
             "## Caution against speed", "",
-            "dcf2's swarm keeps k_v at the lower edge of its box, where eq. 13's lobe is longest (up to 15 m "
-            "ahead at v_max with k_r = 6), so the robot gives way to everything early and widely. Raising k_v's "
+            "dcf2's swarm keeps k_v at the lower edge of its box, where eq. 13's lobe is longest (up to "
+            f"{lobe_m(DEFAULT_BOUNDS.lower[1]):g} m ahead at v_max with k_r = {DEFAULT_BOUNDS.upper[0]:g}), so the "
+            "robot gives way to everything early and widely. Raising k_v's "
             "lower bound (`--set bounds.lower=1,K,1,1,0.1`, with the warm start `fixed_params` inside the box) "
-            "caps the lobe at 3 m (k_v ≥ 1.5), 1.5 m (2) and 1 m (2.5). Over every scenario, paired times per "
+            f"caps the lobe at {_lobes_text()}. Over every scenario, paired times per "
             "robot that reached its goal in both runs:", "",
             *tradeoff_table(runs, robots, scenarios, ours, every), "",
             f"![success against time to goal per planner]({tradeoff.relative_to(doc.parent)})", ""]
