@@ -55,7 +55,7 @@ seeds: $(STAMP)
 
 # README.md's results section (and docs/img/paper-fig5-dcf2.png) from what demo and seeds wrote on this machine
 readme: demo seeds
-	$(PY) -m controller.readme --results results --seeds results/seeds --readme README.md
+	$(PY) -m controller.experiments.readme --results results --seeds results/seeds --readme README.md
 
 # 64 robots, 64 clients commanding every 40 ms, for 60 s
 load: $(STAMP)

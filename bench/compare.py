@@ -40,10 +40,10 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
     sys.path.pop(0)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from controller.experiments.sweep import Grid, parse_seeds, read_table, run_sweep
+from controller.experiments.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, variant_of, wilson
 from controller.planner.config import RobotModel
-from controller.pso import DEFAULT_BOUNDS
-from controller.sweep import Grid, parse_seeds, read_table, run_sweep
-from controller.sweep_stats import paired_difference, paired_metric, robots_of, runs_of, variant_of, wilson
+from controller.planner.pso import DEFAULT_BOUNDS
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = tuple(sorted((ROOT / "scenarios").glob("paper-*.toml")))

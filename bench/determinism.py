@@ -39,6 +39,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from controller.experiments.sweep import parse_seeds
+
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = sorted((ROOT / "scenarios").glob("paper-*.toml"))
 ABOVE_BASELINE = "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"
@@ -54,11 +56,6 @@ PORTABLE = {"NPY_DISABLE_CPU_FEATURES": f"{ABOVE_BASELINE} AVX AVX2 FMA3 F16C AV
             **VARIANTS["blas-prescott"]}  # what `make demo` and `make seeds` set (Makefile PORTABLE)
 VARIANTS["portable"] = PORTABLE
 VARIANTS["portable-numba-generic"] = {**PORTABLE, **VARIANTS["numba-generic"]}
-
-
-def parse_seeds(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
 
 
 def run_once(scenario: Path, seed: int, planner: str, env: dict[str, str], out: Path) -> tuple[str, float]:

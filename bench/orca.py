@@ -38,11 +38,11 @@ that a doorway or a wall does not slow an agent from metres away).
   goal); the run ends when every robot has and every agent has settled on its goal (within
   :data:`SETTLED_M`; path lengths are then from start to goal), or at the scenario's ``time_limit_s``.
   Turning is the sum of heading changes per
-  metre of path (``controller.metrics.Recorder.turning_per_m``) with the heading the direction of the
+  metre of path (``controller.experiments.metrics.Recorder.turning_per_m``) with the heading the direction of the
   velocity (held while the agent moves slower than 1 cm/s), starting from the start pose's heading.
 
-Rows go to ``OUT/runs.csv`` in ``controller.sweep``'s format (``COLUMNS``, one row per robot per run), appended
-and skipping the cells already there, so the table can be merged with a sweep's. ``python bench/orca.py
+Rows go to ``OUT/runs.csv`` in ``controller.experiments.sweep``'s format (``COLUMNS``, one row per robot per
+run), appended and skipping the cells already there, so the table can be merged with a sweep's. ``python bench/orca.py
 scenarios --seeds 80-239 --world perturbed --out OUT``. The last output line is one JSON object: per scenario
 the runs, successes, contact events and runs with a contact by kind, the median time to goal and median path
 over straight line of the robots that reached, and the wall time.
@@ -70,8 +70,9 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 import numpy as np
 import numpy.typing as npt
 
+from controller.experiments.scenario_files import scenario_files
+from controller.experiments.sweep import COLUMNS, KEY, WORLDS, as_text, parse_seeds, read_table
 from controller.planner.config import RobotModel
-from controller.sweep import COLUMNS, KEY, WORLDS, as_text, parse_seeds, read_table, scenario_files
 from emulator.geometry import Box, Circle, OwnerDistance, Polygon, Shape, build_geometry, signed_distance
 from emulator.movers import Mover
 from emulator.perturb import PERTURBED, perturbed_scenario
@@ -168,7 +169,7 @@ def preferred_velocity(p: tuple[float, float], goal: tuple[float, float]) -> tup
 
 
 class Truth:
-    """The metrics of ``controller.metrics.Recorder`` on the exact shapes, for positions given each step.
+    """The metrics of ``controller.experiments.metrics.Recorder`` on the exact shapes, for positions given each step.
 
     Objects (the columns of the distance matrix) are the static obstacles, the map (one object), the movers
     and the robots, as in ``emulator.world.World``; contacts begin at an overlap beyond ``OVERLAP_TOLERANCE_M``
@@ -318,7 +319,7 @@ def run_orca(scenario: Scenario, *, keep_trajectory: bool = False) -> OrcaRun:
 
 
 def orca_rows(run: OrcaRun, world: str, seed: int) -> list[dict[str, str]]:
-    """The run as ``controller.sweep`` rows (``COLUMNS``): one per robot, every value a string."""
+    """The run as ``controller.experiments.sweep`` rows (``COLUMNS``): one per robot, every value a string."""
     sc, tr = run.scenario, run.truth
     success = tr.all_reached and not tr.contacts
     key = (sc.name, PLANNER, PRESET, "", world, str(seed))

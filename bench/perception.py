@@ -40,9 +40,9 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 import numpy as np
 from numpy.typing import NDArray
 
-import controller.drive as drive_module
-import controller.loop as loop_module
-from controller import runner
+import controller.control.drive as drive_module
+import controller.control.loop as loop_module
+from controller.experiments import runner
 from controller.planner import ObstacleMemory, PerceptionSettings, PlannerConfig
 from emulator.geometry import Circle, build_geometry, signed_distance
 from emulator.scenario import Scenario, load_scenario
@@ -202,7 +202,7 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
                 pts, rate, vel = super().points_and_motion(t, x, y, **kw)
                 if not worlds or pts.shape[0] == 0:
                     return pts, rate, vel
-                keep = (self._t >= t - self.horizon) & (self._t <= t)
+                keep = (self._t >= t - self.memory_s) & (self._t <= t)
                 ts = self._t[keep]
                 truth = _truth(worlds[0], x, y, pts)
                 _score(tally, truth, worlds[0], rate, vel, ts >= ts.max() - 0.05)

@@ -124,7 +124,7 @@ def _turned(past: collections.deque[tuple[float, FloatArray, FloatArray]], hits:
 
 
 def _score_stream(events: list[Event], config: PlannerConfig, tally: Tally, turn: Tally) -> None:
-    memory = ObstacleMemory.from_settings(config.perception)
+    memory = ObstacleMemory(config.perception)
     past: collections.deque[tuple[float, FloatArray, FloatArray]] = collections.deque()
     for ev in events:
         if ev[0] == "add":

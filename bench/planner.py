@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from controller.planner import Dcf2Planner, ObstacleMemory, PlannerConfig, preset
-from controller.pso import CycleFitness, ParticleSwarm, PsoSettings
+from controller.planner.pso import CycleFitness, ParticleSwarm, PsoSettings
 
 
 def _points(rng: np.random.Generator) -> np.ndarray:
@@ -48,7 +48,7 @@ def _loop_cycle_times(config: PlannerConfig, cycles: int, seed: int = 0) -> list
     velocities. One reading is an echo off a mover coming at the robot, so the prediction and evasion run."""
     rng = np.random.default_rng(seed)
     planner = Dcf2Planner((2.5, 2.0), config, rng)
-    memory = ObstacleMemory.from_settings(config.perception)
+    memory = ObstacleMemory(config.perception)
     ang = np.linspace(-math.pi, math.pi, 16, endpoint=False)
     base = rng.uniform(0.8, 3.0, 16)
     times = []
@@ -85,7 +85,7 @@ import json, time
 t0 = time.perf_counter()
 import numba
 t1 = time.perf_counter()
-from controller import kernel
+from controller.planner import kernel
 t2 = time.perf_counter()
 kernel.warm_up()
 t3 = time.perf_counter()

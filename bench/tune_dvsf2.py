@@ -7,7 +7,7 @@ X = [k_r, k_v, k_f, Q, k_dmin] is scored by running ``dvsf2`` with ``fixed_param
 × ``--seeds``, each world perturbed by its seed (``emulator.perturb``), on virtual time. A run's cost is its
 robots' mean slowness, time to goal over the straight-line time at v_max (≥ 1), or ``FAILURE_COST`` when it
 does not succeed (a robot short of its goal or any contact); a candidate's score is the mean over its runs.
-The swarm is ``controller.pso.ParticleSwarm`` (the planner's own PSO, here over whole runs) in the planner's
+The swarm is ``controller.planner.pso.ParticleSwarm`` (the planner's own PSO, here over whole runs) in the planner's
 bounds, warm-started from ``dvsf2``'s ``fixed_params``, seeded (``--seed``).
 
 Prints the default's score and the best found, and, as the last line, one JSON object: the best X, its
@@ -32,9 +32,9 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.experiments.sweep import Cell, parse_seeds, run_cell
 from controller.planner import preset
-from controller.pso import ParticleSwarm, PsoSettings
-from controller.sweep import Cell, parse_seeds, run_cell
+from controller.planner.pso import ParticleSwarm, PsoSettings
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = sorted((ROOT / "scenarios").glob("paper-*.toml"))
@@ -43,7 +43,7 @@ V_MAX = preset("dvsf2").robot.v_max
 
 
 def run_cost(rows: list[dict[str, str]]) -> float:
-    """One run's cost from its rows (``controller.sweep.run_cell``): mean slowness, or FAILURE_COST."""
+    """One run's cost from its rows (``controller.experiments.sweep.run_cell``): mean slowness, or FAILURE_COST."""
     if rows[0]["success"] != "true":
         return FAILURE_COST
     slowness = [float(r["time_to_goal_s"]) / (float(r["straight_line_m"]) / V_MAX) for r in rows]

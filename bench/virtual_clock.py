@@ -4,7 +4,7 @@
 
 The reference is the polled driver the runner used before ``arcos.virtual``: an ``arcos.clock.ManualClock``
 advanced by a task that lets the event loop run 16 rounds after every wake-up (``polled_driver``). Both run
-the same scenario and seed through ``controller.runner.run_scenario`` over real loopback TCP, one after the
+the same scenario and seed through ``controller.experiments.runner.run_scenario`` over real loopback TCP, one after the
 other in this process. Every figure is given in wall time and in this process's CPU time (``time.process_time``:
 a virtual-time run computes everything in this one process, so its CPU time is its cost, whatever else
 loads the machine). Prints:
@@ -39,9 +39,9 @@ if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
 import numpy as np
 
 from arcos.clock import ManualClock
-from controller.metrics import RunMetrics
+from controller.experiments.metrics import RunMetrics
+from controller.experiments.runner import RunOptions, run_blocking, run_scenario
 from controller.planner import PlannerConfig
-from controller.runner import RunOptions, run_blocking, run_scenario
 from emulator.scenario import Scenario, load_scenario
 from emulator.world import World
 
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         for unit in ("wall_s", "cpu_s"):
             figures[f"demo_speedup_{unit[:-2]}"] = round(figures["demo_poll"][unit] / figures["demo_jump"][unit], 2)
     if args.success_seeds:
-        from controller.sweep import parse_seeds
+        from controller.experiments.sweep import parse_seeds
 
         figures["success"] = success_counts(parse_seeds(args.success_seeds))
     print(json.dumps(figures))

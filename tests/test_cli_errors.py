@@ -16,8 +16,8 @@ import pytest
 
 from arcos.client import connect_tcp
 from arcos.errors import ConnectError
-from controller.metrics import RobotMetrics, RunMetrics
-from controller.suite import results_table
+from controller.experiments.metrics import RobotMetrics, RunMetrics
+from controller.experiments.suite import results_table
 from emulator.world import World
 from tests.emulator_helpers import running
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)

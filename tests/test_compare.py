@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from bench.compare import LOBES, label, write_doc
-from controller.sweep import COLUMNS
+from controller.experiments.sweep import COLUMNS
 
 
 def _row(preset: str, seed: int, robot: str, time_s: float, success: bool, overrides: str = "") -> dict[str, str]:

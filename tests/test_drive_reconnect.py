@@ -17,7 +17,8 @@ from collections.abc import Callable
 import pytest
 
 from controller.cli import build_parser
-from controller.drive import goal_in_new_frame, run_drive
+from controller.cli.drive import run_drive
+from controller.control.drive import goal_in_frame
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.world import World
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
@@ -36,11 +37,11 @@ async def _until(cond: Callable[[], bool], what: str, timeout: float) -> None:
         await asyncio.sleep(0.01)
 
 
-def test_goal_in_new_frame() -> None:
-    assert goal_in_new_frame((0.0, 0.0, 0.0), (1.0, 2.0)) == pytest.approx((1.0, 2.0))
-    assert goal_in_new_frame((0.5, 0.0, 0.0), (1.2, 0.0)) == pytest.approx((0.7, 0.0))
+def test_goal_in_frame() -> None:
+    assert goal_in_frame((0.0, 0.0, 0.0), (1.0, 2.0)) == pytest.approx((1.0, 2.0))
+    assert goal_in_frame((0.5, 0.0, 0.0), (1.2, 0.0)) == pytest.approx((0.7, 0.0))
     # facing +y at (1, 1): a goal at (1, 3) is 2 m straight ahead
-    assert goal_in_new_frame((1.0, 1.0, math.pi / 2), (1.0, 3.0)) == pytest.approx((2.0, 0.0), abs=1e-12)
+    assert goal_in_frame((1.0, 1.0, math.pi / 2), (1.0, 3.0)) == pytest.approx((2.0, 0.0), abs=1e-12)
 
 
 async def _stop(task: asyncio.Task[int]) -> None:

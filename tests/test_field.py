@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.field import (
+from controller.planner.field import (
     FieldSettings,
     angular_velocity,
     attractive_force,
@@ -29,7 +29,7 @@ from controller.field import (
     total_force,
     wrap_angle,
 )
-from controller.pso import CycleFitness
+from controller.planner.pso import CycleFitness
 
 A = np.array
 

@@ -2,8 +2,11 @@
 for the type checker only and are not counted):
 
 * ``arcos`` imports neither ``emulator`` nor ``controller``; ``emulator`` does not import ``controller``;
-* ``controller`` imports ``emulator`` only in the scenario runner (``runner.py``, and ``plots.py``, which draws
-  the runner's figure of the emulator's shapes);
+* ``controller`` is its sub-packages and nothing beside them but ``__init__``/``__main__``; they import one way,
+  ``cli`` → ``experiments`` → ``control`` → ``planner`` and ``experiments`` → ``viz`` (``LAYERS``), and the
+  planner imports nothing outside itself but the standard library, numpy and numba;
+* ``controller`` imports ``emulator`` only in the scenario runner (``experiments/runner.py``) and in the replay,
+  which serves the emulator's view page (``viz/replay.py``);
 * ``arcos``'s protocol core imports only the core and the standard library's pure modules: no asyncio, sockets,
   serial ports, threads or processes, and ``import arcos.codec`` loads no asyncio at run time;
 * the controller's command line imports no numba until a planner is built.
@@ -20,10 +23,19 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ("checksum", "constants", "errors", "framing", "commands", "packets", "codec", "units", "params", "models",
-        "laser", "sync")
+        "state", "laser", "sync")
 IO_MODULES = ("asyncio", "socket", "serial", "selectors", "ssl", "subprocess", "threading", "multiprocessing",
               "termios", "tty", "pty")
-RUNNER_SIDE = ("controller/runner.py",)
+RUNNER_SIDE = ("controller/experiments/runner.py", "controller/viz/replay.py")
+# each sub-package of controller and the sub-packages it may import (besides itself)
+LAYERS = {
+    "planner": set(),
+    "control": {"planner"},
+    "viz": set(),
+    "experiments": {"control", "planner", "viz"},
+    "cli": {"experiments", "control", "planner", "viz"},
+}
+PLANNER_THIRD_PARTY = {"numpy", "numba"}
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -67,9 +79,9 @@ def _top(names: set[str]) -> set[str]:
 
 
 def test_the_walker_sees_imports_and_skips_type_checking() -> None:
-    f = ROOT / "controller" / "metrics.py"
+    f = ROOT / "controller" / "experiments" / "metrics.py"
     assert "emulator.world" not in runtime_imports(f)  # World is imported for annotations only
-    assert "emulator.scenario" in runtime_imports(ROOT / "controller" / "runner.py")
+    assert "emulator.scenario" in runtime_imports(ROOT / "controller" / "experiments" / "runner.py")
     assert "asyncio" in runtime_imports(ROOT / "arcos" / "client.py")
 
 
@@ -90,6 +102,32 @@ def test_controller_reaches_the_emulator_only_through_the_runner(path: Path) -> 
     assert "emulator" not in _top(runtime_imports(path)), sorted(runtime_imports(path))
 
 
+def _layer(path: Path) -> str:
+    return path.relative_to(ROOT / "controller").parts[0]
+
+
+def test_controller_is_its_layers() -> None:
+    loose = sorted(p.name for p in (ROOT / "controller").glob("*.py") if p.name not in ("__init__.py", "__main__.py"))
+    assert not loose, loose
+    packages = {p.name for p in (ROOT / "controller").iterdir() if (p / "__init__.py").exists()}
+    assert packages == set(LAYERS)
+
+
+@pytest.mark.parametrize("path", [p for p in modules("controller") if p.parent != ROOT / "controller"],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_controller_layers_import_one_way(path: Path) -> None:
+    layer = _layer(path)
+    used = {n.split(".")[1] for n in runtime_imports(path) if n.startswith("controller.") and n.count(".") >= 1}
+    assert used - {layer} <= LAYERS[layer], sorted(used - {layer})
+
+
+@pytest.mark.parametrize("path", modules("controller/planner"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_planner_imports_only_itself_numpy_and_numba(path: Path) -> None:
+    outside = {n for n in runtime_imports(path) if not n.startswith(("controller.planner", "__future__"))}
+    tops = _top(outside)
+    assert not tops - PLANNER_THIRD_PARTY - set(sys.stdlib_module_names), sorted(outside)
+
+
 @pytest.mark.parametrize("name", CORE)
 def test_arcos_core_does_no_io(name: str) -> None:
     found = runtime_imports(ROOT / "arcos" / f"{name}.py")
@@ -108,7 +146,7 @@ def test_importing_the_codec_loads_no_asyncio() -> None:
 
 
 def test_the_command_line_parses_without_numba() -> None:
-    # the planner's kernels load when a planner is built (controller.pso.compiled_kernel), not at import: a
+    # the planner's kernels load when a planner is built (controller.planner.pso.compiled_kernel), not at import: a
     # command that only parses its arguments (--help, a bad option) does not pay numba's start-up
     code = ("import sys, controller.cli, controller.planner\n"
             "controller.cli.build_parser()\n"
@@ -122,7 +160,7 @@ def test_scaled_clock_epoch_is_public_and_shared() -> None:
     import time
 
     from arcos.clock import ScaledClock
-    from controller.drive import make_clock
+    from controller.control.drive import make_clock
 
     a = ScaledClock(10.0)
     b = ScaledClock(10.0, epoch=a.epoch)

@@ -1,4 +1,4 @@
-"""The control loop's sonar handling (controller.loop) against the real emulator over TCP on 127.0.0.1."""
+"""The control loop's sonar handling (controller.control.loop) against the real emulator over TCP on 127.0.0.1."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from arcos import connect_tcp
 from arcos.params import P3DX, SonarPose
-from controller.loop import ControlLoop, edge_point, make_planner
+from controller.control.loop import ControlLoop, edge_point, make_planner
 from controller.planner import PlannerConfig
 from emulator.geometry import Circle
 from emulator.world import RobotSpec, World

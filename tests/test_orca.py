@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("pyrvo", reason="pyrvo (RVO2) is a bench extra: pip install 'dcf2[bench]'")
 
 from bench import orca
-from controller.sweep import COLUMNS
+from controller.experiments.sweep import COLUMNS
 from emulator.geometry import Box, Circle, Polygon, Segment, build_geometry, signed_distance
 from emulator.scenario import Scenario, load_scenario, parse_scenario
 

@@ -56,7 +56,7 @@ def test_no_free_start_is_a_scenario_error() -> None:
 
 @pytest.mark.timeout(300)
 def test_a_perturbed_world_gives_a_fixed_planner_one_run_per_seed() -> None:
-    from controller.sweep import Cell, run_cell
+    from controller.experiments.sweep import Cell, run_cell
 
     path = str(SCENARIOS / "paper-fig2a.toml")
 

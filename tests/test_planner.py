@@ -22,6 +22,7 @@ from controller.planner import (
     Dcf2Planner,
     Dvsf2Planner,
     ObstacleMemory,
+    PerceptionSettings,
     PlannerConfig,
     PlannerOutput,
     RecoverySettings,
@@ -32,9 +33,9 @@ from controller.planner import (
     sweep_points,
 )
 from controller.planner.evasion import evasive_command as _evasive_command
+from controller.planner.pso import CycleFitness
 from controller.planner.safety import corridor_gap
 from controller.planner.safety import safe_speed as _safe_speed
-from controller.pso import CycleFitness
 
 
 def safe_speed(v: float, x: float, y: float, th: float, pts: np.ndarray, cfg: PlannerConfig,
@@ -179,7 +180,7 @@ def simulate(
     """Closed loop: sense, remember, plan, then move the unicycle one cycle under the acceleration limits."""
     x, y, th = start
     v = w = 0.0
-    memory = ObstacleMemory.from_settings(planner.config.perception)
+    memory = ObstacleMemory(planner.config.perception)
     radius = planner.config.robot.radius
     min_clear = math.inf
     path = [(x, y)]
@@ -275,7 +276,7 @@ def test_the_evasion_is_capped_on_the_arc_the_robot_is_turning_on() -> None:
 
 
 def test_obstacle_memory_expiry_and_thinning() -> None:
-    mem = ObstacleMemory(horizon=0.6, thin=0.03)
+    mem = ObstacleMemory(PerceptionSettings(memory_s=0.6, thin=0.03))
     mem.add(0.0, np.array([[1.0, 0.0], [2.0, 0.0]]))
     mem.add(0.2, np.array([[1.01, 0.0]]))  # within 3 cm of (1, 0): replaces it
     pts = mem.points(0.2)
@@ -399,7 +400,7 @@ def test_sweep_points_repeats_an_approaching_point_along_its_velocity() -> None:
 
 
 def test_points_and_motion_gives_the_velocity_of_a_mover() -> None:
-    mem = ObstacleMemory(confirm_s=0.0)
+    mem = ObstacleMemory(PerceptionSettings(moving_confirm_s=0.0))
     mem.add_rays(0.0, np.array([[0.0, 0.0]]), np.array([[3.0, 0.0]]))
     mem.add(0.0, np.array([[1.2, -0.3]]))
     mem.add(0.3, np.array([[1.2, 0.0]]))  # where the old ray saw free space: came in, 0.3 m in 0.3 s along +y
@@ -438,7 +439,7 @@ def test_a_hit_where_a_ray_saw_free_space_moves_once_a_later_scan_confirms_it() 
     np.testing.assert_allclose(vel[i], -0.15 * np.array([1.45, 0.01]) / math.hypot(1.45, 0.01))
     assert approach[pts.tolist().index([0.0, 2.0])] == 0.0
     # the same scan without confirmation counts at once
-    once = ObstacleMemory(confirm_s=0.0)
+    once = ObstacleMemory(PerceptionSettings(moving_confirm_s=0.0))
     _scan(once, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
     _scan(once, 0.3, [(1.5, 0.01)], [])
     assert _rates(once, 0.3)[(1.5, 0.01)] == pytest.approx(0.15)
@@ -448,14 +449,14 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
     # t = 0: an echo off (1.5, 0); t = 0.6: a ray along +x to 3 m (a ray grazing the surface); t = 0.8: an echo
     # 1 cm from the first, in a cell the ray saw free. The 0.8 s older hit 1 cm away supports it: static.
     for first, moving in (((1.5, 0.0),), False), (((0.0, 2.0),), True):
-        mem = ObstacleMemory(confirm_s=0.0)
+        mem = ObstacleMemory(PerceptionSettings(moving_confirm_s=0.0))
         _scan(mem, 0.0, list(first), [])
         _scan(mem, 0.6, [], [(3.0, 0.0)])
         _scan(mem, 0.8, [(1.51, 0.0)], [])
         assert (_rates(mem, 0.8)[(1.51, 0.0)] > 0.0) is moving
     # support must be 0.5-2 s old: too young (0.3 s) or too old (2.2 s) supports nothing
     for t_first in (0.5, -1.4):
-        mem = ObstacleMemory(confirm_s=0.0)
+        mem = ObstacleMemory(PerceptionSettings(moving_confirm_s=0.0))
         _scan(mem, t_first, [(1.5, 0.0)], [])
         _scan(mem, 0.6, [], [(3.0, 0.0)])
         _scan(mem, 0.8, [(1.51, 0.0)], [])
@@ -465,7 +466,9 @@ def test_a_hit_with_an_older_hit_beside_it_is_static() -> None:
 def test_the_free_space_grid_remembers_free_space_for_free_s() -> None:
     # t = 0: a ray along +x saw free space to 3 m; t = 1.0: an echo at (1.5, 0.01). The ray's cells stay free for
     # free_s (2 s by default), longer than the 0.6 s the points are remembered
-    for mem, moving in ((ObstacleMemory(confirm_s=0.0), True), (ObstacleMemory(confirm_s=0.0, free_s=0.8), False)):
+    short = PerceptionSettings(moving_confirm_s=0.0, free_space_s=0.8)
+    plain = PerceptionSettings(moving_confirm_s=0.0)
+    for mem, moving in ((ObstacleMemory(plain), True), (ObstacleMemory(short), False)):
         _scan(mem, 0.0, [(0.0, 2.0)], [(3.0, 0.0)])
         _scan(mem, 1.0, [(1.5, 0.01), (0.0, 2.0)], [])
         rate = _rates(mem, 1.0)
@@ -496,14 +499,14 @@ def test_a_movers_velocity_is_fitted_over_its_scattered_hits() -> None:
 
 def test_a_hit_in_a_cell_seen_free_only_just_now_is_not_moving() -> None:
     # the ray of 0.05 s ago (less than 0.1 s) does not count: a scan's own rays end at its echoes
-    mem = ObstacleMemory(confirm_s=0.0)
+    mem = ObstacleMemory(PerceptionSettings(moving_confirm_s=0.0))
     _scan(mem, 0.0, [], [(3.0, 0.0)])
     _scan(mem, 0.05, [(1.5, 0.01)], [])
     assert _rates(mem, 0.05)[(1.5, 0.01)] == 0.0
 
 
 def test_obstacle_memory_capacity_ring() -> None:
-    mem = ObstacleMemory(horizon=10.0, thin=0.0, capacity=16)
+    mem = ObstacleMemory(PerceptionSettings(memory_s=10.0, thin=0.0, capacity=16))
     for i in range(10):
         mem.add(i * 0.04, np.array([[float(i), 0.0], [float(i), 1.0]]))
     assert mem.points(0.4).shape == (16, 2)
@@ -674,7 +677,7 @@ def test_the_recovery_takes_the_robot_out_of_the_fig4b_pocket() -> None:
 def test_scan_only_memory_holds_the_newest_scan_alone() -> None:
     """The paper's perception: each scan replaces the last (an empty one too), rays change nothing and no hit
     is moving."""
-    mem = ObstacleMemory(scan_only=True)
+    mem = ObstacleMemory(PerceptionSettings(history=False))
     mem.add(0.0, np.array([[1.0, 0.0], [2.0, 0.0]]))
     mem.add_rays(0.05, np.zeros((1, 2)), np.array([[3.0, 0.0]]))  # would clear both points with history
     assert sorted(mem.points(0.1).tolist()) == [[1.0, 0.0], [2.0, 0.0]]

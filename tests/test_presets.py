@@ -22,8 +22,7 @@ from controller.planner import (
     resolve,
     settings_dict,
 )
-from controller.planner.overrides import differences, flatten, format_value, parse_set
-from controller.planner_args import effective_settings
+from controller.planner.overrides import differences, effective_settings, flatten, format_value, parse_set
 
 
 def test_the_presets() -> None:

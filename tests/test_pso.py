@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.field import FieldSettings
-from controller.pso import (
+from controller.planner.field import FieldSettings
+from controller.planner.pso import (
     DEFAULT_BOUNDS,
     CycleFitness,
     ParticleSwarm,
@@ -176,7 +176,7 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
 
 @pytest.mark.parametrize("seed", range(4))
 def test_kernel_fitness_matches_the_reference(seed: int) -> None:
-    # CycleFitness.__call__ (controller.kernel, compiled) against the plain numpy composition of
+    # CycleFitness.__call__ (controller.planner.kernel, compiled) against the plain numpy composition of
     # controls + predict_position + eqs. 16-18, on 1000 random cycles per seed
     rng = np.random.default_rng(seed)
     lo, hi = DEFAULT_BOUNDS.arrays()
@@ -200,8 +200,7 @@ def test_kernel_fitness_takes_any_layout_and_every_escape_side() -> None:
 def test_warm_up_compiled_the_types_of_the_real_calls() -> None:
     # a planner compiles (or loads) the kernels when it is built (pso.compiled_kernel, kernel.warm_up); its
     # calls use those types, so no control cycle compiles a new specialization
-    from controller import kernel
-    from controller.planner import Dcf2Planner, Dvsf2Planner
+    from controller.planner import Dcf2Planner, Dvsf2Planner, kernel
 
     pts = np.array([[1.0, 0.2], [0.5, -0.8]])
     for planner in (Dcf2Planner((2.0, 1.0)), Dvsf2Planner((2.0, 1.0))):

@@ -1,4 +1,5 @@
-"""``python -m controller.readme`` writes README.md's results section from the demo's and the seed sweep's files."""
+"""``python -m controller.experiments.readme`` writes README.md's results section from the demo's and the seed
+sweep's files."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from controller.metrics import RobotMetrics, RunMetrics
-from controller.readme import BEGIN, END, main
-from controller.sweep import COLUMNS
+from controller.experiments.metrics import RobotMetrics, RunMetrics
+from controller.experiments.readme import BEGIN, END, main
+from controller.experiments.sweep import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -73,7 +74,7 @@ def test_the_readme_has_the_markers_and_a_generated_section() -> None:
     text = (ROOT / "README.md").read_text()
     assert text.count(BEGIN) == 1 and text.count(END) == 1 and text.index(BEGIN) < text.index(END)
     section = text[text.index(BEGIN):text.index(END)]
-    assert "written by `python -m controller.readme`" in section
+    assert "written by `python -m controller.experiments.readme`" in section
     assert "| scenario | planner | robot | success |" in section
     for table in section.split("\n\n"):
         cells = {ln.count("|") for ln in table.splitlines() if ln.startswith("|")}

@@ -25,8 +25,8 @@ import numpy as np
 import pytest
 
 from controller.cli import build_parser, main
-from controller.drive import run_drive
-from controller.runner import RunOptions, run_blocking, run_scenario
+from controller.cli.drive import run_drive
+from controller.experiments.runner import RunOptions, run_blocking, run_scenario
 from emulator.geometry import build_geometry, signed_distance, translate_shape
 from emulator.scenario import load_scenario
 from emulator.server import EmulatorServer, ServerConfig

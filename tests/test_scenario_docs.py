@@ -29,7 +29,7 @@ def test_the_complete_example_loads() -> None:
 
 
 def test_the_planner_table_of_the_example_is_valid() -> None:
-    from controller.planner_args import effective_settings
+    from controller.planner.overrides import effective_settings
 
     sc = parse_scenario(tomllib.loads(_blocks()[0]), DOC)
     name, config = effective_settings("dcf2", None, sc.planner, ())

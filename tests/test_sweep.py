@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from controller.experiments.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
+from controller.experiments.sweep_stats import paired_difference, paired_metric, variant_of, wilson
 from controller.planner import PRESETS
-from controller.sweep import Grid, SweepError, load_grid, parse_seeds, planner_settings
-from controller.sweep_stats import paired_difference, paired_metric, variant_of, wilson
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2A = ROOT / "scenarios" / "paper-fig2a.toml"

@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 
 from controller.cli import build_parser, main
-from controller.drive import run_drive
-from controller.metrics import ContactMark
-from controller.plots import _LabelPlacer, robot_contacts_once, snapshot_times
-from controller.recording import RECORDING_NAME, load_recording
+from controller.cli.drive import run_drive
+from controller.viz.plots import _LabelPlacer, robot_contacts_once, snapshot_times
+from controller.viz.recording import RECORDING_NAME, load_recording
+from controller.viz.trajectory import ContactMark
 from emulator.scenario import load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.view.http import ViewServer

@@ -13,14 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.field import FieldSettings
 from controller.planner.evasion import EvasionSettings
+from controller.planner.field import FieldSettings
 from controller.planner.perception import PerceptionSettings
 from controller.planner.prediction import PredictionSettings
+from controller.planner.pso import DEFAULT_BOUNDS, PsoBounds, PsoSettings
 from controller.planner.recovery import RecoverySettings
 from controller.planner.safety import SafetySettings
 from controller.planner.tuning import Params, Tuning
-from controller.pso import DEFAULT_BOUNDS, PsoBounds, PsoSettings
 
 __all__ = ["FieldOptions", "PlannerConfig", "RobotModel"]
 
@@ -95,7 +95,7 @@ class PlannerConfig:
         self.field_settings()  # validates v_floor, e_r_max and the floors
 
     def field_settings(self) -> FieldSettings:
-        """The constants of eqs. 5-15 for ``controller.field`` and the compiled kernel."""
+        """The constants of eqs. 5-15 for ``controller.planner.field`` and the compiled kernel."""
         r, f = self.robot, self.field
         return FieldSettings(
             v_max=r.v_max, f_max=self.f_max, r_r=r.radius, dt=self.dt, w_max=r.w_max, v_floor=f.v_floor,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, angular_velocity, wrap_angle
+from controller.planner.field import FieldSettings, angular_velocity, wrap_angle
 from controller.planner.safety import SafetySettings, safe_speed
 
 __all__ = ["Evasion", "EvasionSettings", "evasive_command"]

@@ -13,15 +13,16 @@ import dataclasses
 import enum
 import math
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from controller.planner.config import PlannerConfig
 from controller.planner.presets import preset
+from controller.planner.registry import default_preset
 
 __all__ = [
-    "SettingsError", "apply_overrides", "differences", "flatten", "format_value", "parse_set", "resolve",
-    "settings_dict",
+    "SettingsError", "apply_overrides", "differences", "effective_settings", "flatten", "format_value", "parse_set",
+    "resolve", "settings_dict",
 ]
 
 
@@ -181,3 +182,16 @@ def differences(config: PlannerConfig, base: PlannerConfig) -> dict[str, str]:
     out: dict[str, str] = {}
     walk(config, base, "", out)
     return out
+
+
+def effective_settings(planner: str, preset: str | None, table: Mapping[str, Any],
+                       overrides: Sequence[tuple[str, str]]) -> tuple[str, PlannerConfig]:
+    """The preset name and settings of a run: ``preset``, else the scenario table's ``preset``, else the
+    planner's own; then the table's keys; then ``overrides`` (the command line wins). ``SettingsError``
+    names the key (of the table, without its ``planner.`` prefix)."""
+    rest = dict(table)
+    named = rest.pop("preset", None)
+    if named is not None and not isinstance(named, str):
+        raise SettingsError("preset", f"must be a preset name, got {named!r}")
+    name = preset or named or default_preset(planner)
+    return name, resolve(name, flatten(rest), dict(overrides))

@@ -55,7 +55,7 @@ class ObstacleMemory:
     """Recent sonar endpoints in the odometry frame, with timestamps, and which of them are on something moving.
 
     The caller adds only real hits (a reading at the sonar's maximum range is no obstacle). A point is kept
-    for ``horizon`` seconds (default 0.6 s: a real Pioneer fires each transducer once every 8 × 40 ms =
+    for ``memory_s`` seconds (default 0.6 s: a real Pioneer fires each transducer once every 8 × 40 ms =
     0.32 s, so the memory holds about two sweeps of the ring, while a mover at 0.5 m/s leaves a trail of at
     most 0.3 m). A new point closer than ``thin`` to a remembered point replaces it (position and time):
     repeated echoes off the same spot are not summed again and again in eq. 5, and a sliding echo off a
@@ -63,16 +63,16 @@ class ObstacleMemory:
 
     Not in the paper (docs/planner.md, "Perception"): with rays (``add_rays``) every hit is classified when it
     is added, as *moving* or static. Odometry is exact over seconds and a static surface stays where it is in
-    the odometry frame, so a static hit has *support*: an earlier hit within ``support`` m, between
-    ``support_age`` and ``support_history`` s old (a mover at 0.3 m/s has moved 15 cm in 0.5 s). A hit without
+    the odometry frame, so a static hit has *support*: an earlier hit within ``static_support`` m, between
+    ``static_age`` and ``static_history`` s old (a mover at 0.3 m/s has moved 15 cm in 0.5 s). A hit without
     support is moving when a ray saw its place free (a 5 cm cell crossed, more than ``free_margin`` before
-    the ray's end, between 0.1 and ``free_s`` s ago) or when it lies within ``MOVING_LINK`` m of a moving hit
+    the ray's end, between 0.1 and ``free_space_s`` s ago) or when it lies within ``MOVING_LINK`` m of a moving hit
     of the last ``MOVING_CHAIN_S`` s (the same object, scan after scan). It counts (``points_and_motion``) once
-    confirmed: a moving hit of an earlier scan, at most ``confirm_s`` s older, lies within ``MOVING_LINK`` m
+    confirmed: a moving hit of an earlier scan, at most ``moving_confirm_s`` s older, lies within ``MOVING_LINK`` m
     (0: at once). A static surface seen past by a grazing ray looks moving once here and there, a mover scan
     after scan.
 
-    With ``scan_only`` (the paper's perception) the memory holds the newest scan alone: ``add`` forgets every
+    Without ``history`` (the paper's perception) the memory holds the newest scan alone: ``add`` forgets every
     earlier point and ``add_rays`` does nothing, so no hit is classified as moving.
     """
 
@@ -90,36 +90,32 @@ class ObstacleMemory:
         "_t",
         "_xy",
         "capacity",
-        "confirm_s",
         "free_margin",
-        "free_s",
-        "horizon",
-        "scan_only",
-        "support",
-        "support_age",
-        "support_history",
+        "free_space_s",
+        "history",
+        "memory_s",
+        "moving_confirm_s",
+        "settings",
+        "static_age",
+        "static_history",
+        "static_support",
         "thin",
     )
 
-    def __init__(self, horizon: float = 0.6, thin: float = 0.03, capacity: int = 512, *, free_s: float = 2.0,
-                 free_margin: float = 0.1, support: float = 0.05, support_age: float = 0.5,
-                 support_history: float = 2.0, confirm_s: float = 0.3, scan_only: bool = False) -> None:
-        if horizon <= 0.0 or thin < 0.0 or capacity < 1:
-            raise ValueError("horizon must be positive, thin non-negative, capacity at least 1")
-        if free_s <= 0.1 or free_margin < 0.0 or support < 0.0 or confirm_s < 0.0:
-            raise ValueError("free_s must exceed 0.1 s; free_margin, support and confirm_s must be non-negative")
-        if not 0.0 < support_age < support_history:
-            raise ValueError("support_age must be positive and below support_history")
-        self.horizon = horizon
-        self.thin = thin
-        self.capacity = capacity
-        self.free_s = free_s
-        self.free_margin = free_margin
-        self.support = support
-        self.support_age = support_age
-        self.support_history = support_history
-        self.confirm_s = confirm_s
-        self.scan_only = scan_only
+    def __init__(self, settings: PerceptionSettings | None = None) -> None:
+        s = PerceptionSettings() if settings is None else settings
+        self.settings = s
+        self.memory_s = s.memory_s
+        self.thin = s.thin
+        self.capacity = s.capacity
+        self.free_space_s = s.free_space_s
+        self.free_margin = s.free_margin
+        self.static_support = s.static_support
+        self.static_age = s.static_age
+        self.static_history = s.static_history
+        self.moving_confirm_s = s.moving_confirm_s
+        self.history = s.history
+        capacity = s.capacity
         n = 2 * int(GRID_HALF / GRID_CELL)
         self._free_t = np.full((n, n), -np.inf)  # per 5 cm cell within ±GRID_HALF m: last time a ray crossed it
         self._moving = np.zeros(capacity, dtype=bool)  # per slot: the point is a (confirmed) moving hit
@@ -134,12 +130,6 @@ class ObstacleMemory:
         self._scans = 0  # scans classified so far: the hit history's version
         # the last velocity fit (``_track_velocity``): (history version, scan time, points) -> (velocities, fitted)
         self._fit: tuple[tuple[int, float, bytes], FloatArray, NDArray[np.bool_]] | None = None
-
-    @classmethod
-    def from_settings(cls, s: PerceptionSettings) -> ObstacleMemory:
-        return cls(s.memory_s, s.thin, s.capacity, free_s=s.free_space_s, free_margin=s.free_margin,
-                   support=s.static_support, support_age=s.static_age, support_history=s.static_history,
-                   confirm_s=s.moving_confirm_s, scan_only=not s.history)
 
     def clear(self) -> None:
         self._t.fill(-np.inf)
@@ -161,16 +151,16 @@ class ObstacleMemory:
 
         Not in the paper (docs/planner.md, "Perception"). A remembered point that one of these rays passes
         through (within ``width`` of the ray, more than ``margin`` before its end) is no longer there: it is
-        forgotten at once instead of after ``horizon`` s, so a mover leaves no trail of stale points. The cells
+        forgotten at once instead of after ``memory_s`` s, so a mover leaves no trail of stale points. The cells
         the rays cross are marked free for the moving-hit test.
         """
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
         e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
-        if o.shape[0] == 0 or self.scan_only:
+        if o.shape[0] == 0 or not self.history:
             return
         self._has_rays = True
         self._mark_free(t, o, e)
-        live = np.flatnonzero((self._t >= t - self.horizon) & (self._t < t))
+        live = np.flatnonzero((self._t >= t - self.memory_s) & (self._t < t))
         if live.size:
             crossed = _through(self._xy[live], o, e, width, margin)
             self._t[live[crossed]] = -np.inf
@@ -178,14 +168,14 @@ class ObstacleMemory:
     def add(self, t: float, points: FloatArray) -> None:
         """Remember the hits ``points`` (K, 2) seen at time ``t`` (s)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        if self.scan_only:
+        if not self.history:
             self._replace(t, pts)
             return
         if pts.shape[0] == 0:
             return
         flags = self._classify(t, pts)
         if self.thin > 0.0 and self._count:
-            live = self._t >= t - self.horizon
+            live = self._t >= t - self.memory_s
             d2 = (pts[:, None, 0] - self._xy[:, 0]) ** 2 + (pts[:, None, 1] - self._xy[:, 1]) ** 2
             d2[:, ~live] = np.inf
             j = np.argmin(d2, axis=1)
@@ -211,7 +201,7 @@ class ObstacleMemory:
         self._count = min(self._count + k, self.capacity)
 
     def _replace(self, t: float, pts: FloatArray) -> None:
-        """``scan_only``: the scan's points (the last ``capacity`` of them) replace every remembered one; none is
+        """Without ``history``: the scan's points (the last ``capacity`` of them) replace every remembered one; none is
         moving (no rays, no history)."""
         pts = pts[-self.capacity :]
         k = pts.shape[0]
@@ -225,20 +215,21 @@ class ObstacleMemory:
     def _classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
         """Which hits of a scan at ``t`` are moving (and confirmed); the scan joins the hit history."""
         n = pts.shape[0]
-        recent = self._hist_t >= t - self.support_history
+        recent = self._hist_t >= t - self.static_history
         self._hist_t, self._hist_xy = self._hist_t[recent], self._hist_xy[recent]
         self._hist_moving = self._hist_moving[recent]
         age = t - self._hist_t
         d2 = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
-        close = d2 < self.support * self.support
-        support = close & (age >= self.support_age)
+        close = d2 < self.static_support * self.static_support
+        support = close & (age >= self.static_age)
         supported = support.any(axis=1)
         i, j, inside = self._cells(pts)
         free = self._free_t[i, j]
-        seen_free = inside & (free >= t - self.free_s) & (free <= t - 0.1)
+        seen_free = inside & (free >= t - self.free_space_s) & (free <= t - 0.1)
         linked = (d2 < MOVING_LINK * MOVING_LINK) & self._hist_moving & (age > 0.0)
         moving: NDArray[np.bool_] = ~supported & (seen_free | (linked & (age <= MOVING_CHAIN_S)).any(axis=1))
-        counted = moving & (linked & (age <= self.confirm_s)).any(axis=1) if self.confirm_s > 0.0 else moving
+        confirm_s = self.moving_confirm_s
+        counted = moving & (linked & (age <= confirm_s)).any(axis=1) if confirm_s > 0.0 else moving
         self._hist_t = np.concatenate((self._hist_t, np.full(n, t)))
         self._hist_xy = np.concatenate((self._hist_xy, pts))
         self._hist_moving = np.concatenate((self._hist_moving, moving))
@@ -264,8 +255,8 @@ class ObstacleMemory:
         self._free_t[i[ok], j[ok]] = t
 
     def points(self, t: float) -> FloatArray:
-        """The points seen within the last ``horizon`` seconds before ``t``: (M, 2)."""
-        keep = (self._t >= t - self.horizon) & (self._t <= t)
+        """The points seen within the last ``memory_s`` seconds before ``t``: (M, 2)."""
+        keep = (self._t >= t - self.memory_s) & (self._t <= t)
         out: FloatArray = self._xy[keep]
         return out
 
@@ -296,7 +287,7 @@ class ObstacleMemory:
         With rays (``add_rays``) only the newest scan's moving hits (the class docstring) count, and each
         approaches at least at ``arrival`` m/s (towards the robot when no older partner gives a velocity).
         """
-        keep = (self._t >= t - self.horizon) & (self._t <= t)
+        keep = (self._t >= t - self.memory_s) & (self._t <= t)
         pts: FloatArray = self._xy[keep]
         ts = self._t[keep]
         approach = np.zeros(pts.shape[0])

@@ -1,10 +1,10 @@
 """The DC-F² planner as a pipeline of stages: predict → field and PSO → evade → goal approach → safety cap.
 
-No networking and no clock: the control loop (``controller.loop``) calls ``step`` every 40 ms with the robot's
+No networking and no clock: the control loop (``controller.control.loop``) calls ``step`` every 40 ms with the robot's
 odometry pose (x, y, θ_t), its measured speed v_r and the obstacle points of its perception
 (``ObstacleMemory``, odometry frame), and sends the returned (v, ω). SI units (m, rad, m/s, rad/s).
 
-- ``Dcf2Planner``: every cycle a PSO (``controller.pso``) picks X = [k_r, k_v, k_f, Q, k_dmin] (eq. 19) by the
+- ``Dcf2Planner``: every cycle a PSO (``controller.planner.pso``) picks X = [k_r, k_v, k_f, Q, k_dmin] (eq. 19) by the
   fitness of eq. 18 and the field's control (eqs. 5-15) for the best particle is commanded
   (``PlannerConfig.tuning`` ``pso``; ``fixed`` runs the field on ``fixed_params``).
 - ``Dvsf2Planner``: the same pipeline with the fixed parameters whatever ``tuning`` says (the baseline).

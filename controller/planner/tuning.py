@@ -1,9 +1,9 @@
 """The field and its parameters: eqs. 5-15 with X = [k_r, k_v, k_f, Q, k_dmin] chosen per cycle by the swarm
 of eqs. 16-19 (DC-F², ``Tuning.PSO``) or fixed (DVSF², ``Tuning.FIXED``).
 
-``FieldTuner.choose`` builds the cycle's fitness (``controller.pso.CycleFitness``), picks X and returns the
-field's control for it. It also keeps the local-minimum escape's latched side (``controller.field.escape_force``,
-not in the paper): the side is released after ``escape_release`` s without escape.
+``FieldTuner.choose`` builds the cycle's fitness (``pso.CycleFitness``), picks X and returns the field's control for
+it. It also keeps the local-minimum escape's latched side (``field.escape_force``, not in the paper): the side is
+released after ``escape_release`` s without escape.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings
-from controller.pso import CycleFitness, ParticleSwarm, PsoBounds, PsoSettings, compiled_kernel
+from controller.planner.field import FieldSettings
+from controller.planner.pso import CycleFitness, ParticleSwarm, PsoBounds, PsoSettings, compiled_kernel
 
 __all__ = ["FieldChoice", "FieldTuner", "Params", "Tuning"]
 

@@ -1,7 +1,7 @@
-"""``python -m controller.readme``: write README.md's results section from what ``make demo`` and ``make seeds``
-wrote, so the README shows what the commands give and not what someone copied from an older run.
+"""``python -m controller.experiments.readme``: write README.md's results section from what ``make demo`` and
+``make seeds`` wrote, so the README shows what the commands give and not what someone copied from an older run.
 
-    python -m controller.readme [--results results] [--seeds results/seeds] [--readme README.md]
+    python -m controller.experiments.readme [--results results] [--seeds results/seeds] [--readme README.md]
                                 [--figure paper-fig5] [--check]
 
 It replaces the text between the markers ``<!-- results:begin -->`` and ``<!-- results:end -->`` with
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controller.metrics import RobotMetrics, RunMetrics
+from controller.experiments.metrics import RobotMetrics, RunMetrics
+from controller.experiments.suite import results_table
 from controller.planner import default_preset
-from controller.suite import results_table
 
 __all__ = ["BEGIN", "END", "SeedRates", "load_runs", "load_seed_rates", "main", "render", "replace_section"]
 
@@ -148,7 +148,8 @@ def _caption(m: RunMetrics) -> str:
 
 def render(runs: list[RunMetrics], rates: list[SeedRates], figure: str | None, where: str) -> str:
     """The section's text, markers included."""
-    out = [BEGIN, "<!-- written by `python -m controller.readme` (make readme) from results/: do not edit -->", ""]
+    out = [BEGIN, "<!-- written by `python -m controller.experiments.readme` (make readme) from results/: do not "
+           "edit -->", ""]
     fig = next((m for m in runs if m.scenario == figure and m.planner == "dcf2"), None)
     if fig is not None:
         out += [f"![{fig.scenario} with dcf2](docs/img/{fig.scenario}-dcf2.png)", "", f"*{_caption(fig)}*", ""]
@@ -172,7 +173,7 @@ def replace_section(text: str, section: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m controller.readme", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m controller.experiments.readme", description=__doc__.split("\n\n")[0])
     p.add_argument("--results", type=Path, default=Path("results"), help="what make demo wrote (default results)")
     p.add_argument("--seeds", type=Path, default=Path("results/seeds"),
                    help="controller sweep's output folder with runs.csv (default results/seeds)")

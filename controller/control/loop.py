@@ -81,7 +81,7 @@ class ControlLoop:
         self.period = period
         self.timeout = timeout
         self.on_cycle = on_cycle
-        self.memory = ObstacleMemory.from_settings(planner.config.perception)
+        self.memory = ObstacleMemory(planner.config.perception)
         p = client.params
         edge = planner.config.robot.radius + 0.01  # 1 cm outside the disc, as predict_points keeps its points
         # per transducer, robot frame: where a reading at the minimum range is placed
@@ -119,7 +119,7 @@ class ControlLoop:
             c, sn = math.cos(s.th), math.sin(s.th)
             ends[near] = np.stack((s.x + c * edges[:, 0] - sn * edges[:, 1],
                                    s.y + sn * edges[:, 0] + c * edges[:, 1]), axis=1)
-        if hit.any() or self.memory.scan_only:  # scan_only: this scan replaces the last, even when empty
+        if hit.any() or not self.memory.history:  # without history this scan replaces the last, even empty
             self.memory.add(s.sip_time, ends[hit])
         # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
         self.memory.add_rays(s.sip_time, origins, ends)

@@ -12,8 +12,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from controller.plots import COLOURS
-from controller.recording import Recording
+from controller.viz.plots import COLOURS
+from controller.viz.recording import Recording
 
 __all__ = ["RerunMissing", "export_rrd"]
 

@@ -1,5 +1,5 @@
 """The watching and keeping options of ``run``/``suite`` and the ``view``, ``animate`` and ``export-rrd``
-commands over a recorded run (SPEC "Watching and keeping runs")."""
+commands over a recorded run (docs/emulator.md, "Live view and recordings")."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from controller.recording import RecordingError, load_recording
+from controller.viz.recording import RecordingError, load_recording
 
 __all__ = ["VIEW_COMMANDS", "add_view_commands", "add_watch_arguments", "run_view_command", "watch_options"]
 
@@ -64,7 +64,7 @@ def run_view_command(args: argparse.Namespace) -> int:
         if args.command == "view":
             return asyncio.run(_serve(rec.lines, args.port))
         if args.command == "animate":
-            from controller.animate import AnimationError, animate
+            from controller.viz.animate import AnimationError, animate
 
             out = args.out if args.out is not None else args.folder / "run.gif"
             try:
@@ -74,7 +74,7 @@ def run_view_command(args: argparse.Namespace) -> int:
                 return EXIT_BAD_INPUT
             print(f"animation written to {out}", flush=True)
             return 0
-        from controller.rerun_export import RerunMissing, export_rrd
+        from controller.viz.rerun_export import RerunMissing, export_rrd
 
         out = args.out if args.out is not None else args.folder / "run.rrd"
         try:
@@ -93,7 +93,7 @@ def run_view_command(args: argparse.Namespace) -> int:
 
 async def _serve(lines: list[str], port: int) -> int:
     """The replay page until SIGINT or SIGTERM (exit 0); 2 when the port cannot be had."""
-    from controller.runner import serve_recording
+    from controller.viz.replay import serve_recording
 
     try:
         view = await serve_recording(lines, port)

@@ -1,7 +1,7 @@
 """``python -m controller sweep``: a grid of scenario runs on virtual time, on a process pool or a Dask cluster.
 
 The grid is scenarios × planners × presets × setting overrides × seeds (``Grid``), from a TOML file
-(``--grid``, ``load_grid``) or the command line. Every cell is one ``controller.runner.run_scenario`` on
+(``--grid``, ``load_grid``) or the command line. Every cell is one ``controller.experiments.runner.run_scenario`` on
 virtual time (``arcos.virtual``: real loopback TCP, a clock that jumps when everyone waits), so a cell gives
 the same rows wherever it runs. Cells run as tasks of a local ``ProcessPoolExecutor`` (``--jobs``), or of a
 Dask cluster through ``distributed.Client.get_executor`` (``--dask local:N`` starts a ``LocalCluster`` of N
@@ -10,12 +10,11 @@ single-threaded worker processes on 127.0.0.1, ``--dask tcp://HOST:PORT`` uses a
 ``OUT/runs.csv`` has one row per robot per run (``COLUMNS``; ``OUT/runs.parquet`` too where pyarrow is
 installed). Rows are appended as cells finish, so an interrupted sweep keeps what it has done, and cells
 already in the table are skipped when the sweep is run again; at the end the table is rewritten in grid
-order. ``OUT/summary.md`` and ``OUT/summary.png`` come from ``controller.sweep_stats``.
+order. ``OUT/summary.md`` and ``OUT/summary.png`` come from ``controller.experiments.sweep_stats``.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import csv
 import logging
@@ -27,7 +26,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controller.planner import planner_factory
+from controller.experiments.scenario_files import scenario_files
+from controller.planner import SettingsError, planner_factory
+from controller.planner.overrides import parse_set, resolve
 
 __all__ = ["COLUMNS", "Cell", "Grid", "SweepError", "as_text", "load_grid", "parse_seeds", "planner_settings",
            "run_cell", "run_sweep"]
@@ -36,7 +37,7 @@ COLUMNS = ("scenario", "planner", "preset", "overrides", "world", "seed", "robot
            "time_to_goal_s", "path_length_m", "straight_line_m", "min_clearance_m", "min_robot_separation_m",
            "collisions", "contacts", "turning_rad_per_m", "sim_time_s")
 KEY = ("scenario", "planner", "preset", "overrides", "world", "seed")  # one cell
-# a cell's world: as the scenario file gives it, or perturbed by the seed (controller.runner.PERTURBED)
+# a cell's world: as the scenario file gives it, or perturbed by the seed (controller.experiments.runner.PERTURBED)
 WORLDS = ("fixed", "perturbed")
 
 
@@ -62,9 +63,6 @@ def parse_seeds(text: str) -> list[int]:
 def planner_settings(preset: str | None, sets: Sequence[str]) -> tuple[tuple[str, str], ...]:
     """``KEY=VALUE`` overrides as pairs for ``RunOptions.overrides``, checked against the preset (the dcf2
     settings without one): SweepError naming the bad item (``controller.planner.overrides``)."""
-    from controller.planner import SettingsError
-    from controller.planner.overrides import parse_set, resolve
-
     try:
         pairs = tuple(parse_set(text) for text in sets)
         resolve(preset or "dcf2", dict(pairs))
@@ -104,7 +102,7 @@ class Grid:
 
     def cells(self) -> list[Cell]:
         """Every cell, in grid order (scenario, planner, preset, overrides, world, seed); checks the settings."""
-        from controller.runner import load_scenario
+        from controller.experiments.runner import load_scenario  # the runner and numba load when cells are made
 
         for planner in self.planners:
             try:
@@ -125,21 +123,6 @@ class Grid:
             out += [Cell(name, str(path), pl, pr, ov, s, w) for pl in self.planners for pr in self.presets
                     for ov in self.overrides for w in self.worlds for s in self.seeds]
         return out
-
-
-def scenario_files(items: Sequence[Path]) -> tuple[Path, ...]:
-    """Files as given, folders as their ``*.toml`` (sorted)."""
-    out: list[Path] = []
-    for p in items:
-        if p.is_dir():
-            out += sorted(p.glob("*.toml"))
-        elif p.is_file():
-            out.append(p)
-        else:
-            raise SweepError(f"{p}: no such scenario file or folder")
-    if not out:
-        raise SweepError("no scenario file in the grid")
-    return tuple(out)
 
 
 def load_grid(path: Path) -> dict[str, Any]:
@@ -182,7 +165,7 @@ def as_text(v: object) -> str:
 
 def run_cell(cell: Cell) -> list[dict[str, str]]:
     """Run one cell on virtual time (in a worker process); one row per robot, every value a string."""
-    from controller.runner import PERTURBED, RunOptions, load_scenario, run_blocking
+    from controller.experiments.runner import PERTURBED, RunOptions, load_scenario, run_blocking
 
     scenario = load_scenario(Path(cell.path))
     opts = RunOptions(planner=cell.planner, seed=cell.seed, progress=False, virtual_time=True, preset=cell.preset,
@@ -217,7 +200,7 @@ def read_table(path: Path) -> list[dict[str, str]]:
         return list(reader)
 
 
-def _cell_key(row: dict[str, str]) -> tuple[str, ...]:
+def cell_key(row: dict[str, str]) -> tuple[str, ...]:
     return tuple(row[k] for k in KEY)
 
 
@@ -250,7 +233,7 @@ def executor(jobs: int, dask: str | None) -> Iterator[Executor]:
 
 def _pending(grid: Grid, table: list[dict[str, str]]) -> tuple[list[Cell], list[Cell]]:
     cells = grid.cells()
-    done = {_cell_key(r) for r in table}
+    done = {cell_key(r) for r in table}
     return cells, [c for c in cells if c.key not in done]
 
 
@@ -260,7 +243,7 @@ def run_sweep(grid: Grid, out: Path, *, jobs: int = 2, dask: str | None = None, 
     were run now."""
     from tqdm import tqdm
 
-    from controller.sweep_stats import write_summary
+    from controller.experiments.sweep_stats import write_summary
 
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "runs.csv"
@@ -281,7 +264,7 @@ def run_sweep(grid: Grid, out: Path, *, jobs: int = 2, dask: str | None = None, 
                     table += rows
                     bar.update(1)
     order = {c.key: i for i, c in enumerate(cells)}
-    table.sort(key=lambda r: order.get(_cell_key(r), len(order)))  # stable: robots keep their order
+    table.sort(key=lambda r: order.get(cell_key(r), len(order)))  # stable: robots keep their order
     write_table(csv_path, table)
     write_summary(out, table)
     return table, len(todo)
@@ -301,63 +284,3 @@ def write_table(csv_path: Path, table: list[dict[str, str]]) -> None:
     except ImportError:
         return
     parquet.write_table(pa_csv.read_csv(csv_path), csv_path.with_suffix(".parquet"))
-
-
-def add_sweep_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenarios", nargs="*", type=Path, help="scenario files or folders (or the grid's)")
-    p.add_argument("--grid", type=Path, default=None, help="a TOML file with a [sweep] table")
-    p.add_argument("--planner", nargs="+", default=None, help="planners (default dcf2)")
-    p.add_argument("--preset", nargs="+", default=None, help="planner presets (default: none)")
-    p.add_argument("--seeds", default=None, help="A-B, A,B,C or a mix (default 0-19)")
-    p.add_argument("--world", nargs="+", choices=WORLDS, default=None,
-                   help="the scenario's world as written (fixed, the default), or perturbed by the seed: start "
-                        "pose, sonar noise, odometry error (emulator.perturb)")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="a planner setting for every cell (repeatable)")
-    p.add_argument("--vary", action="append", default=[], metavar="'KEY=VALUE ...'",
-                   help="one more override set (repeatable; each on top of --set)")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    where.add_argument("--dask", default=None, help="local:N or tcp://HOST:PORT of a Dask scheduler")
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def grid_from_args(args: argparse.Namespace) -> Grid:
-    kw: dict[str, Any] = load_grid(args.grid) if args.grid is not None else {}
-    if args.scenarios:
-        kw["scenarios"] = scenario_files(args.scenarios)
-    if "scenarios" not in kw:
-        raise SweepError("no scenarios: name files or folders, or a grid file with scenarios")
-    if args.planner:
-        kw["planners"] = tuple(args.planner)
-    if args.preset:
-        kw["presets"] = tuple(args.preset)
-    if args.seeds:
-        kw["seeds"] = tuple(parse_seeds(args.seeds))
-    if args.world:
-        kw["worlds"] = tuple(args.world)
-    base = tuple(args.sets)
-    if args.vary:
-        kw["overrides"] = tuple(base + tuple(v.split()) for v in args.vary)
-    elif base:
-        kw["overrides"] = tuple(base + ov for ov in kw.get("overrides", ((),)))
-    return Grid(**kw)
-
-
-def main_sweep(args: argparse.Namespace) -> int:
-    """The ``sweep`` subcommand: 0 when the table and summary are written, 2 for a bad grid."""
-    import sys
-
-    from controller.runner import ScenarioError
-
-    try:
-        grid = grid_from_args(args)
-        table, ran = run_sweep(grid, args.out, jobs=args.jobs, dask=args.dask, progress=not args.quiet)
-    except (SweepError, ScenarioError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    runs = len({_cell_key(r) for r in table})
-    print(f"{runs} runs ({ran} run now), {len(table)} rows in {args.out / 'runs.csv'}; summary in "
-          f"{args.out / 'summary.md'}")
-    return 0

@@ -1,4 +1,4 @@
-"""``python -m controller run``: a scenario end to end through the real protocol .
+"""``python -m controller run``: a scenario end to end through the real protocol.
 
 The runner is the one place that starts an emulator. It builds the world from the scenario, serves every
 robot on its own free loopback port (``emulator.server``), and starts one independent controller per robot:
@@ -17,7 +17,7 @@ With ``processes=True`` each controller is a separate OS process running ``pytho
   computation takes and the same seed gives the same run, which is what comparing two planner variants
   needs (``controller sweep``). A control cycle's computation takes no simulated time there, where on the
   wall clock it delays the command by about a millisecond.
-* Metrics come from the emulator's ground truth (``controller.metrics.Recorder`` after every world step).
+* Metrics come from the emulator's ground truth (``controller.experiments.metrics.Recorder`` after every world step).
 """
 
 from __future__ import annotations
@@ -41,24 +41,22 @@ import numpy as np
 from arcos.client import connect_tcp
 from arcos.clock import Clock, ScaledClock
 from arcos.virtual import VirtualTimeLoop, run_virtual
-from controller.drive import drive
-from controller.loop import ControlLoop, LoopResult
-from controller.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
+from controller.control.drive import drive, goal_in_frame
+from controller.control.loop import ControlLoop, LoopResult
+from controller.experiments.metrics import Recorder, RobotMetrics, RunMetrics, write_outputs
 from controller.planner import PlannerConfig, PlannerOutput, SettingsError, preset, settings_dict
-from controller.planner.overrides import differences
-from controller.planner_args import effective_settings
-from controller.plots import plot_run
-from controller.pso import compiled_kernel
-from controller.recording import write_recording
-from controller.stage import stage_writer
+from controller.planner.overrides import differences, effective_settings
+from controller.planner.pso import compiled_kernel
+from controller.planner.stage import stage_writer
+from controller.viz.plots import plot_run
+from controller.viz.recording import write_recording
 from emulator.perturb import PERTURBED, Perturbation, perturbed_scenario
-from emulator.scenario import Scenario, ScenarioError, load_scenario
+from emulator.scenario import RobotConfig, Scenario, ScenarioError, load_scenario
 from emulator.server import EmulatorServer, ServerConfig
 from emulator.view.scene import scenario_scene
 from emulator.world import World
 
 if TYPE_CHECKING:
-    from emulator.view.http import ViewServer
     from emulator.view.hub import ViewHub
 
 T = TypeVar("T")
@@ -69,12 +67,10 @@ __all__ = [
     "RunOptions",
     "Scenario",
     "ScenarioError",
-    "goal_in_odometry",
     "load_scenario",
     "run_blocking",
     "run_scenario",
     "run_scenario_file",
-    "serve_recording",
 ]
 
 # Simulated seconds without a SIP before a controller gives up (ARIA: 8 s). 1 s was only 100 ms of wall
@@ -95,7 +91,7 @@ class RunOptions:
     preset: str | None = None  # None: the scenario's [planner] preset, else the planner's own
     overrides: tuple[tuple[str, str], ...] = ()  # --set KEY=VALUE, after the scenario's [planner] table
     view_port: int | None = None  # serve the live view on this port (0: a free one); emulator.view
-    record: bool = False  # keep recording.jsonl.gz in the output folder (controller.recording)
+    record: bool = False  # keep recording.jsonl.gz in the output folder (controller.viz.recording)
     figure_format: str = "png"  # trajectory.<format>: png, svg or pdf
     perturbation: Perturbation | None = None  # the seed also jitters starts, sonar and odometry (emulator.perturb)
 
@@ -110,14 +106,6 @@ def run_settings(scenario: Scenario, opts: RunOptions) -> tuple[str, PlannerConf
     if opts.planner_config is not None:
         return "custom", opts.planner_config
     return name, config
-
-
-def goal_in_odometry(start: tuple[float, float, float], goal: tuple[float, float]) -> tuple[float, float]:
-    """The world-frame goal in the odometry frame of a robot whose odometry reads (0, 0, 0) at ``start``."""
-    sx, sy, sth = start
-    dx, dy = goal[0] - sx, goal[1] - sy
-    c, s = math.cos(sth), math.sin(sth)
-    return (c * dx + s * dy, -s * dx + c * dy)
 
 
 async def _controller_task(port: int, goal: tuple[float, float], clock: Clock, opts: RunOptions,
@@ -201,12 +189,106 @@ def _run_loop(main: Coroutine[Any, Any, T], opts: RunOptions) -> T:
     return run_virtual(main) if opts.virtual_time else asyncio.run(main)
 
 
+@dataclass(slots=True)
+class _Controllers:
+    """The run's controllers as tasks, with what the time limit and the metrics need of them."""
+
+    tasks: list[asyncio.Task[LoopResult]]
+    stopper: _Stopper
+    done_t: dict[int, float]  # world time each controller finished (fallback time to goal)
+
+
+def _goal(rc: RobotConfig) -> tuple[float, float]:
+    """A robot's goal in the world frame; a robot without one holds its start position."""
+    return rc.goal if rc.goal is not None else (rc.start[0], rc.start[1])
+
+
+def _start_controllers(scenario: Scenario, opts: RunOptions, config: PlannerConfig, world: World,
+                       server: EmulatorServer, clock: Clock, hub: ViewHub | None, tmpdir: Path) -> _Controllers:
+    """One controller per robot, each on its own port with its goal in its own odometry frame: a task in this
+    process, or a ``controller drive`` process on a scaled clock with ``opts.processes``."""
+    stopper = _Stopper()
+    done_t: dict[int, float] = {}
+    clock_timeout = 3.0 * scenario.time_limit_s + 10.0  # a backstop only: the limit is enforced on world.t
+    tasks: list[asyncio.Task[LoopResult]] = []
+    for i, rc in enumerate(scenario.robots):
+        goal = goal_in_frame(rc.start, _goal(rc))
+        port = server.endpoints[i].port
+        if isinstance(clock, ScaledClock) and opts.processes:
+            coro = _controller_process(port, goal, clock, opts, config, clock_timeout, opts.seed + i, tmpdir,
+                                       stopper)
+        else:
+            coro = _controller_task(port, goal, clock, opts, config, clock_timeout, opts.seed + i, stopper,
+                                    None if hub is None else stage_writer(hub.stages, i))
+        task = asyncio.create_task(coro, name=f"controller-{rc.name}")
+        task.add_done_callback(functools.partial(_note_done, done_t, i, world))
+        tasks.append(task)
+    return _Controllers(tasks, stopper, done_t)
+
+
+async def _await_controllers(ctl: _Controllers, world: World, scenario: Scenario, opts: RunOptions, clock: Clock,
+                             interrupt: asyncio.Event | None) -> list[LoopResult]:
+    """Every controller's result, with the progress line and the time limit watched beside them."""
+    aux_tasks = [asyncio.create_task(_progress(world, ctl.tasks, scenario, opts)),
+                 asyncio.create_task(_time_limit(world, scenario.time_limit_s, ctl.tasks, ctl.stopper, clock,
+                                                 interrupt))]
+    try:
+        return await asyncio.gather(*ctl.tasks)
+    finally:
+        for aux in aux_tasks:
+            aux.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await aux
+        for t in ctl.tasks:
+            t.cancel()
+
+
+def _goal_times(results: list[LoopResult], recorder: Recorder, done_t: dict[int, float], sim_end: float,
+                scenario: Scenario, opts: RunOptions, interrupt: asyncio.Event | None) -> dict[int, float]:
+    """The world time each robot that reached its goal got there (the recorder's, else when its controller
+    ended); says on stderr why each other robot did not."""
+    reached_t: dict[int, float] = {}
+    for i, r in enumerate(results):
+        if not r.reached and opts.progress:
+            why = "lost its connection" if r.lost else \
+                "was stopped by a signal" if interrupt is not None and interrupt.is_set() else "timed out"
+            sys.stderr.write(f"\n{scenario.name} [{opts.planner}]: {scenario.robots[i].name} {why} at world "
+                             f"t = {done_t.get(i, sim_end):.1f} s\n")
+        if r.reached:
+            gt = recorder.goal_time[i]
+            reached_t[i] = gt if gt is not None else done_t.get(i, sim_end)
+    return reached_t
+
+
+def _robot_metrics(scenario: Scenario, opts: RunOptions, preset_name: str, config: PlannerConfig,
+                   results: list[LoopResult], reached_t: dict[int, float], recorder: Recorder,
+                   world: World) -> list[RobotMetrics]:
+    """Each robot's metrics.json entry, from the emulator's ground truth and its controller's result."""
+    robots = []
+    settings = settings_dict(config)
+    for i, rc in enumerate(scenario.robots):
+        r = results[i]
+        goal = _goal(rc)
+        clear = recorder.min_clearance[i]
+        robots.append(RobotMetrics(
+            name=rc.name, reached=r.reached, time_to_goal_s=reached_t.get(i),
+            path_length_m=recorder.path_length[i],
+            straight_line_m=math.hypot(goal[0] - rc.start[0], goal[1] - rc.start[1]),
+            min_clearance_m=clear if math.isfinite(clear) else None,
+            min_robot_separation_m=recorder.min_separation[i], collisions=world.contact_count(i),
+            turning_rad_per_m=recorder.turning_per_m(i),
+            cycle_ms_p50=r.cycle_ms_p50, cycle_ms_p99=r.cycle_ms_p99, cycle_overruns=r.cycle_overruns,
+            planner=opts.planner, preset=preset_name, settings=settings,
+        ))
+    return robots
+
+
 async def run_scenario(scenario: Scenario, opts: RunOptions,
                        recording: list[dict[str, Any]] | None = None,
                        interrupt: asyncio.Event | None = None, clock: Clock | None = None,
                        ) -> tuple[RunMetrics, Recorder]:
     """Run one scenario; returns its metrics and the recorded ground truth. With ``recording`` (a list), the
-    scene and a frame every 0.1 simulated s are appended to it (controller.recording). Setting ``interrupt``
+    scene and a frame every 0.1 simulated s are appended to it (controller.viz.recording). Setting ``interrupt``
     ends the run early as the time limit does (every controller stops its robot; the metrics cover the run so
     far). ``clock`` overrides the clock the options choose (a benchmark's reference clock)."""
     preset_name, config = run_settings(scenario, opts)
@@ -220,81 +302,19 @@ async def run_scenario(scenario: Scenario, opts: RunOptions,
     clock = _run_clock(opts, clock)
     server = EmulatorServer(world, ServerConfig(port=0, speed=opts.speed, odom_error_mode=scenario.odom_error_mode),
                             clock=clock)
-    goals = [rc.goal if rc.goal is not None else rc.start[:2] for rc in scenario.robots]
     # Odometry and truth may differ by a few mm when the controller declares the goal: 2 cm of slack.
-    recorder = Recorder(world, goals=goals, tolerance=scenario.goal_tolerance_m + 0.02)
+    recorder = Recorder(world, goals=[_goal(rc) for rc in scenario.robots],
+                        tolerance=scenario.goal_tolerance_m + 0.02)
     server.on_step.append(recorder)
-    reached_t: dict[int, float] = {}
-    stopper = _Stopper()
-    clock_timeout = 3.0 * scenario.time_limit_s + 10.0  # a backstop only: the limit is enforced on world.t
-    done_t: dict[int, float] = {}  # world time each controller finished (fallback time to goal)
     async with server, _watch(server, scenario, opts, recording) as hub:
-        tasks: list[asyncio.Task[LoopResult]] = []
         with tempfile.TemporaryDirectory(prefix="dcf2-run-") as tmpdir:
-            for i, rc in enumerate(scenario.robots):
-                goal = goal_in_odometry(rc.start, rc.goal if rc.goal is not None else rc.start[:2])
-                port = server.endpoints[i].port
-                if isinstance(clock, ScaledClock) and opts.processes:
-                    coro = _controller_process(port, goal, clock, opts, config, clock_timeout, opts.seed + i,
-                                               Path(tmpdir), stopper)
-                else:
-                    coro = _controller_task(port, goal, clock, opts, config, clock_timeout, opts.seed + i, stopper,
-                                            None if hub is None else stage_writer(hub.stages, i))
-                task = asyncio.create_task(coro, name=f"controller-{rc.name}")
-                task.add_done_callback(functools.partial(_note_done, done_t, i, world))
-                tasks.append(task)
-            progress = asyncio.create_task(_progress(world, tasks, scenario, opts))
-            watch = asyncio.create_task(_time_limit(world, scenario.time_limit_s, tasks, stopper, clock,
-                                                     interrupt))
-            aux_tasks = [progress, watch]
-            try:
-                results = await asyncio.gather(*tasks)
-            finally:
-                for aux in aux_tasks:
-                    aux.cancel()
-                    with contextlib.suppress(asyncio.CancelledError):
-                        await aux
-                for t in tasks:
-                    t.cancel()
+            ctl = _start_controllers(scenario, opts, config, world, server, clock, hub, Path(tmpdir))
+            results = await _await_controllers(ctl, world, scenario, opts, clock, interrupt)
         sim_end = world.t
-    for i, r in enumerate(results):
-        if not r.reached and opts.progress:
-            why = "lost its connection" if r.lost else \
-                "was stopped by a signal" if interrupt is not None and interrupt.is_set() else "timed out"
-            sys.stderr.write(f"\n{scenario.name} [{opts.planner}]: {scenario.robots[i].name} {why} at world "
-                             f"t = {done_t.get(i, sim_end):.1f} s\n")
-        if r.reached:
-            gt = recorder.goal_time[i]
-            reached_t[i] = gt if gt is not None else done_t.get(i, sim_end)
-    robots = []
-    settings = settings_dict(config)
-    for i, rc in enumerate(scenario.robots):
-        r = results[i]
-        goal = rc.goal if rc.goal is not None else rc.start[:2]
-        clear = recorder.min_clearance[i]
-        robots.append(RobotMetrics(
-            name=rc.name, reached=r.reached, time_to_goal_s=reached_t.get(i),
-            path_length_m=recorder.path_length[i],
-            straight_line_m=math.hypot(goal[0] - rc.start[0], goal[1] - rc.start[1]),
-            min_clearance_m=clear if math.isfinite(clear) else None,
-            min_robot_separation_m=recorder.min_separation[i], collisions=world.contact_count(i),
-            turning_rad_per_m=recorder.turning_per_m(i),
-            cycle_ms_p50=r.cycle_ms_p50, cycle_ms_p99=r.cycle_ms_p99, cycle_overruns=r.cycle_overruns,
-            planner=opts.planner, preset=preset_name, settings=settings,
-        ))
+    reached_t = _goal_times(results, recorder, ctl.done_t, sim_end, scenario, opts, interrupt)
+    robots = _robot_metrics(scenario, opts, preset_name, config, results, reached_t, recorder, world)
     success = all(r.reached and r.collisions == 0 for r in robots)
     return RunMetrics(scenario.name, opts.planner, opts.seed, success, sim_end, robots, preset_name), recorder
-
-
-async def serve_recording(lines: list[str], port: int) -> ViewServer:
-    """``controller view``: the live view's page replaying a recording (its JSON lines) on 127.0.0.1:``port``;
-    prints ``view on http://127.0.0.1:<port>/``."""
-    from emulator.view.http import ViewServer, view_url
-
-    view = ViewServer(recording=lines)
-    got = await view.start(port)
-    print(f"view on {view_url(got)}", flush=True)
-    return view
 
 
 @contextlib.asynccontextmanager

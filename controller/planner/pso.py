@@ -9,7 +9,7 @@ fitness (``CycleFitness``) is computed from the current obstacle points: its par
 (w = 0.7298, c1 = c2 = 1.49618), velocity clamping, positions clipped to the bounds, and a warm start: the
 previous cycle's best is seeded as particle 0, so the returned fitness is never worse than the warm start's
 fitness in the current cycle. On a ``CycleFitness`` the whole run is one compiled call
-(``controller.kernel.swarm_run``, the random numbers drawn first, in the order the Python loop draws them);
+(``controller.planner.kernel.swarm_run``, the random numbers drawn first, in the order the Python loop draws them);
 any other fitness callable runs in the Python loop, vectorized over particles, with buffers allocated once in
 the constructor. Both give the same result for the same generator state.
 
@@ -28,7 +28,7 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, field_control, field_force, obstacle_geometry
+from controller.planner.field import FieldSettings, field_control, field_force, obstacle_geometry
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -171,10 +171,9 @@ def fitness(path: FloatArray, dist_sum: FloatArray, phi1: float, phi2: float) ->
 
 
 def compiled_kernel() -> ModuleType:
-    """``controller.kernel``, imported and warmed up (every kernel compiled or loaded from numba's cache) on the
+    """``controller.planner.kernel``, imported and warmed up (every kernel compiled or loaded from numba's cache) on the
     first call; later calls return it at once."""
-    from controller import kernel
-
+    from controller.planner import kernel
     kernel.warm_up()
     return kernel
 
@@ -185,7 +184,7 @@ class CycleFitness:
     ``controls(X)`` gives the field's (v, ω, max |F_rep|, escape side) for parameter vectors X (P, 5);
     ``reference(X)`` is the fitness (P,) as the plain numpy composition of ``controls``, ``predict_position``
     and eqs. 16-18, the readable statement of the equations. Calling the object gives the same fitness from
-    the compiled kernel (``controller.kernel``), equal to ``reference`` up to rounding (tests/test_pso.py);
+    the compiled kernel (``controller.planner.kernel``), equal to ``reference`` up to rounding (tests/test_pso.py);
     ``ParticleSwarm.optimize`` runs the whole swarm on it in one compiled call. ``kernel_inputs`` packs the
     cycle's state for the kernel once, on first use.
     """
@@ -225,7 +224,7 @@ class CycleFitness:
         return self._escape_side
 
     def kernel_inputs(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """``(consts, points, nearest)`` of ``controller.kernel`` for this cycle, built on the first call."""
+        """``(consts, points, nearest)`` of ``controller.planner.kernel`` for this cycle, built on the first call."""
         if self._inputs is None:
             x, y, theta_t, v_r = self._state
             self._inputs = compiled_kernel().pack(
@@ -263,7 +262,7 @@ class CycleFitness:
         return fitness(path_cost(xp, yp, self._goal), dist_cost(xp, yp, self._nearest), self._phi1, self._phi2)
 
     def __call__(self, params: FloatArray) -> FloatArray:
-        """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.kernel``)."""
+        """The fitness (P,) of parameter vectors ``params`` (P, 5), compiled (``controller.planner.kernel``)."""
         p = np.ascontiguousarray(params, dtype=np.float64)
         if not p.flags.writeable:  # numba compiles read-only arrays as another type
             p = p.copy()

@@ -1,7 +1,7 @@
 """The compiled fitness and swarm of DC-F² (numba): eqs. 4-18 per particle, and a whole PSO run in one call.
 
-``controller.pso.CycleFitness.reference`` states the fitness as a vectorized numpy composition of
-``controller.field`` and ``controller.pso``; this module computes the same numbers particle by particle in
+``pso.CycleFitness.reference`` states the fitness as a vectorized numpy composition of ``field`` and ``pso``; this
+module computes the same numbers particle by particle in
 compiled loops, so a swarm run does not pay numpy's per-call overhead for each of the ~55 array operations of
 every iteration. No ``fastmath``: each operation is the IEEE operation numpy does, in the same order, so the
 results equal the reference up to rounding (the sums of eq. 5 and eq. 17 run in another order than numpy's,
@@ -19,7 +19,7 @@ random numbers drawn beforehand (``swarm_draws`` of them, in the order the Pytho
 
 The first call of each function compiles it (seconds); ``cache=True`` stores the machine code in
 ``__pycache__`` (or numba's user cache directory) so later processes load it. ``warm_up`` makes those calls
-once per process with the argument types of the real calls; ``controller.pso.compiled_kernel`` runs it when the
+once per process with the argument types of the real calls; ``controller.planner.pso.compiled_kernel`` runs it when the
 first planner is built (``drive`` and the runner before any robot is connected). Where no cache directory is
 writable the functions are compiled without a cache in every process.
 """
@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from controller.field import FieldSettings, ObstacleGeometry, direction_floor
+from controller.planner.field import FieldSettings, ObstacleGeometry, direction_floor
 
 if TYPE_CHECKING:
     from numba.core.dispatcher import Dispatcher

@@ -1,4 +1,5 @@
-"""Ground-truth recording and the metrics of SPEC "metrics.json", from the emulated world (not from sonar)."""
+"""Ground-truth recording and the metrics of ``metrics.json`` (docs/scenarios.md, "Where the outputs go"), from the
+emulated world (not from sonar)."""
 
 from __future__ import annotations
 
@@ -10,33 +11,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from arcos.units import wrap_angle
+from controller.viz.trajectory import ContactMark, TrajectoryRow
 
 if TYPE_CHECKING:
     from emulator.world import World
 
-__all__ = ["ContactMark", "Recorder", "RobotMetrics", "RunMetrics", "TrajectoryRow", "write_outputs"]
-
-
-@dataclass(frozen=True, slots=True)
-class TrajectoryRow:
-    t_s: float
-    robot: str  # a robot's or a mover's name
-    x_m: float
-    y_m: float
-    theta_rad: float
-    v_mps: float
-    w_radps: float
-
-
-@dataclass(frozen=True, slots=True)
-class ContactMark:
-    """A contact as the emulator counted it, with the robot's true position when it began."""
-
-    t_s: float
-    robot: str
-    other: str
-    x_m: float
-    y_m: float
+__all__ = ["Recorder", "RobotMetrics", "RunMetrics", "write_outputs"]
 
 
 @dataclass(slots=True)
@@ -160,7 +140,7 @@ class Recorder:
 
 
 def write_outputs(out: Path, metrics: RunMetrics, rows: list[TrajectoryRow]) -> None:
-    """``metrics.json`` and ``trajectories.csv`` (SPEC); the figure is written by ``controller.plots``."""
+    """``metrics.json`` and ``trajectories.csv`` (docs/scenarios.md); ``controller.viz.plots`` draws the figure."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(metrics.to_json() + "\n")
     with (out / "trajectories.csv").open("w", newline="") as f:

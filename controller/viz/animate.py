@@ -21,9 +21,8 @@ from matplotlib import animation, patches
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 
-from controller.plots import MOVER, colour, draw_shape
-from controller.plots import _draw_static as draw_static
-from controller.recording import Recording
+from controller.viz.plots import MOVER, colour, draw_shape, draw_static
+from controller.viz.recording import Recording
 
 __all__ = ["AnimationError", "animate", "pick_frames"]
 

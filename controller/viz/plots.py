@@ -15,7 +15,7 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import matplotlib
 
@@ -28,10 +28,10 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import Bbox
 
-from controller.metrics import ContactMark, RunMetrics, TrajectoryRow
+from controller.viz.trajectory import ContactMark, TrajectoryRow
 
-__all__ = ["COLOURS", "FORMATS", "SNAPSHOTS", "ContactSpot", "draw_shape", "plot_run", "robot_contacts_once",
-           "snapshot_times"]
+__all__ = ["COLOURS", "FORMATS", "SNAPSHOTS", "ContactSpot", "PlottedRun", "draw_shape", "draw_static", "plot_run",
+           "robot_contacts_once", "snapshot_times"]
 
 SNAPSHOTS = 5
 FORMATS = ("png", "svg", "pdf")
@@ -43,6 +43,28 @@ COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7
 MOVER = "#d62728"
 OBSTACLE: dict[str, Any] = {"facecolor": "0.6", "edgecolor": "0.25", "linewidth": 1.0}
 
+
+
+class PlottedRobot(Protocol):
+    """What the figure's title reads of a robot's metrics (``controller.experiments.metrics.RobotMetrics``)."""
+
+    @property
+    def reached(self) -> bool: ...
+
+
+class PlottedRun(Protocol):
+    """What the figure's title reads of a run's metrics (``controller.experiments.metrics.RunMetrics``)."""
+
+    @property
+    def scenario(self) -> str: ...
+    @property
+    def planner(self) -> str: ...
+    @property
+    def success(self) -> bool: ...
+    @property
+    def sim_time_s(self) -> float: ...
+    @property
+    def robots(self) -> Sequence[PlottedRobot]: ...
 
 def colour(i: int) -> str:
     return COLOURS[i % len(COLOURS)]
@@ -194,7 +216,7 @@ def _extent(shape: dict[str, Any]) -> float:
     return float(max(max(abs(x), abs(y)) for x, y in shape["p"]))
 
 
-def _draw_static(ax: Axes, scene: dict[str, Any]) -> None:
+def draw_static(ax: Axes, scene: dict[str, Any]) -> None:
     for o in scene["obstacles"]:
         draw_shape(ax, o["shape"], **OBSTACLE)
     for x1, y1, x2, y2 in scene["walls"]:
@@ -281,7 +303,7 @@ def _legend_handles(scene: dict[str, Any], n_contacts: int) -> list[Artist]:
     return h
 
 
-def plot_run(path: Path, scene: dict[str, Any], metrics: RunMetrics, rows: list[TrajectoryRow],
+def plot_run(path: Path, scene: dict[str, Any], metrics: PlottedRun, rows: list[TrajectoryRow],
              contacts: Sequence[ContactMark] | None = None) -> None:
     """Write the figure of one run; its format follows ``path``'s suffix (png, svg or pdf)."""
     fmt = path.suffix.lstrip(".").lower()
@@ -289,7 +311,7 @@ def plot_run(path: Path, scene: dict[str, Any], metrics: RunMetrics, rows: list[
         raise ValueError(f"{path}: figure format must be one of {', '.join(FORMATS)}")
     with plt.rc_context({"font.size": FONT, "axes.titlesize": FONT + 1, "legend.fontsize": FONT - 1}):
         fig, ax = plt.subplots(figsize=(10.0, 6.5), dpi=DPI)
-        _draw_static(ax, scene)
+        draw_static(ax, scene)
         tracks = _tracks(rows)
         t_end = max((r.t_s for r in rows), default=0.0)
         discs, labels = _draw_snapshots(ax, scene, tracks, snapshot_times(t_end))

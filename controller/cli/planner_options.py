@@ -1,16 +1,14 @@
-"""The planner options of ``drive``, ``run`` and ``suite`` (SPEC "Planner settings"): ``--planner``,
+"""The planner options of ``drive``, ``run`` and ``suite`` (docs/planner.md, "Presets and settings"): ``--planner``,
 ``--preset`` and ``--set KEY=VALUE``, checked when the command line is read (exit 2 with the key and reason)."""
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping, Sequence
-from typing import Any
 
-from controller.planner import PRESETS, PlannerConfig, SettingsError, apply_overrides, default_preset, planner_factory
-from controller.planner.overrides import flatten, parse_set, resolve
+from controller.planner import PRESETS, PlannerConfig, SettingsError, apply_overrides, planner_factory
+from controller.planner.overrides import parse_set
 
-__all__ = ["add_planner_arguments", "effective_settings", "planner_name", "setting"]
+__all__ = ["add_planner_arguments", "planner_name", "setting"]
 
 
 def planner_name(text: str) -> str:
@@ -44,15 +42,3 @@ def add_planner_arguments(p: argparse.ArgumentParser, *, several: bool = False) 
                    help="override one setting, e.g. evasion.danger_radius=0.3 or pso.particles=32 (repeatable; "
                         "docs/planner.md lists the keys)")
 
-
-def effective_settings(planner: str, preset: str | None, table: Mapping[str, Any],
-                       overrides: Sequence[tuple[str, str]]) -> tuple[str, PlannerConfig]:
-    """The preset name and settings of a run: ``preset``, else the scenario table's ``preset``, else the
-    planner's own; then the table's keys; then ``overrides`` (the command line wins). ``SettingsError``
-    names the key (of the table, without its ``planner.`` prefix)."""
-    rest = dict(table)
-    named = rest.pop("preset", None)
-    if named is not None and not isinstance(named, str):
-        raise SettingsError("preset", f"must be a preset name, got {named!r}")
-    name = preset or named or default_preset(planner)
-    return name, resolve(name, flatten(rest), dict(overrides))

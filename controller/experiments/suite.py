@@ -11,16 +11,13 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from controller.metrics import RunMetrics
+from controller.experiments.metrics import RunMetrics
+from controller.experiments.progress import ProgressBar
+from controller.experiments.runner import RunInterrupted, RunOptions, load_scenario, run_scenario_file
+from controller.experiments.scenario_files import scenario_folder
 from controller.planner import default_preset
-from controller.progress import ProgressBar
-from controller.runner import RunInterrupted, RunOptions, load_scenario, run_scenario_file
 
-__all__ = ["SuiteError", "results_table", "run_suite", "scenario_files", "variants"]
-
-
-class SuiteError(ValueError):
-    """The suite's folder does not exist, is not a folder or holds no scenario file (nothing was run)."""
+__all__ = ["results_table", "run_suite", "variants"]
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:
@@ -60,16 +57,10 @@ def variants(planners: list[str], presets: list[str] | None) -> list[tuple[str, 
     return [(p, q, f"{p.replace(':', '-')}+{q}") for p in planners for q in presets]
 
 
-def scenario_files(folder: Path) -> list[Path]:
-    """The ``*.toml`` files of ``folder``, sorted, each loaded once to check it (ScenarioError names the bad
-    one); SuiteError when there is nothing to run."""
-    if not folder.exists():
-        raise SuiteError(f"{folder}: no such folder")
-    if not folder.is_dir():
-        raise SuiteError(f"{folder}: not a folder (suite runs every *.toml of a folder; run takes one file)")
-    files = sorted(folder.glob("*.toml"))
-    if not files:
-        raise SuiteError(f"{folder}: no scenario file (*.toml) in this folder")
+def _suite_files(folder: Path) -> tuple[Path, ...]:
+    """The ``*.toml`` files of the suite's ``folder``, each loaded once to check it (ScenarioError names the bad
+    one); ScenarioFilesError when ``folder`` is not a folder or there is nothing to run."""
+    files = scenario_folder(folder)
     for f in files:
         load_scenario(f)
     return files
@@ -78,9 +69,9 @@ def scenario_files(folder: Path) -> list[Path]:
 def run_suite(folder: Path, out: Path, planners: list[str], opts: RunOptions,
               presets: list[str] | None = None) -> list[RunMetrics]:
     """Run each ``*.toml`` of ``folder`` (sorted) with each planner (and preset); write ``out/README.md``.
-    Raises SuiteError or ScenarioError before anything runs; RunInterrupted after writing the index of the
+    Raises ScenarioFilesError or ScenarioError before anything runs; RunInterrupted after writing the index of the
     runs so far."""
-    files = scenario_files(folder)
+    files = _suite_files(folder)
     todo = variants(planners, presets)
     runs: list[tuple[RunMetrics, str | None]] = []
     bar = ProgressBar(len(files) * len(todo)) if opts.progress else None
