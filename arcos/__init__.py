@@ -5,7 +5,7 @@
         await robot.drive(0.2, 0.0)
 
 The core (``checksum``, ``constants``, ``framing``, ``commands``, ``packets``, ``codec``, ``units``, ``params``,
-``sync``, ``errors``) does no I/O and imports neither asyncio nor sockets: ``import arcos.codec`` loads only
+``sync``, ``state``, ``errors``) does no I/O and imports neither asyncio nor sockets: ``import arcos.codec`` loads only
 that. The names below that need asyncio (the client, clocks, the task cycle) are loaded from their modules on
 first use.
 """
@@ -20,22 +20,14 @@ from arcos.errors import ArcosError, ConnectError, ConnectionLost, LocalProtocol
 from arcos.params import P3DX, P3DX_SH, RobotParams, params_for
 
 if TYPE_CHECKING:
-    from arcos.client import (
-        ClientStats,
-        Identity,
-        RobotClient,
-        SimTruth,
-        SonarEcho,
-        StateSnapshot,
-        connect_serial,
-        connect_tcp,
-    )
+    from arcos.client import RobotClient, connect_serial, connect_tcp
     from arcos.clock import Clock, ManualClock, ScaledClock, WallClock
     from arcos.cycle import CycleStats, TaskCycle, Tick
+    from arcos.state import ClientStats, Identity, SimTruth, SonarEcho, StateSnapshot
 
 _LAZY = {
-    **dict.fromkeys(("ClientStats", "Identity", "RobotClient", "SimTruth", "SonarEcho", "StateSnapshot",
-                     "connect_serial", "connect_tcp"), "arcos.client"),
+    **dict.fromkeys(("RobotClient", "connect_serial", "connect_tcp"), "arcos.client"),
+    **dict.fromkeys(("ClientStats", "Identity", "SimTruth", "SonarEcho", "StateSnapshot"), "arcos.state"),
     **dict.fromkeys(("Clock", "ManualClock", "ScaledClock", "WallClock"), "arcos.clock"),
     **dict.fromkeys(("CycleStats", "TaskCycle", "Tick"), "arcos.cycle"),
 }

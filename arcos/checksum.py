@@ -1,4 +1,4 @@
-"""The ARCOS checksum (reference §1, pitfalls 1, 2 and 4)."""
+"""The ARCOS checksum (ARIA's ArRobotPacket.cpp, calcCheckSum)."""
 
 from __future__ import annotations
 

@@ -1,8 +1,9 @@
-"""The robot client: connect, keep the latest state in SI units, send commands (reference §4-§6).
+"""The robot client: connect, keep the latest state in SI units, send commands (docs/client.md).
 
 ``connect_tcp`` / ``connect_serial`` open a transport, run the handshake with ``arcos.sync.ClientSync``
-(SYNC0-2, OPEN 1, CONFIG 1 and the wait for the CONFIG packet, §4.1-4.2), on serial the HOSTBAUD switch
-(§4.2 step 4), wait for the first SIP and return a connected ``RobotClient``; both work as ``async with``.
+(SYNC0-2, OPEN 1, CONFIG 1 and the wait for the CONFIG packet, as ARIA's ArRobot.cpp), on serial the
+HOSTBAUD switch (docs/client.md), wait for the first SIP and return a connected ``RobotClient``; both work as
+``async with``.
 
 Units: everything the client takes and returns is SI (m, m/s, rad, rad/s, s, V). Commands convert to robot
 units with Python's ``round`` (nearest, ties to even) and clamp to what the argument can carry:
@@ -23,7 +24,7 @@ sim_set_pose(x,y,th)   SIM_SET_POSE round mm, mm, deg              1 mm, 1 deg
 laser_on(...)          SIM_LRF_* limits round deg, step 0.01 deg   1 deg, 0.01 deg
 =====================  ==========================================  ==================================
 
-Keep-alive: a PULSE goes out whenever nothing was sent for ``keepalive`` (0.5 s, §4.3). Lost connection: no
+Keep-alive: a PULSE goes out whenever nothing was sent for ``keepalive`` (0.5 s, ArRobot.cpp). Lost connection: no
 SIP for ``lost_after`` seconds (8 s as ARIA) or the end of the stream marks the client lost: it tries to stop
 the robot (STOP, VEL 0, errors ignored), sets ``lost_event``, calls the ``on_lost`` callbacks, and every
 later (or pending) ``await`` on the client raises ``ConnectionLost``. Undecodable packets are counted and
@@ -47,9 +48,7 @@ import dataclasses
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import Awaitable, Callable, Generator, Sequence
-from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
 
@@ -68,14 +67,26 @@ from arcos.packets import (
     RobotPacket,
     SimStat,
     Sip,
-    StallBumperBits,
     SyncReply,
 )
-from arcos.params import P3DX, RobotParams, SonarPose, params_for
+from arcos.params import P3DX, RobotParams, params_for
+from arcos.state import (
+    ClientStats,
+    Identity,
+    SessionState,
+    SimTruth,
+    SonarEcho,
+    StateSnapshot,
+    after_seto,
+    apply_sip,
+    initial_state,
+    truth_from_simstat,
+    with_params,
+)
 from arcos.sync import ClientState, ClientSync, ClientSyncConfig
 from arcos.transport.base import Transport
 from arcos.transport.tcp import TcpTransport
-from arcos.units import PoseUnwrapper, Units, wrap_angle
+from arcos.units import Units, wrap_angle
 
 __all__ = [
     "ClientStats",
@@ -90,16 +101,15 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-KEEPALIVE = 0.5  # s, ARIA's stateReflectionRefreshTime (§4.3)
-LOST_AFTER = 8.0  # s, ARIA's connection timeout (§4.4)
+KEEPALIVE = 0.5  # s, ARIA's stateReflectionRefreshTime (ArRobot.cpp)
+LOST_AFTER = 8.0  # s, ARIA's connection timeout (ArRobot.cpp, setConnectionTimeoutTime)
 FIRST_SIP_TIMEOUT = 2.0  # s after the handshake
-_RATE_WINDOW = 20  # SIPs in the measured-rate window
 _I16 = 32767
 _REPLY_WAITS = frozenset({ClientState.SYNC0, ClientState.SYNC1, ClientState.SYNC2, ClientState.CONFIG_WAIT})
 
 
 def _indexed(command: Command, value: int, index: int) -> CommandPacket:
-    """A SIM_LRF_* command: an int, then the laser's index as one byte (§3, pitfall 19)."""
+    """A SIM_LRF_* command: an int, then the laser's index as one byte (MobileSim's EmulatePioneer.cc)."""
     return dataclasses.replace(CommandPacket.build(command, value), extra=bytes((index & 0xFF,)))
 
 
@@ -109,110 +119,6 @@ def _clamp(v: int, lo: int, hi: int) -> int:
 
 def _i16(v: float) -> int:
     return _clamp(round(v), -_I16, _I16)
-
-
-# --- records ------------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class Identity:
-    """Who answered SYNC2 (§4.1 step 5)."""
-
-    name: str
-    robot_class: str
-    subtype: str
-
-
-@dataclass(frozen=True, slots=True)
-class SonarEcho:
-    """The latest reading of one transducer, SI.
-
-    ``range`` is measured from the transducer along its axis; ``robot_x/y`` is the echo's endpoint in the
-    robot frame, ``odom_x/y`` in the odometry frame at the pose of the SIP that carried it; ``received_at``
-    is that SIP's clock time; ``is_max_range`` means "nothing seen" (range at or beyond the sonar's maximum);
-    ``is_min_range`` means "something this close or closer" (range at or below the sonar's minimum, where
-    MobileSim clamps shorter ranges, reference §7).
-    """
-
-    index: int
-    range: float
-    pose: SonarPose
-    robot_x: float
-    robot_y: float
-    odom_x: float
-    odom_y: float
-    received_at: float
-    is_max_range: bool
-    is_min_range: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class SimTruth:
-    """The simulator's true pose from the last SIMSTAT (§5.6), SI."""
-
-    x: float
-    y: float
-    th: float
-    received_at: float
-    raw: SimStat
-
-
-@dataclass(frozen=True, slots=True)
-class ClientStats:
-    """Counters of the receive path."""
-
-    frames: int = 0
-    garbage_bytes: int = 0
-    bad_checksums: int = 0
-    bad_counts: int = 0
-    undecodable: int = 0
-    unknown_packets: int = 0
-    sonar_ignored: int = 0
-
-    @property
-    def dropped(self) -> int:
-        return self.bad_checksums + self.bad_counts + self.undecodable
-
-
-@dataclass(frozen=True, slots=True)
-class StateSnapshot(StallBumperBits):
-    """The robot's state after one SIP, SI units. Replaced (never mutated) on every SIP.
-
-    Pose ``x, y, th`` is odometric (x/y unwrapped, th in (-π, π]); ``v`` m/s, ``w`` rad/s (the SIP's ROTVEL
-    field when present, else from the wheel speeds, §6); ``sonar`` holds the latest reading of each
-    transducer (``None`` until one arrived), indexed by transducer number. ``sip_time`` is the clock time
-    this SIP was decoded and ``sip_rate`` the measured SIP rate (Hz).
-    """
-
-    x: float
-    y: float
-    th: float
-    v: float
-    w: float
-    left_vel: float
-    right_vel: float
-    battery: float
-    stall_bumpers: int
-    motors_enabled: bool
-    sonar_enabled: bool
-    sonar: tuple[SonarEcho | None, ...]
-    sip_count: int
-    sip_time: float
-    sip_rate: float
-    stats: ClientStats
-    sim: SimTruth | None = None
-    raw: Sip | None = field(default=None, repr=False, compare=False)
-
-    @property
-    def pose(self) -> tuple[float, float, float]:
-        return (self.x, self.y, self.th)
-
-    def age(self, now: float) -> float:
-        """Seconds since this SIP arrived (pass ``clock.now()``)."""
-        return now - self.sip_time
-
-    def sonar_ranges(self) -> tuple[float | None, ...]:
-        return tuple(None if e is None else e.range for e in self.sonar)
 
 
 SipCallback = Callable[[StateSnapshot], object]
@@ -248,16 +154,9 @@ class RobotClient:
         self.config: ConfigPacket | None = None
         self.sync_reply: SyncReply | None = None
         self._framer = Framer()
-        self._unwrapper = PoseUnwrapper(self.params)
-        self._reanchor = 0
-        self._state: StateSnapshot | None = None
-        self._sonar: list[SonarEcho | None] = [None] * len(self.params.sonar_poses)
-        self._sim: SimTruth | None = None
-        self._sip_times: deque[float] = deque(maxlen=_RATE_WINDOW)
-        self._sip_count = 0
+        self._session: SessionState = initial_state(self.params)
         self._undecodable = 0
         self._unknown = 0
-        self._sonar_ignored = 0
         self._last_sip_time = 0.0
         self._last_send = 0.0
         self._handshaking = True
@@ -312,7 +211,7 @@ class RobotClient:
         self._watch_task = asyncio.create_task(self._watch(), name="arcos-client-watch")
 
     async def _serial_preamble(self) -> None:
-        """ARIA on serial: the raw radio-modem text ``WMS2\\r``, then drain input for two cycles (§4.1)."""
+        """ARIA on serial (ArRobot.cpp): the raw radio-modem text ``WMS2\\r``, then drain input for two cycles."""
         await self.transport.write(b"WMS2\r")
         await self.clock.sleep(0.2)
         while not self._hs_queue.empty():
@@ -378,7 +277,7 @@ class RobotClient:
         reply = sync.identity
         assert reply is not None
         self.sync_reply = reply
-        self.identity = Identity(reply.name or "", reply.robot_class or "", (reply.subtype or "").lower())
+        self.identity = Identity.from_sync_reply(reply)
         self.config = sync.packet_config
         if not self._params_fixed:
             try:
@@ -398,12 +297,11 @@ class RobotClient:
     def _set_params(self, params: RobotParams) -> None:
         self.params = params
         self.units = Units(params)
-        self._unwrapper = PoseUnwrapper(params)
-        self._sonar = [None] * len(params.sonar_poses)
+        self._session = with_params(self._session, params)
         self._scanner = ScanAssembler(mount=params.laser)
 
     async def _await_first_sip(self) -> None:
-        if self._state is not None:
+        if self._session.snapshot is not None:
             return
         try:
             await self._wait(self._sip_waiters, self.first_sip_timeout, network=True)
@@ -411,7 +309,8 @@ class RobotClient:
             raise ConnectError("bad replies", f"no SIP within {self.first_sip_timeout:.1f} s of OPEN") from None
 
     async def _switch_baud(self, baud: int) -> None:
-        """HOSTBAUD (§4.2 step 4, §9): only on serial, when CONFIG's reset_baud is 2 and ``baud`` is higher."""
+        """HOSTBAUD (ARIA's ArRobot.cpp, codes in ArCommands.h; docs/client.md): only on serial, when CONFIG's
+        reset_baud is 2 and ``baud`` is higher."""
         from arcos.transport.serial import baud_code
 
         tr: Any = self.transport
@@ -491,46 +390,15 @@ class RobotClient:
     def _stats(self) -> ClientStats:
         s = self._framer.stats
         return ClientStats(s.frames, s.garbage_bytes, s.bad_checksums, s.bad_counts, self._undecodable,
-                           self._unknown, self._sonar_ignored)
+                           self._unknown, self._session.sonar_ignored)
 
     def _on_sip(self, sip: Sip) -> None:
+        """A SIP: the new state (``arcos.state.apply_sip``), then wake ``wait_sip`` and call the callbacks."""
         now = self.clock.now()
-        u = self.units
-        p = self.params
-        if self._reanchor > 0:
-            self._reanchor -= 1
-            self._unwrapper.reset()
-        x, y = self._unwrapper.update(sip.x, sip.y)
-        th = u.heading_rad(sip.th)
-        left, right = u.wheel_mps(sip.left_vel), u.wheel_mps(sip.right_vel)
-        w = u.rotvel_radps(sip.rot_vel) if sip.rot_vel is not None else u.rotvel_from_wheels(sip.left_vel,
-                                                                                                sip.right_vel)
-        if sip.sonar:
-            c, s = math.cos(th), math.sin(th)
-            poses = p.sonar_poses
-            max_r = p.sonar_max_range - 1e-6
-            min_r = p.sonar_min_range + 1e-6
-            sonar = self._sonar
-            for r in sip.sonar:
-                i = r.number
-                if i >= len(poses):
-                    self._sonar_ignored += 1
-                    continue
-                sp = poses[i]
-                rng = u.range_m(r.range)
-                rx = sp.x + rng * math.cos(sp.th)
-                ry = sp.y + rng * math.sin(sp.th)
-                sonar[i] = SonarEcho(i, rng, sp, rx, ry, x + c * rx - s * ry, y + s * rx + c * ry, now,
-                                     rng >= max_r, rng <= min_r)
-        self._sip_count += 1
-        times = self._sip_times
-        times.append(now)
-        rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0.0
-        battery = (sip.battery_x10 if sip.battery_x10 else sip.battery) / 10.0
-        st = StateSnapshot(x, y, th, (left + right) / 2.0, w, left, right, battery, sip.stall_bumpers,
-                           sip.motors_enabled, sip.sonar_enabled, tuple(self._sonar), self._sip_count, now,
-                           rate, self._stats(), self._sim, sip)
-        self._state = st
+        session = apply_sip(self._session, sip, now, self.units, self.params, self._stats())
+        self._session = session
+        st = session.snapshot
+        assert st is not None  # apply_sip always leaves one
         self._last_sip_time = now
         if self._sip_waiters:
             waiters, self._sip_waiters = self._sip_waiters, []
@@ -552,9 +420,8 @@ class RobotClient:
                     f.set_result(scan)
 
     def _on_simstat(self, s: SimStat) -> None:
-        truth = SimTruth(s.true_x / 1000.0, s.true_y / 1000.0, wrap_angle(math.radians(s.true_th)),
-                         self.clock.now(), s)
-        self._sim = truth
+        truth = truth_from_simstat(s, self.clock.now())
+        self._session = dataclasses.replace(self._session, sim=truth)
         if self._simstat_waiters:
             waiters, self._simstat_waiters = self._simstat_waiters, []
             for f in waiters:
@@ -611,7 +478,7 @@ class RobotClient:
         """The latest state (after ``connect`` there always is one). Raises ConnectionLost once lost."""
         if self.lost_error is not None:
             raise ConnectionLost(str(self.lost_error))
-        st = self._state
+        st = self._session.snapshot
         if st is None:
             raise ConnectionLost("no SIP received yet")
         return st
@@ -619,11 +486,12 @@ class RobotClient:
     @property
     def last_state(self) -> StateSnapshot | None:
         """The latest state even after the connection was lost (None before the first SIP)."""
-        return self._state
+        return self._session.snapshot
 
     @property
     def sim_truth(self) -> SimTruth | None:
-        return self._sim
+        """The simulator's true pose from the last SIMSTAT (None before one; see ``sim_stat``)."""
+        return self._session.sim
 
     @property
     def laser_scan(self) -> LaserScan | None:
@@ -794,7 +662,7 @@ class RobotClient:
         """SETO: the robot zeroes its odometry. The unwrapper re-anchors on the next two SIPs (one may have
         been in flight), so the pose reads (0, 0, 0) from the first SIP after the robot acted on SETO."""
         await self.send(CommandPacket(Command.SETO))
-        self._reanchor = 2
+        self._session = after_seto(self._session)
 
     async def sim_set_pose(self, x: float, y: float, th: float) -> None:
         """Simulator: move the true pose to (x m, y m, th rad); odometry is unchanged."""
@@ -822,9 +690,9 @@ class RobotClient:
 
     async def laser_on(self, *, extended: bool = False, start_deg: float = -90.0, end_deg: float = 90.0,
                        resolution_deg: float = 1.0, index: int = 0) -> None:
-        """Start MobileSim's simulated laser (§3 SIM_LRF_*, §5.9): the limits (whole degrees), the step (sent in
-        hundredths of a degree), then SIM_LRF_ENABLE 1 (0x60 packets) or 2 (0x61, with reflectance). Each
-        finished sweep lands in ``laser_scan`` (``arcos.laser``)."""
+        """Start MobileSim's simulated laser (ARIA's ArCommands.h SIM_LRF_*; docs/client.md): the limits (whole
+        degrees), the step (sent in hundredths of a degree), then SIM_LRF_ENABLE 1 (0x60 packets) or 2 (0x61, with
+        reflectance). Each finished sweep lands in ``laser_scan`` (``arcos.laser``)."""
         start, end, res = round(start_deg), round(end_deg), round(resolution_deg * 100.0)
         self._scanner = ScanAssembler(start_deg=start, end_deg=end, mount=self.params.laser)
         await self.send(_indexed(Command.SIM_LRF_SET_FOV_START, start, index),
@@ -850,7 +718,7 @@ class RobotClient:
                     await t
 
     async def close(self) -> None:
-        """Disconnect as ARIA does (§4.4): ENABLE 0, a short wait, CLOSE 1, close the transport."""
+        """Disconnect as ARIA does (ArRobot.cpp, disconnect): ENABLE 0, a short wait, CLOSE 1, close the transport."""
         if self._closed:
             return
         self._closing = True

@@ -1,11 +1,12 @@
 """Robot packet codec: construct definitions (the declarative source of truth) and a fast SIP path.
 
 ``decode_robot_packet(body)`` turns a frame body (type byte + payload) into one of the dataclasses of
-``arcos.packets``; ``encode_robot_packet(packet)`` does the reverse. Each packet type of reference §5 is a
-construct ``Struct`` below; optional trailing fields are ``Optional`` members, so a packet may end wherever its
-bytes end (pitfall 14) and ``extra`` takes any bytes left over. construct is slow for the 10 Hz x N robots SIP
-stream, so SIPs go through ``_decode_sip_fast`` / ``_encode_sip_fast`` (``struct``), which the tests check byte
-for byte against the construct definition. Nothing outside this module sees a construct ``Container``.
+``arcos.packets``; ``encode_robot_packet(packet)`` does the reverse. Each packet type (ARIA's ArRobot.cpp,
+MobileSim's EmulatePioneer.cc) is a construct ``Struct`` below; optional trailing fields are ``Optional`` members,
+so a packet may end wherever its bytes end (ARIA's ArRobot.cpp, processMotorPacket) and ``extra`` takes any bytes
+left over. construct is slow for the 10 Hz x N robots SIP stream, so SIPs go through ``_decode_sip_fast`` /
+``_encode_sip_fast`` (``struct``), which the tests check byte for byte against the construct definition. Nothing
+outside this module sees a construct ``Container``.
 Parsers that read network input are not ``.compile()``d (STYLE habit 4).
 """
 

@@ -1,12 +1,13 @@
-"""Client-to-robot command packets: encoding and decoding of every argument kind (reference §2, §3).
+"""Client-to-robot command packets: encoding and decoding of every argument kind (ARIA's ArRobotPacketSender.cpp,
+ArCommands.h).
 
 A command body is the command byte followed by an optional argument:
 
 * none: nothing (``FA FB 03 cmd ck ck``);
-* int: type ``3B`` (>= 0) or ``1B`` (< 0) and the u16 little-endian *magnitude* (sign and magnitude, pitfall 5);
-* string: type ``2B``, u8 length, the characters, and, as ARIA's comStr sends, one uncounted NUL (pitfall 6);
-* two bytes (VEL2, DIGOUT): ``hi << 8 | lo`` packed into a signed short and sent as an int (§2);
-* pose (SIM_SET_POSE): one ignored type byte and three s32 little-endian (pitfall 18);
+* int: type ``3B`` (>= 0) or ``1B`` (< 0) and the u16 little-endian *magnitude* (sign and magnitude, ARIA's comInt);
+* string: type ``2B``, u8 length, the characters, and one uncounted NUL, as ARIA's comStr sends;
+* two bytes (VEL2, DIGOUT): ``hi << 8 | lo`` packed into a signed short and sent as an int (ARIA's com2Bytes);
+* pose (SIM_SET_POSE): one ignored type byte and three s32 little-endian (MobileSim's EmulatePioneer.cc);
 * int + u8 index (SIM_LRF_*), raw data (SIM_CTRL): an int followed by more bytes.
 
 Decoding is what the robot side (the emulator) uses; it is driven by the argument-type byte, so it works for
@@ -33,7 +34,7 @@ _POSE = struct.Struct("<iii")
 
 
 def pack_two_bytes(hi: int, lo: int) -> int:
-    """VEL2/DIGOUT packing: (hi << 8 | lo) read as a signed short (ARIA com2Bytes, §2).
+    """VEL2/DIGOUT packing: (hi << 8 | lo) read as a signed short (ARIA's com2Bytes, ArRobotPacketSender.cpp).
 
     ``hi`` and ``lo`` are signed or unsigned bytes (-128..255); only their low 8 bits count.
     """
@@ -92,7 +93,7 @@ class CommandPacket:
 
     @classmethod
     def build(cls, command: Command, arg: int | str | bytes | None = None) -> CommandPacket:
-        """A command with its argument checked against the command table (§3)."""
+        """A command with its argument checked against the command table (ARIA's ArCommands.h)."""
         kind = arg_kind(command)
         if arg is None:
             if kind in (ArgKind.NONE, ArgKind.OPTIONAL_INT, ArgKind.RAW):
@@ -150,7 +151,7 @@ class CommandPacket:
 
     @property
     def bytes_pair(self) -> tuple[int, int]:
-        """VEL2/DIGOUT: the (high, low) signed bytes rebuilt from the signed short (§2)."""
+        """VEL2/DIGOUT: the (high, low) signed bytes rebuilt from the signed short (ARIA's ArRobotPacketSender.cpp)."""
         if self.value is None:
             raise RemoteProtocolError(f"{self.name} has no two-byte argument")
         return unpack_two_bytes(self.value)
@@ -182,7 +183,7 @@ class CommandPacket:
 
 
 def decode_command(body: bytes) -> CommandPacket:
-    """Decode a command frame body, driven by the argument-type byte (§2).
+    """Decode a command frame body, driven by the argument-type byte (ARIA's ArRobotPacketSender.h).
 
     Raises RemoteProtocolError for an argument that cannot be read (unknown type byte, truncated value,
     string length past the end). SIM_SET_POSE's type byte is ignored, as in MobileSim.

@@ -1,7 +1,8 @@
 """Wire constants of the ARCOS protocol: sync bytes, argument types, commands, robot packet types.
 
-Numbers and argument kinds follow the reference's §2 (argument types), §3 (command table) and §5.5 (packet
-type names). Every wire code used anywhere in dcf2 is a member of one of these enums (STYLE habit 2).
+Numbers and argument kinds follow ARIA's ArRobotPacketSender.h (argument types), ArCommands.h (command table)
+and Aria.cpp's getPacketTypeName (packet type names). Every wire code used anywhere in dcf2 is a member of one of
+these enums (STYLE habit 2).
 """
 
 from __future__ import annotations
@@ -19,13 +20,13 @@ __all__ = [
     "arg_kind",
 ]
 
-HEADER = b"\xfa\xfb"  # §1: sync bytes 1 and 2
-MAX_SEND_PAYLOAD = 200  # §1 "Maximum size": payload bytes after the type/command byte, when sending
+HEADER = b"\xfa\xfb"  # sync bytes 1 and 2 (ARIA's ArRobotPacket.cpp)
+MAX_SEND_PAYLOAD = 200  # ARIA's ArRobotPacketSender.cpp: payload bytes after the type/command byte, when sending
 MAX_FRAME_COUNT = 255  # the count byte is one byte: accepted when receiving
 
 
 class ArgType(IntEnum):
-    """The argument-type byte that follows a command number (§2)."""
+    """The argument-type byte that follows a command number (ARIA's ArRobotPacketSender.h)."""
 
     POSINT = 0x3B  # positive integer: u16 magnitude
     NEGINT = 0x1B  # negative integer: u16 magnitude, value = -magnitude (sign and magnitude)
@@ -33,20 +34,20 @@ class ArgType(IntEnum):
 
 
 class ArgKind(Enum):
-    """What argument a command takes (§3, column "Arg")."""
+    """What argument a command takes (ARIA's ArCommands.h)."""
 
     NONE = "none"
     INT = "int"  # one signed int, sign and magnitude
     OPTIONAL_INT = "none/int"  # OPEN, CLOSE, STOP, SETO: ARIA sends int 1, the Manual and p2os send none
     STR = "str"
     TWO_BYTES = "2 bytes"  # VEL2, DIGOUT, PTUPOS: (hi << 8 | lo) packed into a signed short
-    INT_AND_INDEX = "int + u8 index"  # SIM_LRF_*: an int then a u8 laser index (pitfall 19)
-    POSE = "3 x s32"  # SIM_SET_POSE: an ignored type byte, then three s32 (pitfall 18)
+    INT_AND_INDEX = "int + u8 index"  # SIM_LRF_*: an int then a u8 laser index (MobileSim's EmulatePioneer.cc)
+    POSE = "3 x s32"  # SIM_SET_POSE: an ignored type byte, then three s32 (MobileSim's EmulatePioneer.cc)
     RAW = "variable"  # SIM_CTRL, SIM_MODEL_CONFIG: op-specific data
 
 
 class Command(IntEnum):
-    """Client-to-robot command numbers (§3; ArCommands.h, p2os robot_params.hpp, the Manual)."""
+    """Client-to-robot command numbers (ARIA's ArCommands.h, p2os's robot_params.hpp, the Manual)."""
 
     PULSE = 0  # also SYNC0 during the handshake
     OPEN = 1  # also SYNC1
@@ -103,7 +104,7 @@ class Command(IntEnum):
     GYRO = 58
     TTY4 = 60
     GETAUX3 = 61
-    BATTERYINFO = 62  # also the deprecated OLDSIM_EXIT: never exit on it (pitfall 16)
+    BATTERYINFO = 62  # also the deprecated OLDSIM_EXIT: never exit on it (ARIA's ArCommands.h)
     LOADWORLD = 63
     STEP = 64
     CALCOMP = 65
@@ -195,7 +196,7 @@ _RAW = frozenset({Command.SIM_CTRL, Command.SIM_MODEL_CONFIG})
 
 
 def arg_kind(command: Command) -> ArgKind:
-    """The argument kind of a command (§3 "Arg" column); every other command takes one int."""
+    """The argument kind of a command (ARIA's ArCommands.h); every other command takes one int."""
     if command in _NONE:
         return ArgKind.NONE
     if command in _OPTIONAL_INT:
@@ -214,7 +215,7 @@ def arg_kind(command: Command) -> ArgKind:
 
 
 class PacketType(IntEnum):
-    """Robot-to-client packet types (§5.5; Aria.cpp getPacketTypeName)."""
+    """Robot-to-client packet types (ARIA's Aria.cpp, getPacketTypeName)."""
 
     SYNC0 = 0x00
     SYNC1 = 0x01
@@ -251,5 +252,5 @@ class PacketType(IntEnum):
 
     @staticmethod
     def is_sip_class(ptype: int) -> bool:
-        """ARIA counts any 0x3X packet as the cycle's SIP (pitfall 21)."""
+        """ARIA counts any 0x3X packet as the cycle's SIP (ArRobot.cpp)."""
         return (ptype & 0xF0) == 0x30

@@ -1,4 +1,4 @@
-"""Frames: ``FA FB count body checksum`` (reference §1) and a resynchronising stream framer.
+"""Frames: ``FA FB count body checksum`` (ARIA's ArRobotPacket.cpp) and a resynchronising stream framer.
 
 ``Framer.feed`` takes bytes in any chunking and returns complete frame bodies (the type/command byte and the
 payload). Garbage before a header, bad checksums and impossible counts are dropped and counted, and the framer

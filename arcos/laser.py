@@ -1,4 +1,5 @@
-"""Laser sweeps from MobileSim's 0x60 / 0x61 packets, in SI units (reference §5.9). Sans-IO.
+"""Laser sweeps from MobileSim's 0x60 / 0x61 packets, in SI units (MobileSim's EmulatePioneer.cc, ARIA's
+ArSimulatedLaser.cpp). Sans-IO.
 
 A sweep of ``total`` readings arrives as packets of at most 32 readings each, in order of their first index,
 right after a SIP. ``ScanAssembler.feed(packet, now)`` collects them and returns the finished

@@ -1,4 +1,5 @@
-"""The robot models: facts from ARIA's parameter files and MobileSim's model definitions (reference §6-§8).
+"""The robot models: facts from ARIA's parameter files and MobileSim's model definitions (ARIA's params/<subtype>.p,
+MobileSim's PioneerRobotModels.world.inc).
 
 Two sources describe each model and both are kept, because they disagree in small ways:
 
@@ -25,7 +26,8 @@ SonarUnit = tuple[int, int, int]  # x mm, y mm, heading deg (robot frame: x forw
 
 @dataclass(frozen=True, slots=True)
 class LaserMount:
-    """Where a laser sits on the robot (mm, mm, deg) and whether its readings run right to left (§5.9)."""
+    """Where a laser sits on the robot (mm, mm, deg) and whether its readings run right to left (ARIA's
+    ArSimulatedLaser.cpp)."""
 
     x_mm: float
     y_mm: float

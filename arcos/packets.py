@@ -1,9 +1,9 @@
-"""Robot-to-client packets as frozen dataclasses (reference §5).
+"""Robot-to-client packets as frozen dataclasses (ARIA's ArRobot.cpp, MobileSim's EmulatePioneer.cc).
 
 Values are kept in robot units exactly as on the wire; ``arcos.units`` converts them to SI. Optional trailing
-fields (SIP §5.1, CONFIG §5.2) are ``None`` when the packet ended before them; once one is ``None`` every later
-one must be too (pitfall 14), which construction checks. ``extra`` keeps any bytes past the last known field so
-that decoding and re-encoding gives back the same bytes.
+fields (SIP: ARIA's ArRobot.cpp processMotorPacket; CONFIG: ARIA's ArRobotConfigPacketReader.cpp) are ``None``
+when the packet ended before them; once one is ``None`` every later one must be too, which construction checks.
+``extra`` keeps any bytes past the last known field so that decoding and re-encoding gives back the same bytes.
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def _check_positional(obj: object, names: tuple[str, ...]) -> None:
 
 @dataclass(frozen=True, slots=True)
 class SyncReply:
-    """Reply to SYNC0/1/2 (§4.1): types 0 and 1 are bare echoes; SYNC2 carries name, class, subclass."""
+    """Reply to SYNC0/1/2 (ARIA's ArRobot.cpp, asyncConnectHandler): types 0 and 1 are bare echoes; SYNC2
+    carries name, class, subclass."""
 
     seq: int
     name: str | None = None
@@ -73,7 +74,7 @@ class SonarReading:
     range: int
 
 
-# Optional SIP fields after the sonar block, in wire order with their struct formats (§5.1).
+# Optional SIP fields after the sonar block, in wire order with their struct formats (ARIA's ArRobot.cpp).
 SIP_OPTIONAL_FIELDS: tuple[tuple[str, str], ...] = (
     ("grip_state", "B"),
     ("an_port", "B"),
@@ -94,7 +95,7 @@ _SIP_OPTIONAL_NAMES = tuple(n for n, _ in SIP_OPTIONAL_FIELDS)
 
 
 class StallBumperBits:
-    """The SIP's STALL AND BUMPERS word read as ARIA reads it (§5.1): bit 0 left wheel stalled, bit 8 right
+    """The SIP's STALL AND BUMPERS word read as ARIA reads it (ArRobot.h): bit 0 left wheel stalled, bit 8 right
     wheel stalled, bits 1-7 rear and 9-15 front bumper segments. Shared by ``Sip`` and the client's state."""
 
     __slots__ = ()
@@ -125,7 +126,8 @@ class StallBumperBits:
 
 @dataclass(frozen=True, slots=True)
 class Sip(StallBumperBits):
-    """Standard motor SIP, type 0x32 (stopped) or 0x33 (moving) (§5.1). Raw robot units.
+    """Standard motor SIP, type 0x32 (stopped) or 0x33 (moving) (ARIA's ArRobot.cpp, processMotorPacket). Raw
+    robot units.
 
     ``x``/``y`` are the u16 position counters as sent (ARIA uses the low 15 bits), ``th`` the heading in
     2π/4096 units, ``left_vel``/``right_vel`` wheel velocities, ``battery`` decivolts, ``stall_bumpers`` the
@@ -178,7 +180,7 @@ class Sip(StallBumperBits):
 
 
 
-# CONFIG fields in wire order (§5.2): (name, kind) with kind "str" or a struct format.
+# CONFIG fields in wire order (ARIA's ArRobotConfigPacketReader.cpp): (name, kind) with kind "str" or a struct format.
 CONFIG_FIELDS: tuple[tuple[str, str], ...] = (
     ("robot_type", "str"), ("subtype", "str"), ("serial_number", "str"), ("four_mots", "B"),
     ("rot_vel_top", "H"), ("trans_vel_top", "H"), ("rot_accel_top", "H"), ("trans_accel_top", "H"),
@@ -202,7 +204,8 @@ _CONFIG_NAMES = tuple(n for n, _ in CONFIG_FIELDS)
 
 @dataclass(frozen=True, slots=True)
 class ConfigPacket:
-    """CONFIG packet, type 0x20 (§5.2). Every field is optional and positional: a short packet is fine."""
+    """CONFIG packet, type 0x20 (ARIA's ArRobotConfigPacketReader.cpp). Every field is optional and positional:
+    a short packet is fine."""
 
     robot_type: str | None = None
     subtype: str | None = None
@@ -284,7 +287,7 @@ class ConfigPacket:
 
 @dataclass(frozen=True, slots=True)
 class EncoderPacket:
-    """ENCODER packet, type 0x90: raw left and right encoder ticks (§5.3)."""
+    """ENCODER packet, type 0x90: raw left and right encoder ticks (ARIA's ArRobot.cpp, processEncoderPacket)."""
 
     left: int
     right: int
@@ -292,7 +295,8 @@ class EncoderPacket:
 
 @dataclass(frozen=True, slots=True)
 class IoPacket:
-    """IO packet, type 0xF0: digital inputs, digital outputs, analog (u16) values (§5.4)."""
+    """IO packet, type 0xF0: digital inputs, digital outputs, analog (u16) values (ARIA's ArRobot.cpp,
+    processIOPacket)."""
 
     digin: tuple[int, ...] = ()
     digout: tuple[int, ...] = ()
@@ -301,7 +305,8 @@ class IoPacket:
 
 @dataclass(frozen=True, slots=True)
 class SimStat:
-    """MobileSim SIMSTAT, type 0x62, in the layout the MobileSim code writes (§5.6, pitfall 20).
+    """MobileSim SIMSTAT, type 0x62, in the layout the MobileSim code writes (MobileSim's EmulatePioneer.cc,
+    sendSIMSTAT).
 
     True pose in mm and degrees; lat/lon in deg × 10⁷; altitude in cm; odometry error × 10⁷.
     """
@@ -338,7 +343,7 @@ class SimDevice:
 
 @dataclass(frozen=True, slots=True)
 class SimInfo:
-    """MobileSim SIMINFO, type 0x63 (§5.7)."""
+    """MobileSim SIMINFO, type 0x63 (MobileSim's EmulatePioneer.cc)."""
 
     app_name: str
     version: str
@@ -349,7 +354,7 @@ class SimInfo:
 
 @dataclass(frozen=True, slots=True)
 class MapChanged:
-    """MobileSim map-changed notice, type 0x66 (§5.8)."""
+    """MobileSim map-changed notice, type 0x66 (MobileSim's EmulatePioneer.cc)."""
 
     user: int
     status: int
@@ -359,7 +364,7 @@ class MapChanged:
 
 @dataclass(frozen=True, slots=True)
 class LaserPacket:
-    """MobileSim standard laser packet, type 0x60 (§5.9): ranges in mm."""
+    """MobileSim standard laser packet, type 0x60 (MobileSim's EmulatePioneer.cc): ranges in mm."""
 
     x: int
     y: int
@@ -372,7 +377,8 @@ class LaserPacket:
 
 @dataclass(frozen=True, slots=True)
 class ExtendedLaserPacket:
-    """MobileSim extended laser packet, type 0x61 (§5.9): (range mm, reflectance) per reading."""
+    """MobileSim extended laser packet, type 0x61 (MobileSim's EmulatePioneer.cc): (range mm, reflectance) per
+    reading."""
 
     total: int
     first: int

@@ -1,7 +1,7 @@
-"""Robot subtype parameters: conversion factors, geometry, sonar ring and laser (reference §6-§7).
+"""Robot subtype parameters: conversion factors, geometry, sonar ring and laser (ARIA's params/<subtype>.p).
 
 The SYNC2 reply names the robot's subtype ("p3dx", "p3at-sh", "amigo", ...); the subtype picks the conversion
-factors between robot units on the wire and SI units above the protocol (pitfall 9). The facts of every model
+factors between robot units on the wire and SI units above the protocol (docs/client.md). The facts of every model
 come from ARIA's ``params/<subtype>.p`` and MobileSim's ``PioneerRobotModels.world.inc`` (``arcos.models``);
 this module turns them into ``RobotParams`` in SI units.
 """
@@ -34,7 +34,8 @@ class SonarPose:
 
 @dataclass(frozen=True, slots=True)
 class LaserSpec:
-    """A simulated laser range finder: its mount on the robot (SI) and its scan (reference §5.9, §7).
+    """A simulated laser range finder: its mount on the robot (SI) and its scan (MobileSim's
+    PioneerRobotModels.world.inc).
 
     Defaults are MobileSim's SICK LMS-200 (``sicklms200``): 181 readings over 180°, 0-32.767 m, uniform range
     noise of ±5 mm and reading-angle noise of ±0.0007 rad. ``reverse``: readings run right to left.
@@ -61,7 +62,7 @@ LMS200 = LaserSpec()
 
 @dataclass(frozen=True, slots=True)
 class RobotParams:
-    """Per-subtype parameters (reference §6 conversion table, §7 physical parameters).
+    """Per-subtype parameters (ARIA's params/p3dx.p, ArRobotTypes.cpp, ArRobotParams.cpp).
 
     Conversion factors are in robot units as ARIA names them: ``dist_conv`` mm per position unit,
     ``angle_conv`` rad per angle unit, ``vel_conv`` mm/s per velocity unit, ``range_conv`` mm per sonar
@@ -113,7 +114,7 @@ def from_facts(f: ModelFacts) -> RobotParams:
     """A model's ``RobotParams``: ARIA's facts for the client, MobileSim's for the emulator (``arcos.models``).
 
     Session defaults are MobileSim's for every model (EmulatePioneer: TransVelMax 3000 mm/s, TransAccel and
-    TransDecel 300 mm/s², RotVelMax 150 deg/s, RotAccel and RotDecel 100 deg/s², watchdog 2 s, reference §5.2).
+    TransDecel 300 mm/s², RotVelMax 150 deg/s, RotAccel and RotDecel 100 deg/s², watchdog 2 s, EmulatePioneer.hh).
     """
     return RobotParams(
         subtype=f.subtype, robot_class="Pioneer", dist_conv=f.dist_conv, angle_conv=2.0 * math.pi / 4096.0,

@@ -1,18 +1,20 @@
-"""The connection handshake at both ends, as sans-IO state machines driven by an injected clock (§4).
+"""The connection handshake at both ends, as sans-IO state machines driven by an injected clock (ARIA's ArRobot.cpp,
+MobileSim's EmulatePioneer.cc).
 
 Neither machine touches a socket or reads a clock: bytes (or decoded packets) go in with the current time,
 frames to send come out of ``data_to_send()``, and ``next_deadline`` says when ``poll(now)`` must be called
 if nothing arrives. The transports (``arcos.transport``) and the emulator's session are a few lines of glue.
 
-Client (ARIA's asyncConnectHandler, §4.1-4.2): SYNC0 -> SYNC1 -> SYNC2, each waiting up to ``reply_timeout``
+Client (ARIA's ArRobot.cpp, asyncConnectHandler): SYNC0 -> SYNC1 -> SYNC2, each waiting up to ``reply_timeout``
 for its echo; SYNC2's reply names the robot (name, class, subtype). A wrong reply restarts at SYNC0; a SIP
 during the handshake means the robot was left open, so the client sends CLOSE, drains for a moment (sending
 CLOSE for each further SIP) and restarts. After SYNC2 it waits one cycle, sends OPEN (int 1) and CONFIG 1,
 resends CONFIG every ``config_retry`` and waits up to ``config_timeout`` for the CONFIG packet.
 
 Robot (the Manual; MobileSim's handleSyncPacket): before a session, SYNC0 and SYNC1 are echoed, SYNC2 gets
-the identity reply and starts the session. Then 0/1/2 mean PULSE/OPEN/CLOSE (pitfall 7); OPEN and CLOSE are
-accepted with or without their int argument (pitfall 8); after CLOSE the next 0/1/2 are sync again.
+the identity reply and starts the session. Then 0/1/2 mean PULSE/OPEN/CLOSE (the same numbers in ARIA's
+ArCommands.h); OPEN and CLOSE are accepted with or without their int argument (ARIA's ArRobot.cpp sends 1, p2os's
+p2os.cpp none); after CLOSE the next 0/1/2 are sync again.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ class ClientState(Enum):
 
 @dataclass(frozen=True, slots=True)
 class ClientSyncConfig:
-    """Timings of the client handshake (ARIA's defaults, §4.1, §4.4)."""
+    """Timings of the client handshake (ARIA's defaults, ArRobot.cpp)."""
 
     reply_timeout: float = 1.0
     open_delay: float = 0.1
@@ -236,7 +238,7 @@ RobotEvent = SessionStarted | Opened | Closed | CommandReceived | HandshakeFaile
 
 
 class RobotSync:
-    """The robot end: tells SYNC0/1/2 from PULSE/OPEN/CLOSE by the sync count (pitfall 7)."""
+    """The robot end: tells SYNC0/1/2 from PULSE/OPEN/CLOSE by the sync count (MobileSim's EmulatePioneer.cc)."""
 
     def __init__(self, identity: SyncReply, *, sync_timeout: float = 10.0, max_sync_packets: int = 10) -> None:
         if identity.seq != 2 or identity.name is None:

@@ -1,4 +1,5 @@
-"""Robot units <-> SI (reference §6) and ARIA's unwrapping of the 15-bit position counters.
+"""Robot units <-> SI and ARIA's unwrapping of the 15-bit position counters (ARIA's params/<subtype>.p,
+ArRobot.cpp processMotorPacket).
 
 Everything above ``arcos`` works in SI (m, m/s, rad, rad/s, s). The factors come from the robot's subtype
 (``arcos.params``): positions in DistConvFactor mm per unit (0.485 for p3dx, 1.0 for p3dx-sh), headings in
@@ -9,11 +10,11 @@ RangeConvFactor mm, battery in decivolts.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from arcos.params import RobotParams
 
-__all__ = ["PoseUnwrapper", "Units", "wrap_angle"]
+__all__ = ["PoseUnwrapper", "Units", "UnwrappedPose", "unwrap_pose", "wrap_angle"]
 
 _WRAP = 0x8000  # 15-bit counters
 _WRAP_MASK = 0x7FFF
@@ -40,11 +41,11 @@ class Units:
         return raw * self.params.vel_conv / 1000.0
 
     def rotvel_radps(self, raw_tenth_deg: int) -> float:
-        """SIP ROTVEL field: 0.1 deg/s units (§5.1)."""
+        """SIP ROTVEL field: 0.1 deg/s units (ARIA's ArRobot.cpp, processMotorPacket)."""
         return math.radians(raw_tenth_deg / 10.0)
 
     def rotvel_from_wheels(self, left_raw: int, right_raw: int) -> float:
-        """ARIA's fallback when ROTVEL is missing: (R - L)/2 × DiffConvFactor rad/s (§6)."""
+        """ARIA's fallback when ROTVEL is missing: (R - L)/2 × DiffConvFactor rad/s (ArRobot.cpp)."""
         return (right_raw - left_raw) * self.params.vel_conv / 2.0 * self.params.diff_conv
 
     def range_m(self, raw: int) -> float:
@@ -76,47 +77,60 @@ class Units:
         return round(m * 1000.0 / self.params.range_conv)
 
 
+@dataclass(frozen=True, slots=True)
+class UnwrappedPose:
+    """What ``unwrap_pose`` keeps between SIPs: the unbounded odometric ``x, y`` (m) and the previous SIP's
+    15-bit counters (``last_x`` is ``None`` before the first SIP and after a reset: the next SIP re-anchors)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    last_x: int | None = None
+    last_y: int = 0
+
+
+def _delta(new: int, old: int) -> int:
+    """The counter change ``old`` -> ``new``, a jump beyond ±0x1000 units read as a wrap."""
+    d = new - old
+    if d > _WRAP_THRESHOLD:
+        d -= _WRAP
+    elif d < -_WRAP_THRESHOLD:
+        d += _WRAP
+    return d
+
+
+def unwrap_pose(prev: UnwrappedPose, x_raw: int, y_raw: int, params: RobotParams) -> UnwrappedPose:
+    """One SIP's XPOS/YPOS counters applied to ``prev``: the new unbounded pose (pure; see ``PoseUnwrapper``)."""
+    xr, yr = x_raw & _WRAP_MASK, y_raw & _WRAP_MASK
+    mm = params.dist_conv / 1000.0
+    if prev.last_x is None:
+        sx = xr - _WRAP if xr >= 0x4000 else xr
+        sy = yr - _WRAP if yr >= 0x4000 else yr
+        return UnwrappedPose(sx * mm, sy * mm, xr, yr)
+    return UnwrappedPose(prev.x + _delta(xr, prev.last_x) * mm, prev.y + _delta(yr, prev.last_y) * mm, xr, yr)
+
+
 class PoseUnwrapper:
-    """ARIA's odometry from the 15-bit XPOS/YPOS counters (reference §6 "Position wrap-around", pitfall 11).
+    """ARIA's odometry from the 15-bit XPOS/YPOS counters (ARIA's ArRobot.cpp, processMotorPacket).
 
     Each update keeps the low 15 bits, differences them against the previous SIP, takes a delta beyond
     ±0x1000 units as a wrap (±0x8000), and adds delta × DistConvFactor to an unbounded pose. The first SIP
     sets the starting point; its counters are read as signed 15-bit values so that a session that starts at
     the origin and backs up does not begin 15.9 m away (a choice: ARIA reads them unsigned, which gives the
-    same pose whenever the session starts at 0, as MobileSim's do).
+    same pose whenever the session starts at 0, as MobileSim's do). A mutable holder of ``unwrap_pose``'s
+    ``UnwrappedPose``.
     """
 
-    __slots__ = ("_last_x", "_last_y", "_x", "_y", "params")
+    __slots__ = ("_pose", "params")
 
     def __init__(self, params: RobotParams) -> None:
         self.params = params
-        self._last_x: int | None = None
-        self._last_y = 0
-        self._x = 0.0
-        self._y = 0.0
+        self._pose = UnwrappedPose()
 
     def reset(self) -> None:
-        self._last_x = None
-
-    @staticmethod
-    def _delta(new: int, old: int) -> int:
-        d = new - old
-        if d > _WRAP_THRESHOLD:
-            d -= _WRAP
-        elif d < -_WRAP_THRESHOLD:
-            d += _WRAP
-        return d
+        """Re-anchor: the next update starts the pose afresh from its counters."""
+        self._pose = replace(self._pose, last_x=None)
 
     def update(self, x_raw: int, y_raw: int) -> tuple[float, float]:
         """Feed one SIP's counters; returns the unbounded (x, y) in metres."""
-        xr, yr = x_raw & _WRAP_MASK, y_raw & _WRAP_MASK
-        mm = self.params.dist_conv / 1000.0
-        if self._last_x is None:
-            sx = xr - _WRAP if xr >= 0x4000 else xr
-            sy = yr - _WRAP if yr >= 0x4000 else yr
-            self._x, self._y = sx * mm, sy * mm
-        else:
-            self._x += self._delta(xr, self._last_x) * mm
-            self._y += self._delta(yr, self._last_y) * mm
-        self._last_x, self._last_y = xr, yr
-        return self._x, self._y
+        self._pose = unwrap_pose(self._pose, x_raw, y_raw, self.params)
+        return self._pose.x, self._pose.y

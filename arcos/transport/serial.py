@@ -1,9 +1,9 @@
-"""Serial transport: pyserial with a reader thread handing chunks into asyncio (reference §9).
+"""Serial transport: pyserial with a reader thread handing chunks into asyncio (ARIA's ArSerialConnection_LIN.cpp).
 
 The host port runs 8 data bits, no parity, 1 stop bit, no flow control, 9600 baud by default. A daemon
 reader thread blocks in ``Serial.read`` (50 ms timeout) and passes each chunk to the event loop with
 ``loop.call_soon_threadsafe``; writes go straight to the port from the loop (the kernel buffers them).
-``set_baud`` switches the port's speed (the HOSTBAUD switch of §4.2 step 4 is driven by the client).
+``set_baud`` switches the port's speed (the HOSTBAUD switch, ARIA's ArRobot.cpp, is driven by the client).
 
 ``PtyRobotEnd`` is the robot's end of a pseudo-terminal pair for tests: it reads and writes the master fd
 and garbles bytes in both directions while its baud differs from the one the client set on the slave,
@@ -26,7 +26,7 @@ from arcos.transport.base import DEFAULT_WRITE_TIMEOUT, QueuedTransport
 
 __all__ = ["BAUD_CODES", "PtyRobotEnd", "SerialTransport", "baud_code"]
 
-# HOSTBAUD codes (§3 command 50, §9).
+# HOSTBAUD codes (ARIA's ArCommands.h, command 50).
 BAUD_CODES: dict[int, int] = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 CODE_BAUDS: dict[int, int] = {v: k for k, v in BAUD_CODES.items()}
 
