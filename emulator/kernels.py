@@ -21,16 +21,12 @@ without a cache in every process.
 from __future__ import annotations
 
 import math
-import warnings
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
-if TYPE_CHECKING:
-    from numba.core.dispatcher import Dispatcher
+from numerics.jit import jit
 
 __all__ = [
     "cast_rays", "clearance_rows", "fill_lists", "near_bodies", "near_elements", "owner_bounds", "owner_distance",
@@ -39,20 +35,9 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
-F = TypeVar("F", bound=Callable[..., Any])
 
 
-def _jit(fn: F) -> Dispatcher[F]:
-    """``njit(cache=True)``, or plain ``njit`` when numba finds no writable cache directory (it raises then)."""
-    try:
-        return njit(cache=True)(fn)
-    except RuntimeError as e:  # "cannot cache function ...: no locator available for file ..."
-        warnings.warn(f"numba: no writable cache directory, {fn.__name__} compiles in every process ({e})",
-                      stacklevel=2)
-        return njit(cache=False)(fn)
-
-
-@_jit
+@jit
 def _segment_distance(px: float, py: float, s: FloatArray) -> float:
     """Distance from (px, py) to segment ``s`` = (x1, y1, x2, y2): ``point_segment_distance``'s expressions
     (a zero-length segment projects to its first point, as its ``nan_to_num`` does)."""
@@ -67,7 +52,7 @@ def _segment_distance(px: float, py: float, s: FloatArray) -> float:
     return math.hypot(px - (ax + u * ex), py - (ay + u * ey))
 
 
-@_jit
+@jit
 def _inside(px: float, py: float, edges: FloatArray, a: int, b: int) -> bool:
     """Crossing-number test of the closed polygon ``edges[a:b]`` (``points_in_polygons``' expressions)."""
     crossings = 0
@@ -80,7 +65,7 @@ def _inside(px: float, py: float, edges: FloatArray, a: int, b: int) -> bool:
     return crossings % 2 == 1
 
 
-@_jit
+@jit
 def owner_distance(px: FloatArray, py: FloatArray, segs: FloatArray, seg_owner: IntArray, seg_reach: FloatArray,
                    poly_edges: FloatArray, poly_start: IntArray, poly_owner: IntArray, circles: FloatArray,
                    circ_owner: IntArray, n_owners: int) -> FloatArray:
@@ -121,7 +106,7 @@ def owner_distance(px: FloatArray, py: FloatArray, segs: FloatArray, seg_owner: 
     return out
 
 
-@_jit
+@jit
 def _hit_segment(ox: float, oy: float, dx: float, dy: float, s: FloatArray) -> float:
     """Distance along the ray to segment ``s`` or ``inf`` (``ray_segments``' expressions)."""
     ax, ay = s[0], s[1]
@@ -138,7 +123,7 @@ def _hit_segment(ox: float, oy: float, dx: float, dy: float, s: FloatArray) -> f
     return np.inf
 
 
-@_jit
+@jit
 def _hit_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float, r: float) -> float:
     """Distance along the ray to the circle, 0 from inside, or ``inf`` (``ray_circles``' expressions)."""
     mx, my = ox - cx, oy - cy
@@ -154,7 +139,7 @@ def _hit_circle(ox: float, oy: float, dx: float, dy: float, cx: float, cy: float
     return np.inf
 
 
-@_jit
+@jit
 def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, dist: FloatArray,
               seg_count: IntArray, seg_idx: IntArray, segs: FloatArray, circ_count: IntArray, circ_idx: IntArray,
               circles: FloatArray, more_segs: FloatArray, more_circles: FloatArray, per: int,
@@ -192,7 +177,7 @@ def cast_rays(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, di
         dist[r] = best
 
 
-@_jit
+@jit
 def near_elements(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray, length: FloatArray,
                   slack: FloatArray, centre: FloatArray, size: FloatArray) -> npt.NDArray[np.bool_]:
     """(rays, elements): does element e's bounding circle (``centre[e]``, ``size[e]``) come within
@@ -210,7 +195,7 @@ def near_elements(ox: FloatArray, oy: FloatArray, dx: FloatArray, dy: FloatArray
     return out
 
 
-@_jit
+@jit
 def fill_lists(near: npt.NDArray[np.bool_], rows: IntArray, count: IntArray, idx: IntArray) -> bool:
     """Write the set columns of ``near[m]`` (ascending) into ``idx[rows[m]]`` and their number into
     ``count[rows[m]]``; False (nothing written past the width) when a row has more than ``idx``'s width."""
@@ -228,7 +213,7 @@ def fill_lists(near: npt.NDArray[np.bool_], rows: IntArray, count: IntArray, idx
     return True
 
 
-@_jit
+@jit
 def near_bodies(x: FloatArray, y: FloatArray, sel: IntArray, reach: FloatArray, radius: FloatArray,
                 everyone: bool) -> tuple[IntArray, IntArray]:
     """Per robot of ``sel``, the other robots whose body comes within its ``reach`` (every other robot when
@@ -254,7 +239,7 @@ def near_bodies(x: FloatArray, y: FloatArray, sel: IntArray, reach: FloatArray, 
     return start, idx[:c]
 
 
-@_jit
+@jit
 def _owner_lower_bounds(x: float, y: float, r: float, bx: FloatArray, by: FloatArray, br: FloatArray,
                         lb: FloatArray) -> int:
     """Each owner's lower bound on the clearance of a disc of radius ``r`` at (x, y) (its bounding circle,
@@ -268,7 +253,7 @@ def _owner_lower_bounds(x: float, y: float, r: float, bx: FloatArray, by: FloatA
     return first
 
 
-@_jit
+@jit
 def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tuple[Any, ...], n_owners: int,
                            lists: tuple[Any, ...], bounds: tuple[Any, ...], rx: FloatArray, ry: FloatArray,
                            radius: FloatArray) -> float:
@@ -297,7 +282,7 @@ def static_robot_clearance(px: float, py: float, i: int, r_i: float, static: tup
     return best
 
 
-@_jit
+@jit
 def _owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, rows: IntArray, radius: FloatArray,
                    want: bool, lo: FloatArray, geom: tuple[Any, ...], n_owners: int) -> None:
     """Columns ``c0 : c0 + n_owners`` of :func:`clearance_rows`: one geometry's owners."""
@@ -315,7 +300,7 @@ def _owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, row
             out[k, c0 + o] = d[k, o] - r_k
 
 
-@_jit
+@jit
 def owner_bounds(geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int
                   ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Per owner a circle (centre x, y and radius) around all of its segments and circles, enlarged by a
@@ -348,7 +333,7 @@ def owner_bounds(geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int
     return bx, by, br
 
 
-@_jit
+@jit
 def _owner_value(x: float, y: float, o: int, geom: tuple[Any, ...], lists: tuple[Any, ...]) -> float:
     """:func:`owner_distance` of one point to one owner, from the owner's own elements (same order, same
     values)."""
@@ -379,7 +364,7 @@ def _owner_value(x: float, y: float, o: int, geom: tuple[Any, ...], lists: tuple
     return v
 
 
-@_jit
+@jit
 def _pruned_owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArray, rows: IntArray,
                           radius: FloatArray, geom: tuple[Any, ...], lists: tuple[Any, ...], n_owners: int,
                           bounds: tuple[Any, ...], keep_below: float) -> None:
@@ -407,7 +392,7 @@ def _pruned_owner_columns(out: FloatArray, c0: int, px: FloatArray, py: FloatArr
                     best = v
 
 
-@_jit
+@jit
 def _robot_columns(out: FloatArray, c1: int, px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray,
                    ry: FloatArray, radius: FloatArray, prune: bool, keep_below: float) -> None:
     """The robot columns of :func:`clearance_rows`; when pruning, a robot whose bound ``max(|dx|, |dy|) -
@@ -448,7 +433,7 @@ def _robot_columns(out: FloatArray, c1: int, px: FloatArray, py: FloatArray, row
                 best = v
 
 
-@_jit
+@jit
 def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray,
                    radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
                    static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int, n_movers: int,
@@ -481,7 +466,7 @@ def clearance_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArra
     return out
 
 
-@_jit
+@jit
 def robot_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, ry: FloatArray, radius: FloatArray,
                keep_below: float) -> FloatArray:
     """The robot columns of :func:`clearance_rows` alone, (len(px), len(rx))."""
@@ -490,7 +475,7 @@ def robot_rows(px: FloatArray, py: FloatArray, rows: IntArray, rx: FloatArray, r
     return out
 
 
-@_jit
+@jit
 def _fraction(hi: float, c0: float, cs: float, shrink: float) -> float:
     """The secant's next trial fraction ``clip(nan_to_num(hi * c0 / (c0 - cs)) * shrink, 0, 1)``."""
     den = c0 - cs
@@ -514,7 +499,7 @@ def _fraction(hi: float, c0: float, cs: float, shrink: float) -> float:
     return t
 
 
-@_jit
+@jit
 def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: IntArray, ox: FloatArray,
                oy: FloatArray, radius: FloatArray, want_static: bool, want_movers: bool, lo: FloatArray,
                c0: FloatArray, c1: FloatArray, static: tuple[Any, ...], movers: tuple[Any, ...], n_static: int,
@@ -563,7 +548,7 @@ def secant_cut(x: FloatArray, y: FloatArray, dx: FloatArray, dy: FloatArray, b: 
     return s, out, took
 
 
-@_jit
+@jit
 def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: float, sth: float,
              mover_segs: FloatArray, mover_seg_owner: IntArray, mover_circles: FloatArray,
              mover_circ_owner: IntArray, static: tuple[Any, ...], n_static: int, static_lists: tuple[Any, ...],
@@ -630,7 +615,7 @@ def push_out(px: float, py: float, i: int, r_i: float, dm: float, k: int, cth: f
     return newx, newy
 
 
-@_jit
+@jit
 def track_rows(D: FloatArray, rows: IntArray, in_contact: npt.NDArray[np.bool_], c0: int, c1: int, eps: float,
                release: float) -> tuple[IntArray, npt.NDArray[np.bool_], FloatArray]:
     """``World._track_rows`` and ``World._budgets`` on the clearance rows ``D`` of the robots ``rows``: an

@@ -4,7 +4,8 @@ for the type checker only and are not counted):
 * ``arcos`` imports neither ``emulator`` nor ``controller``; ``emulator`` does not import ``controller``;
 * ``controller`` is its sub-packages and nothing beside them but ``__init__``/``__main__``; they import one way,
   ``cli`` → ``experiments`` → ``control`` → ``planner`` and ``experiments`` → ``viz`` (``LAYERS``), and the
-  planner imports nothing outside itself but the standard library, numpy and numba;
+  planner imports nothing outside itself but the standard library, numpy, numba and ``numerics``;
+* ``numerics`` (the compiled kernels' shared helpers) imports none of ``arcos``, ``emulator``, ``controller``;
 * ``controller`` imports ``emulator`` only in the scenario runner (``experiments/runner.py``) and in the replay,
   which serves the emulator's view page (``viz/replay.py``);
 * ``arcos``'s protocol core imports only the core and the standard library's pure modules: no asyncio, sockets,
@@ -35,7 +36,7 @@ LAYERS = {
     "experiments": {"control", "planner", "viz"},
     "cli": {"experiments", "control", "planner", "viz"},
 }
-PLANNER_THIRD_PARTY = {"numpy", "numba"}
+PLANNER_THIRD_PARTY = {"numpy", "numba", "numerics"}
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -88,6 +89,11 @@ def test_the_walker_sees_imports_and_skips_type_checking() -> None:
 @pytest.mark.parametrize("path", modules("arcos"), ids=lambda p: str(p.relative_to(ROOT)))
 def test_arcos_imports_neither_emulator_nor_controller(path: Path) -> None:
     assert not _top(runtime_imports(path)) & {"emulator", "controller"}
+
+
+@pytest.mark.parametrize("path", modules("numerics"), ids=lambda p: str(p.relative_to(ROOT)))
+def test_numerics_imports_none_of_the_packages(path: Path) -> None:
+    assert not _top(runtime_imports(path)) & {"arcos", "emulator", "controller"}
 
 
 @pytest.mark.parametrize("path", modules("emulator"), ids=lambda p: str(p.relative_to(ROOT)))

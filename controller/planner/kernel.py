@@ -27,23 +27,16 @@ writable the functions are compiled without a cache in every process.
 from __future__ import annotations
 
 import math
-import warnings
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from controller.planner.field import FieldSettings, ObstacleGeometry, direction_floor
-
-if TYPE_CHECKING:
-    from numba.core.dispatcher import Dispatcher
+from numerics.jit import jit
 
 __all__ = ["N_CONSTS", "fitness_many", "pack", "swarm_draws", "swarm_run", "warm_up"]
 
 FloatArray = NDArray[np.float64]
-F = TypeVar("F", bound=Callable[..., Any])
 
 # indices of ``consts``
 X, Y, THETA, COS_T, SIN_T = 0, 1, 2, 3, 4  # pose, cos/sin of the heading
@@ -58,16 +51,6 @@ UX, UY, DJ, COS, FLOOR = 0, 1, 2, 3, 4
 _PI, _TWO_PI = math.pi, 2.0 * math.pi
 _EPS = 1e-3  # the floor of the distances of eq. 17 (``pso.dist_cost``)
 _ESCAPE_AWAY = 0.25  # ``field.escape_force``'s default, as ``field.field_force`` uses it
-
-
-def _jit(fn: F) -> Dispatcher[F]:
-    """``njit(cache=True)``, or plain ``njit`` when numba finds no writable cache directory (it raises then)."""
-    try:
-        return njit(cache=True)(fn)
-    except RuntimeError as e:  # "cannot cache function ...: no locator available for file ..."
-        warnings.warn(f"numba: no writable cache directory, {fn.__name__} compiles in every process ({e})",
-                      stacklevel=2)
-        return njit(cache=False)(fn)
 
 
 def pack(
@@ -106,7 +89,7 @@ def pack(
     return c, pts, near
 
 
-@_jit
+@jit
 def _force(
     c: FloatArray, pts: FloatArray, k_r: float, k_v: float, k_f: float, q: float, k_dmin: float
 ) -> tuple[float, float, float]:
@@ -164,7 +147,7 @@ def _force(
     return fx, fy, max_rep
 
 
-@_jit
+@jit
 def _particle(
     c: FloatArray, pts: FloatArray, near: FloatArray, k_r: float, k_v: float, k_f: float, q: float, k_dmin: float
 ) -> float:
@@ -215,7 +198,7 @@ def _particle(
     return result
 
 
-@_jit
+@jit
 def fitness_many(params: FloatArray, c: FloatArray, pts: FloatArray, near: FloatArray) -> FloatArray:
     """The fitness (P,) of parameter vectors ``params`` (P, 5), C-contiguous."""
     p = params.shape[0]
@@ -231,15 +214,11 @@ def swarm_draws(particles: int, iterations: int) -> int:
     return 2 * particles * 5 * iterations
 
 
-@_jit
-def swarm_run(
-    c: FloatArray, pts: FloatArray, near: FloatArray, lo: FloatArray, hi: FloatArray, vmax: FloatArray,
-    w: float, c1: float, c2: float, rand: FloatArray, warm: FloatArray, use_warm: bool, particles: int,
-    iterations: int,
-) -> tuple[FloatArray, float]:
-    """``ParticleSwarm.optimize`` on this cycle's fitness: the same updates in the same order, the random
-    numbers ``rand`` (``swarm_draws``) in the order the Python loop draws them. Returns (best (5,), fitness)."""
-    n = particles
+@jit
+def _swarm_start(rand: FloatArray, lo: FloatArray, hi: FloatArray, vmax: FloatArray, warm: FloatArray,
+                 use_warm: bool, n: int) -> tuple[FloatArray, FloatArray, int]:
+    """The swarm's first positions (uniform in the bounds, particle 0 at ``warm`` clipped when ``use_warm``) and
+    velocities (uniform in ±vmax/2), and how many of ``rand`` they took."""
     x = np.empty((n, 5))
     v = np.empty((n, 5))
     k = 0
@@ -254,33 +233,63 @@ def swarm_run(
         for d in range(5):
             v[i, d] = (rand[k] - 0.5) * vmax[d]
             k += 1
+    return x, v, k
+
+
+@jit
+def _score(c: FloatArray, pts: FloatArray, near: FloatArray, x: FloatArray, pbest: FloatArray,
+           pbest_f: FloatArray) -> int:
+    """Each particle's fitness at ``x``, kept in its personal best where lower; returns the global best's index
+    (the first of equal ones)."""
+    n = x.shape[0]
+    for i in range(n):
+        f = _particle(c, pts, near, x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4])
+        if f < pbest_f[i]:
+            pbest_f[i] = f
+            for d in range(5):
+                pbest[i, d] = x[i, d]
+    g = 0
+    for i in range(1, n):
+        if pbest_f[i] < pbest_f[g]:
+            g = i
+    return g
+
+
+@jit
+def _move(x: FloatArray, v: FloatArray, pbest: FloatArray, g: int, rand: FloatArray, k: int, w: float, c1: float,
+          c2: float, vmax: FloatArray, lo: FloatArray, hi: FloatArray) -> int:
+    """v ← w v + (c1 r1)(pbest − x) + (c2 r2)(gbest − x), clamped to ±vmax; x ← x + v, clipped to the bounds.
+    r1 are ``rand[k:]``, r2 the P × 5 after them; returns the index after both."""
+    n: int = x.shape[0]
+    r2: int = k + n * 5
+    for i in range(n):
+        for d in range(5):
+            vi = v[i, d] * w + (rand[k] * c1) * (pbest[i, d] - x[i, d]) + (rand[r2] * c2) * (pbest[g, d] - x[i, d])
+            k += 1
+            r2 += 1
+            vi = min(max(vi, -vmax[d]), vmax[d])
+            v[i, d] = vi
+            x[i, d] = min(max(x[i, d] + vi, lo[d]), hi[d])
+    return r2
+
+
+@jit
+def swarm_run(
+    c: FloatArray, pts: FloatArray, near: FloatArray, lo: FloatArray, hi: FloatArray, vmax: FloatArray,
+    w: float, c1: float, c2: float, rand: FloatArray, warm: FloatArray, use_warm: bool, particles: int,
+    iterations: int,
+) -> tuple[FloatArray, float]:
+    """``ParticleSwarm.optimize`` on this cycle's fitness: the same updates in the same order, the random
+    numbers ``rand`` (``swarm_draws``) in the order the Python loop draws them. Returns (best (5,), fitness)."""
+    x, v, k = _swarm_start(rand, lo, hi, vmax, warm, use_warm, particles)
     pbest = x.copy()
-    pbest_f = np.full(n, np.inf)
+    pbest_f = np.full(particles, np.inf)
     g = 0
     for it in range(iterations):
-        for i in range(n):
-            f = _particle(c, pts, near, x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4])
-            if f < pbest_f[i]:
-                pbest_f[i] = f
-                for d in range(5):
-                    pbest[i, d] = x[i, d]
-        g = 0
-        for i in range(1, n):
-            if pbest_f[i] < pbest_f[g]:
-                g = i
+        g = _score(c, pts, near, x, pbest, pbest_f)
         if it == iterations - 1:
             break
-        # v ← w v + (c1 r1)(pbest − x) + (c2 r2)(gbest − x), clamped to ±vmax; x ← x + v, clipped to the bounds
-        r2 = k + n * 5
-        for i in range(n):
-            for d in range(5):
-                vi = v[i, d] * w + (rand[k] * c1) * (pbest[i, d] - x[i, d]) + (rand[r2] * c2) * (pbest[g, d] - x[i, d])
-                k += 1
-                r2 += 1
-                vi = min(max(vi, -vmax[d]), vmax[d])
-                v[i, d] = vi
-                x[i, d] = min(max(x[i, d] + vi, lo[d]), hi[d])
-        k = r2
+        k = _move(x, v, pbest, g, rand, k, w, c1, c2, vmax, lo, hi)
     return pbest[g].copy(), pbest_f[g]
 
 
