@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controller.planner.config import PlannerConfig
 from controller.planner.field import (
-    FieldSettings,
     angular_velocity,
     attractive_force,
     d_max,
@@ -32,6 +33,7 @@ from controller.planner.field import (
 from controller.planner.pso import CycleFitness
 
 A = np.array
+FIELD = PlannerConfig().field_settings()  # the planner's defaults
 
 
 def test_attractive_force_eqs_8_9() -> None:
@@ -131,15 +133,15 @@ def test_escape_force_tangent() -> None:
 
 def test_field_settings_validation() -> None:
     with pytest.raises(ValueError):
-        FieldSettings(e_r_max=1.0)
+        dataclasses.replace(FIELD, e_r_max=1.0)
     with pytest.raises(ValueError):
-        FieldSettings(v_floor=-0.1)
+        dataclasses.replace(FIELD, v_floor=-0.1)
 
 
 def test_a_stopped_robot_without_v_floor_has_no_band() -> None:
     """v_floor 0 (the paper's eq. 14): a stopped robot has E_r = 0, D_max = D_min = 0; eq. 11 gives F_max for a
     point inside its disc and 0 elsewhere, in numpy and in the compiled kernel alike."""
-    s = FieldSettings(v_floor=0.0, d_max_floor=0.0, d_max_floor_side=0.0)
+    s = dataclasses.replace(FIELD, v_floor=0.0, d_max_floor=0.0, d_max_floor_side=0.0)
     pts = A([[0.2, 0.0], [1.0, 0.5]])
     g = obstacle_geometry(0.0, 0.0, 0.0, pts, s.r_r)
     f_tot, max_rep, _ = field_force(PARAMS, 0.0, 0.0, 0.0, (3.0, 0.0), g, s)
@@ -149,7 +151,7 @@ def test_a_stopped_robot_without_v_floor_has_no_band() -> None:
     assert float(fit(PARAMS)[0]) == pytest.approx(float(fit.reference(PARAMS)[0]))
 
 
-SETTINGS = FieldSettings()
+SETTINGS = FIELD
 PARAMS = A([[3.0, 1.5, 10.0, 5.0, 0.3]])
 
 

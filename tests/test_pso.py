@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.planner.field import FieldSettings
+from controller.planner.config import PlannerConfig
 from controller.planner.pso import (
     DEFAULT_BOUNDS,
     CycleFitness,
@@ -24,6 +25,7 @@ from controller.planner.pso import (
 )
 
 A = np.array
+FIELD = PlannerConfig().field_settings()  # the planner's defaults
 
 
 def test_predict_position_eq_4_single_step() -> None:
@@ -58,7 +60,7 @@ def test_costs_eqs_16_17_18() -> None:
 
 def test_m_nearest_selection() -> None:
     pts = A([[5.0, 0.0], [1.0, 0.0], [0.0, 2.0], [9.0, 9.0]])
-    fit = CycleFitness(0.0, 0.0, 0.0, 0.0, (3.0, 4.0), pts, FieldSettings(), m_nearest=2)
+    fit = CycleFitness(0.0, 0.0, 0.0, 0.0, (3.0, 4.0), pts, FIELD, m_nearest=2)
     assert fit.nearest_edge_distance == pytest.approx(0.75)
     assert sorted(map(tuple, fit._nearest.tolist())) == [(0.0, 2.0), (1.0, 0.0)]
 
@@ -92,7 +94,7 @@ def _fit(seed: int) -> CycleFitness:
     r = rng.uniform(0.3, 3.0, 16)
     pts = np.stack((r * np.cos(ang), r * np.sin(ang)), axis=1)
     return CycleFitness(0.0, 0.0, float(rng.uniform(-3, 3)), float(rng.uniform(0, 0.4)), (2.5, 2.0), pts,
-                        FieldSettings(), horizon_steps=20)
+                        FIELD, horizon_steps=20)
 
 
 @settings(max_examples=40, deadline=None)
@@ -160,11 +162,11 @@ def _random_fitness(rng: np.random.Generator, case: int) -> CycleFitness:
     ang, r = rng.uniform(-math.pi, math.pi, m), rng.uniform(0.05, 3.0, m)
     pts = np.stack((r * np.cos(ang) + x0, r * np.sin(ang) + y0), axis=1).reshape(-1, 2)
     settings_ = (
-        FieldSettings(),
-        FieldSettings(d_max_floor_side=0.6, rot_decel=None, heading_slowdown=False),
-        FieldSettings(d_max_floor=0.0, d_max_floor_side=0.0),
-        FieldSettings(d_max_floor=0.5, d_max_floor_side=0.1, rot_decel=3.0),
-        FieldSettings(d_max_floor=0.0, d_max_floor_side=0.4, rot_decel=None),
+        FIELD,
+        dataclasses.replace(FIELD, d_max_floor_side=0.6, rot_decel=None, heading_slowdown=False),
+        dataclasses.replace(FIELD, d_max_floor=0.0, d_max_floor_side=0.0),
+        dataclasses.replace(FIELD, d_max_floor=0.5, d_max_floor_side=0.1, rot_decel=3.0),
+        dataclasses.replace(FIELD, d_max_floor=0.0, d_max_floor_side=0.4, rot_decel=None),
     )[int(rng.integers(0, 5))]
     goal = (x0, y0) if case % 23 == 0 else (float(rng.uniform(-4, 4)), float(rng.uniform(-4, 4)))
     v_r = (0.0, float(rng.uniform(-0.4, 0.4)), -0.05)[case % 3]

@@ -281,19 +281,20 @@ def obstacle_geometry(x: float, y: float, theta_t: float, points: FloatArray, r_
 
 @dataclass(frozen=True, slots=True)
 class FieldSettings:
-    """The constants of the field that the PSO does not tune (paper §IV and the robot's limits)."""
+    """The constants of the field that the PSO does not tune (paper §IV and the robot's limits). No defaults:
+    ``PlannerConfig.field_settings`` builds them from the planner's settings, which hold each default once."""
 
-    v_max: float = 0.4  # m/s, paper §IV
-    f_max: float = 30.0  # F_max, paper §IV
-    r_r: float = 0.25  # m, R_r (P3-DX radius, ARIA)
-    dt: float = 0.08  # s, Δt of eqs. 4 and 6
-    w_max: float = math.radians(100.0)  # rad/s, MobileSim p3dx rotational limit
-    v_floor: float = 0.1  # m/s, the floor of v_r in eq. 14
-    d_max_floor: float = 0.25  # m, the floor of D_max (eq. 13) straight ahead
-    d_max_floor_side: float = 0.25  # m, the floor beside and behind (direction_floor)
-    e_r_max: float = 0.95  # clip of E_r (eq. 14) below 1
-    rot_decel: float | None = math.radians(100.0)  # rad/s², braking-aware ω cap; None: plain clamp
-    heading_slowdown: bool = True  # v · max(cos(heading error), 0) after eq. 7
+    v_max: float  # m/s, paper §IV
+    f_max: float  # F_max, paper §IV
+    r_r: float  # m, R_r (the robot's radius)
+    dt: float  # s, Δt of eqs. 4 and 6
+    w_max: float  # rad/s, the robot's rotational limit
+    v_floor: float  # m/s, the floor of v_r in eq. 14
+    d_max_floor: float  # m, the floor of D_max (eq. 13) straight ahead
+    d_max_floor_side: float  # m, the floor beside and behind (direction_floor)
+    e_r_max: float  # clip of E_r (eq. 14) below 1
+    rot_decel: float | None  # rad/s², braking-aware ω cap; None: plain clamp
+    heading_slowdown: bool  # v · max(cos(heading error), 0) after eq. 7
 
     def __post_init__(self) -> None:
         if not (self.v_max > 0 and self.f_max > 0 and self.r_r > 0 and self.dt > 0 and self.w_max > 0):

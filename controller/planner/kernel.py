@@ -305,7 +305,9 @@ def warm_up() -> None:
     geometry = ObstacleGeometry(
         units=np.array([[1.0, 0.0]]), centre=np.array([1.0]), d_j=np.array([0.75]), cos_theta=np.array([-1.0])
     )
-    c, pts, near = pack(0.0, 0.0, 0.0, 0.0, (1.0, 1.0), geometry, np.array([[-1.0, 0.0]]), FieldSettings(),
+    settings = FieldSettings(v_max=0.4, f_max=30.0, r_r=0.25, dt=0.08, w_max=1.7, v_floor=0.1, d_max_floor=0.25,
+                             d_max_floor_side=0.45, e_r_max=0.95, rot_decel=1.7, heading_slowdown=True)  # any valid
+    c, pts, near = pack(0.0, 0.0, 0.0, 0.0, (1.0, 1.0), geometry, np.array([[-1.0, 0.0]]), settings,
                         phi1=0.3, phi2=0.7, horizon_steps=2, escape_side=0.0)
     lo, hi = np.full(5, 0.1), np.full(5, 0.5)
     fitness_many(np.full((1, 5), 0.2), c, pts, near)
