@@ -32,6 +32,7 @@ from arcos.units import Units, wrap_angle
 __all__ = ["SimpleRobot", "SimpleRobotServer"]
 
 _HOSTBAUD_BAUDS = {0: 9600, 1: 19200, 2: 38400, 3: 57600, 4: 115200}
+_MOTION = (Command.ENABLE, Command.VEL, Command.RVEL, Command.ROTATE, Command.VEL2, Command.STOP, Command.ESTOP)
 
 
 @dataclass(slots=True)
@@ -138,6 +139,32 @@ class SimpleRobot:
 
     async def _command(self, cmd: CommandPacket, tr: Transport) -> None:
         c = cmd.command
+        if c in _MOTION:
+            self._motion(cmd)
+        elif c == Command.SONAR:
+            self.sonar = cmd.int_or(0) != 0
+        elif c == Command.CONFIG:
+            await tr.write(encode_frame(encode_robot_packet(self.config_packet())))
+        elif c == Command.SETO:
+            self._new_session_odometry()
+        elif c == Command.SIM_SET_POSE and cmd.pose is not None:
+            self._set_true_pose(cmd.pose)
+        elif c == Command.SIM_RESET:
+            self.body = _Body()
+        elif c == Command.SIM_STAT:
+            self.sim_stat_mode = cmd.int_or(0)
+            if self.sim_stat_mode == 1:
+                await tr.write(encode_frame(encode_robot_packet(self.simstat())))
+                self.sim_stat_mode = 0
+        elif c == Command.HOSTBAUD:
+            baud = _HOSTBAUD_BAUDS.get(cmd.int_or(-1))
+            set_baud = getattr(tr, "set_baud", None)
+            if baud is not None and set_baud is not None:
+                set_baud(baud)
+
+    def _motion(self, cmd: CommandPacket) -> None:
+        """ENABLE, VEL, RVEL/ROTATE, VEL2, STOP and ESTOP: the body's velocities."""
+        c = cmd.command
         b = self.body
         if c == Command.ENABLE:
             self.motors = cmd.int_or(0) != 0
@@ -152,32 +179,16 @@ class SimpleRobot:
             left, right = lb * self.params.vel2_divisor / 1000.0, rb * self.params.vel2_divisor / 1000.0
             b.v = (left + right) / 2.0
             b.w = (right - left) * 1000.0 / 2.0 * self.params.diff_conv
-        elif c in (Command.STOP, Command.ESTOP):
+        else:  # STOP, ESTOP
             b.v = b.w = 0.0
-        elif c == Command.SONAR:
-            self.sonar = cmd.int_or(0) != 0
-        elif c == Command.CONFIG:
-            await tr.write(encode_frame(encode_robot_packet(self.config_packet())))
-        elif c == Command.SETO:
-            self._new_session_odometry()
-        elif c == Command.SIM_SET_POSE and cmd.pose is not None:
-            x, y, th = cmd.pose[0] / 1000.0, cmd.pose[1] / 1000.0, math.radians(cmd.pose[2])
-            # choose the offset so that true pose = (x, y, th) with odometry unchanged
-            b.off_th = wrap_angle(th - b.th)
-            c2, s2 = math.cos(b.off_th), math.sin(b.off_th)
-            b.off_x, b.off_y = x - (c2 * b.x - s2 * b.y), y - (s2 * b.x + c2 * b.y)
-        elif c == Command.SIM_RESET:
-            self.body = _Body()
-        elif c == Command.SIM_STAT:
-            self.sim_stat_mode = cmd.int_or(0)
-            if self.sim_stat_mode == 1:
-                await tr.write(encode_frame(encode_robot_packet(self.simstat())))
-                self.sim_stat_mode = 0
-        elif c == Command.HOSTBAUD:
-            baud = _HOSTBAUD_BAUDS.get(cmd.int_or(-1))
-            set_baud = getattr(tr, "set_baud", None)
-            if baud is not None and set_baud is not None:
-                set_baud(baud)
+
+    def _set_true_pose(self, pose: tuple[int, int, int]) -> None:
+        """SIM_SET_POSE: the offset that puts the true pose at ``pose`` (mm, mm, degrees), odometry unchanged."""
+        b = self.body
+        x, y, th = pose[0] / 1000.0, pose[1] / 1000.0, math.radians(pose[2])
+        b.off_th = wrap_angle(th - b.th)
+        c2, s2 = math.cos(b.off_th), math.sin(b.off_th)
+        b.off_x, b.off_y = x - (c2 * b.x - s2 * b.y), y - (s2 * b.x + c2 * b.y)
 
     def _new_session_odometry(self) -> None:
         b = self.body
