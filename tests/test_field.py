@@ -28,9 +28,9 @@ from controller.planner.field import (
     repulsive_directions,
     repulsive_magnitude,
     total_force,
-    wrap_angle,
 )
 from controller.planner.pso import CycleFitness
+from numerics.angles import wrap_angles
 
 A = np.array
 FIELD = PlannerConfig().field_settings()  # the planner's defaults
@@ -108,7 +108,7 @@ def test_angular_velocity_eq_6_wrap_and_clamp() -> None:
     e = heading_error(A([[math.cos(-170 * math.pi / 180), math.sin(-170 * math.pi / 180)]]), math.radians(170))
     np.testing.assert_allclose(e, [math.radians(20.0)])
     # straight behind wraps to +π (turn left)
-    np.testing.assert_allclose(wrap_angle(-math.pi), math.pi)
+    np.testing.assert_allclose(wrap_angles(-math.pi), math.pi)
     # braking cap: error 0.1 rad with 1.745 rad/s²: sqrt(2*1.745*0.1) = 0.5908 < 0.1/0.08 = 1.25
     np.testing.assert_allclose(angular_velocity(A([0.1]), 0.08, 1.745, 1.745), [math.sqrt(0.349)])
     assert heading_error(A([[0.0, 0.0]]), 1.0)[0] == 0.0
@@ -192,7 +192,7 @@ def test_no_obstacles_heads_for_goal(gx: float, gy: float, theta: float) -> None
         return
     g = obstacle_geometry(0.0, 0.0, theta, np.zeros((0, 2)), 0.25)
     v, w, rep, _ = field_control(PARAMS, 0.0, 0.0, theta, 0.3, (gx, gy), g, SETTINGS)
-    err = float(wrap_angle(math.atan2(gy, gx) - theta))
+    err = float(wrap_angles(math.atan2(gy, gx) - theta))
     assert rep[0] == 0.0
     # turns towards the goal (sign of the bearing), full speed scaled by the heading slowdown
     assert w[0] * err >= 0.0

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.planner.field import FieldSettings, angular_velocity, wrap_angle
+from controller.planner.field import FieldSettings, angular_velocity
 from controller.planner.safety import SafetySettings, safe_speed
+from numerics.angles import wrap_angles
 
 __all__ = ["Evasion", "EvasionSettings", "evasive_command"]
 
@@ -79,7 +80,7 @@ def evasive_command(
         clear_cut = abs(along) > 0.3 * norm
         sign = (1.0 if along > 0.0 else -1.0) if clear_cut else (-1.0 if v_measured < -0.02 else 1.0)
     target = math.atan2(sign * ey, sign * ex)
-    err = float(wrap_angle(target - theta))
+    err = float(wrap_angles(target - theta))
     w = float(angular_velocity(np.array([err]), field.dt, field.w_max, field.rot_decel)[0])
     v = field.v_max if sign > 0.0 else -v_reverse
     return v, w, sign

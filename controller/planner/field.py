@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from numerics.angles import wrap_angles
+
 __all__ = [
     "K_DMIN",
     "K_F",
@@ -55,19 +57,12 @@ __all__ = [
     "repulsive_directions",
     "repulsive_magnitude",
     "total_force",
-    "wrap_angle",
 ]
 
 FloatArray = NDArray[np.float64]
 
 #: Column order of a parameter vector X (eq. 19).
 K_R, K_V, K_F, Q, K_DMIN = range(5)
-
-
-def wrap_angle(a: FloatArray | float) -> FloatArray:
-    """Wrap angles to (−π, π]."""
-    wrapped: FloatArray = math.pi - np.mod(math.pi - np.asarray(a, dtype=np.float64), 2.0 * math.pi)
-    return wrapped
 
 
 def attractive_force(q: FloatArray, x: float, y: float, x_tg: float, y_tg: float) -> FloatArray:
@@ -217,7 +212,7 @@ def escape_force(
 def heading_error(f_total: FloatArray, theta_t: float) -> FloatArray:
     """The angle of eq. 6's numerator, ``wrap(∠F_total − θ_t)`` in (−π, π]; 0 where ``F_total = 0``. ``(P,)``."""
     fx, fy = f_total[..., 0], f_total[..., 1]
-    err = wrap_angle(np.arctan2(fy, fx) - theta_t)
+    err = wrap_angles(np.arctan2(fy, fx) - theta_t)
     out: FloatArray = np.where((fx == 0.0) & (fy == 0.0), 0.0, err)
     return out
 
