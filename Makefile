@@ -36,7 +36,8 @@ PORTABLE := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR AVX AV
 
 # the suite exits 1 when a run fails (the dvsf2 baseline usually does): the results are still the demo's output;
 # 2 (a bad scenario file) or anything else is an error. On virtual time (real TCP, a clock that jumps when
-# everyone waits) and PORTABLE: the same seed gives the same table with the same software (README "Results").
+# everyone waits) and PORTABLE: the same seed gives the same table with the same software (docs/design.md,
+# "What is repeatable").
 demo: $(STAMP)
 	$(PORTABLE) $(PY) -m controller suite scenarios --out results --planner dcf2 dvsf2 --virtual-time || test $$? -eq 1
 

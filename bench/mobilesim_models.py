@@ -12,11 +12,11 @@ prints the comparison table of docs/emulator.md against that file. Per model, wi
   (median of 5 SIPs, mm), the SIP rate over 30 SIPs, and, for a model with a laser, the laser sweep at
   MobileSim's defaults (median of 5 sweeps, mm, SIM_LRF_ENABLE 1);
 * SIMSTAT's flags and odometry-error fields with ``--odom-error-mode constant``;
-* with ``--probe`` (``ariaprobe``, ../shared/peers), ARIA's own client driving the robot in an empty world
-  (``--nomap``) with odometry error off (``--no-error``): its final pose and SIP rate, five runs one after
-  the other (each a new session, so odometry starts at 0 again) and their median; the comparison takes the
-  AMRISim run nearest to the emulator's pose, because ARIA drives for 3 s of wall time and AMRISim's runs end
-  one or two SIP cycles (17-35 mm, 1-2 degrees) apart.
+* with ``--probe`` (``ariaprobe``, a small ARIA program outside this repository), ARIA's own client driving
+  the robot in an empty world (``--nomap``) with odometry error off (``--no-error``): its final pose and SIP
+  rate, five runs one after the other (each a new session, so odometry starts at 0 again) and their median;
+  the comparison takes the AMRISim run nearest to the emulator's pose, because ARIA drives for 3 s of wall
+  time and AMRISim's runs end one or two SIP cycles (17-35 mm, 1-2 degrees) apart.
 
 The last line of ``compare`` is one JSON object: per model the largest differences.
 """

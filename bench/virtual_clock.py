@@ -2,16 +2,19 @@
 
     python bench/virtual_clock.py [--seed 0] [--no-demo] [--success-seeds 0-19]
 
-The reference is the polled driver the runner used before ``arcos.virtual``: an ``arcos.clock.ManualClock``
-advanced by a task that lets the event loop run 16 rounds after every wake-up (``polled_driver``). Both run
-the same scenario and seed through ``controller.experiments.runner.run_scenario`` over real loopback TCP, one after the
-other in this process. Every figure is given in wall time and in this process's CPU time (``time.process_time``:
-a virtual-time run computes everything in this one process, so its CPU time is its cost, whatever else
-loads the machine). Prints:
+The reference is a polled driver: an ``arcos.clock.ManualClock`` advanced by a task that lets the event loop
+run 16 rounds after every wake-up (``polled_driver``); the order of events within an instant differs between
+the two clocks, so single runs differ. Both run the same scenario and seed through
+``controller.experiments.runner.run_scenario`` over real loopback TCP, one after the other in this process.
+Every figure is given in wall time and in this process's CPU time (``time.process_time``: a virtual-time run
+computes everything in this one process, so its CPU time is its cost, whatever else loads the machine).
+Prints (docs/design.md, "What a virtual-time run costs"):
 
-* the 8-robot circle swap (``scenarios/extra/eight-robot-circle.toml``): wall time on each clock, the ratio;
-* the 16 runs of ``make demo`` (the 8 paper scenarios × dcf2 and dvsf2): wall time on each clock, the ratio;
-* the cost of a robot-cycle on the jumping clock (the swap's wall time over its robots × 40 ms cycles)
+* the 8-robot circle swap (``scenarios/extra/eight-robot-circle.toml``): wall and CPU time on each clock, the
+  ratio;
+* the 16 runs of ``make demo`` (the 8 paper scenarios × dcf2 and dvsf2): wall and CPU time on each clock, the
+  ratio;
+* the cost of a robot-cycle on the jumping clock (the swap's CPU time over its robots × 40 ms cycles)
   against one loop cycle of the planner (``bench/planner.py``'s ``_loop_cycle_times``) plus a robot's share of
   the world steps and sonar casts of those 40 ms, each measured alone;
 * with ``--success-seeds``: the paper scenarios' success count with dcf2 on both clocks over those seeds.
@@ -48,8 +51,8 @@ from emulator.world import World
 ROOT = Path(__file__).resolve().parent.parent
 SWAP = ROOT / "scenarios" / "extra" / "eight-robot-circle.toml"
 PAPER = sorted((ROOT / "scenarios").glob("paper-*.toml"))
-POLL_YIELDS = 16  # event-loop rounds after each wake-up, as the polled driver had
-POLL_IDLE_S = 0.001  # how far the polled driver moved time when nobody slept
+POLL_YIELDS = 16  # event-loop rounds the polled driver lets run after each wake-up
+POLL_IDLE_S = 0.001  # how far the polled driver moves time when nobody sleeps
 
 
 async def polled_driver(clock: ManualClock) -> None:

@@ -1,4 +1,5 @@
-"""MobileSim's simulated laser: SIM_LRF_* commands, the scan, and the 0x60 / 0x61 packets (reference §3, §5.9).
+"""MobileSim's simulated laser: SIM_LRF_* commands, the scan, and the 0x60 / 0x61 packets (MobileSim's
+EmulatePioneer.cc, LaserPacketGenerator; ARIA's ArSimulatedLaser.cpp reads them).
 
 A robot whose model carries a laser (``RobotParams.sim_laser``: a SICK LMS-200 on the p3dx, p3at, peoplebot,
 powerbot and patrolbot models) sends nothing until the client asks:
@@ -93,7 +94,8 @@ def scan_mm(cast: RayCast, pose: tuple[float, float, float], spec: LaserSpec, cf
 
 def laser_packets(readings: list[int], *, extended: bool, odometry_mm_deg: tuple[int, int, int]
                   ) -> list[LaserPacket | ExtendedLaserPacket]:
-    """A sweep split into packets of at most 32 readings (§5.9); 0x60 carries the robot's pose (mm, mm, deg)."""
+    """A sweep split into packets of at most 32 readings (as MobileSim sends them); 0x60 carries the robot's
+    pose (mm, mm, deg)."""
     total = len(readings)
     out: list[LaserPacket | ExtendedLaserPacket] = []
     for first in range(0, total, MAX_READINGS_PER_PACKET):

@@ -1,4 +1,5 @@
-"""MobileSim / ARIA ``.map`` files (reference §8): walls (LINES) and points (DATA) as world obstacles.
+"""MobileSim / ARIA ``.map`` files (the format ARIA's ArMap.cpp reads): walls (LINES) and points (DATA) as world
+obstacles.
 
 Grammar handled (ArMap's plain-text format): blank lines ignored, keywords case-sensitive, every coordinate
 an integer in **mm** (a decimal is tolerated); converted here to metres.

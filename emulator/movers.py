@@ -1,4 +1,5 @@
-"""Moving obstacles: a shape carried along a waypoint path at a constant speed (SPEC ``[[movers]]``).
+"""Moving obstacles: a shape carried along a waypoint path at a constant speed (a scenario's
+``[[movers]]``, docs/scenarios.md).
 
 A mover's position is a pure function of simulated time, so it is deterministic, costs nothing to query
 at any t and never depends on the step size:

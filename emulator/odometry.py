@@ -1,4 +1,4 @@
-"""Odometry with MobileSim's error modes (reference §8 "Motion & odometry"; MobileSim ``--odom-error-mode``).
+"""Odometry with MobileSim's error modes (MobileSim's ``--odom-error-mode``, Stage's position model).
 
 MobileSim's robots report dead-reckoned odometry: each update adds the distance travelled and the angle
 turned, each scaled by ``1 + e`` where ``e`` is the model's integration error (``odom_error`` of every Pioneer
@@ -7,7 +7,7 @@ rad, as AMRISim's SIMSTAT confirms). The modes choose ``e``:
 
 ==================== =====================================================================================
 ``none``             no error: odometry is the true motion (this emulator then reports the true pose in the
-                     odometry frame exactly, as it always has)
+                     odometry frame exactly)
 ``constant``         ``e = +odom_error`` on every axis, every update
 ``random_init``      ``e`` drawn once per robot, uniform in ``[-odom_error, +odom_error]`` per axis
 ``random_each_update`` ``e`` drawn again, the same way, at every update
@@ -23,8 +23,9 @@ updates), and adds ``ds (1 + e_x)`` along the odometry's own mid-heading and ``d
 heading. A differential drive has no lateral motion, so ``e_y`` is reported (SIMSTAT) but never applied.
 Updates happen whenever the session reads the odometry (every SIP, 100 ms).
 
-SIMSTAT (§5.6): MobileSim always sets flag bit 2 ("odometry error valid") and writes the error of the
-current update as ``e_x × 1000 × 10⁷``, ``e_y × 1000 × 10⁷`` and ``degrees(e_th) × 10⁷``, truncated.
+SIMSTAT (as MobileSim's EmulatePioneer.cc writes it): MobileSim always sets flag bit 2 ("odometry error
+valid") and writes the error of the current update as ``e_x × 1000 × 10⁷``, ``e_y × 1000 × 10⁷`` and
+``degrees(e_th) × 10⁷``, truncated.
 """
 
 from __future__ import annotations
@@ -136,7 +137,8 @@ class Odometry:
         self._odom = (ox + dist * math.cos(omid), oy + dist * math.sin(omid), wrap_angle(oth + turn))
 
     def keep_through_jump(self, odom: Pose, true_pose: Pose) -> None:
-        """SIM_SET_POSE moved the robot to ``true_pose``: the odometry still reads ``odom`` (§3)."""
+        """SIM_SET_POSE moved the robot to ``true_pose``: the odometry still reads ``odom``
+        (as MobileSim's SIM_SET_POSE leaves it)."""
         if self.exact:
             x, y, th = true_pose
             ox, oy, oth = odom
@@ -148,7 +150,7 @@ class Odometry:
             self._last = true_pose
 
     def true_heading(self, odom_heading: float, true_pose: Pose) -> float:
-        """The true heading at which the odometry will read ``odom_heading`` (HEAD's target, §3)."""
+        """The true heading at which the odometry will read ``odom_heading`` (HEAD's target)."""
         odom_th = self.read(true_pose)[2]
         return wrap_angle(odom_heading - odom_th + true_pose[2])
 

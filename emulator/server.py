@@ -1,4 +1,5 @@
-"""The asyncio server that plays MobileSim's part: one TCP port (or pseudo-terminal) per robot (reference §8).
+"""The asyncio server that plays MobileSim's part: one TCP port (or pseudo-terminal) per robot (as MobileSim's
+main.cc and EmulatePioneer.cc do).
 
 ``EmulatorServer`` owns a ``World`` and one ``RobotSession`` per robot, listens on consecutive ports from
 ``port`` (8101, 8102, ...; port 0 picks free ports), and runs the world loop on a clock: the world is stepped

@@ -1,4 +1,4 @@
-"""The Pioneer sonar ring with MobileSim's model (reference §7 "MobileSim sonar model").
+"""The Pioneer sonar ring with MobileSim's model (its PioneerRobotModels.world.inc, ``pioneerSonar``).
 
 Each transducer (MobileSim's pose, ``RobotParams.emulated_sonar``, robot frame) casts one ray along its axis (Stage's
 ``projection_type "single"``); the range is measured from the transducer, limited to

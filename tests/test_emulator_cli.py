@@ -1,4 +1,4 @@
-"""``python -m emulator`` as a subprocess (SPEC "python -m emulator"): the listening lines, a client, the exit
+"""``python -m emulator`` as a subprocess (docs/emulator.md, "Starting it"): the listening lines, a client, the exit
 status on SIGTERM and SIGINT, the serial mode over a pseudo-terminal, and bad files and arguments."""
 
 from __future__ import annotations

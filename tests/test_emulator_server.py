@@ -67,7 +67,7 @@ async def test_handshake_identity_and_config() -> None:
         assert cfg.serial_number == "SIM"
         assert cfg.name == EMULATOR_NAME
         assert cfg.sip_cycle == 100 and cfg.watchdog == 2000
-        # pitfall 24: real velocities and accelerations, or ARIA clamps every VEL to 0
+        # real velocities and accelerations, or ARIA clamps every VEL to 0 (docs/emulator.md, "Connections")
         assert cfg.trans_vel_top > 0 and cfg.rot_vel_top > 0 and cfg.trans_accel_top > 0
         assert (cfg.trans_vel_max, cfg.rot_vel_max) == (3000, 150)
         assert (cfg.trans_accel, cfg.trans_decel, cfg.rot_accel, cfg.rot_decel) == (300, 300, 100, 100)

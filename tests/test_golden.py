@@ -1,4 +1,5 @@
-"""Golden vectors: the worked examples of reference §1.1 and the SIP of §5.1, byte for byte."""
+"""Golden vectors, byte for byte: command frames with the checksums ARIA's ArRobotPacket.cpp computes, and a
+worked SIP example as ARIA's ArRobot.cpp (processMotorPacket) reads it."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ def h(s: str) -> bytes:
     return bytes.fromhex(s)
 
 
-# (packet, the bytes of reference §1.1)
+# (packet, its frame with the checksum of ARIA's ArRobotPacket.cpp)
 COMMAND_VECTORS: list[tuple[CommandPacket, str]] = [
     (CommandPacket.build(Command.PULSE), "FA FB 03 00 00 00"),
     (CommandPacket.build(Command.OPEN), "FA FB 03 01 00 01"),
@@ -43,8 +44,9 @@ SYNC2_REPLY = (
     "FA FB 1A 02 4D 6F 62 69 6C 65 53 69 6D 00 50 69 6F 6E 65 65 72 00 70 33 64 78 00 93 45",
 )
 
-# Reference §5.1 worked example: x = 1000 mm (raw 2061), y = -200 mm (raw 0xFE64), th 1023, L = R = 100,
-# 13.0 V, flags 0x001F, sonar #3 = 1234 mm and #4 = 5000 mm, DIGIN/DIGOUT 0xFF, temperature -127.
+# A worked SIP example (fields as ARIA's ArRobot.cpp processMotorPacket reads them): x = 1000 mm (raw 2061),
+# y = -200 mm (raw 0xFE64), th 1023, L = R = 100, 13.0 V, flags 0x001F, sonar #3 = 1234 mm and #4 = 5000 mm,
+# DIGIN/DIGOUT 0xFF, temperature -127.
 SIP_EXAMPLE = (
     Sip(
         x=2061, y=0xFE64, th=1023, left_vel=100, right_vel=100, battery=130, stall_bumpers=0, control=0,
@@ -98,7 +100,8 @@ def test_sip_vector() -> None:
 
 
 def test_two_bytes_round_trip_through_negative_short() -> None:
-    # High byte with bit 7 set: the short is negative, so ARIA sends type 1B (pitfall 5).
+    # High byte with bit 7 set: the short is negative, so ARIA sends type 1B: sign and magnitude, not two's
+    # complement (ARIA's ArRobotPacketSender.cpp).
     p = CommandPacket.two_bytes(Command.VEL2, -10, 10)
     frame = p.encode()
     assert frame[4] == 0x1B

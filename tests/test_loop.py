@@ -18,7 +18,7 @@ from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left be
 
 
 def test_edge_point_on_the_p3dx_ring() -> None:
-    # the rear transducer (-255, -27) mm at -170 deg (reference §7 table) sits 0.256 m from the centre: a
+    # the rear transducer (-255, -27) mm at -170 deg (ARIA's params/p3dx.p) sits 0.256 m from the centre: a
     # reading at the 0.1 m minimum range is placed 0.26 m from it, not 0.356 m (where range 0.1 puts it)
     rear = P3DX.sonar_poses[11]
     assert (rear.x, rear.y) == (-0.255, -0.027)

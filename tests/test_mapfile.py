@@ -1,4 +1,4 @@
-"""MobileSim .map parsing (reference §8)."""
+"""MobileSim .map parsing (the format ARIA's ArMap.cpp reads and MobileSim loads)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,8 @@ a free port with one p3dx robot (``--nogui --nomap -r p3dx:robot1 -p PORT``); AM
 so it runs under ``xvfb-run`` (or an existing DISPLAY). The client connects, drives forward 0.5 m and checks
 the odometry.
 
-ARIA's probe (``ariaprobe``, ../shared/peers) drives the emulator serving each model and must end where it ends
+ARIA's probe (``ariaprobe``, a small ARIA program outside this repository; docs/emulator.md, "Checked against
+AMRISim") drives the emulator serving each model and must end where it ends
 on AMRISim (tests/golden/amrisim-models.json, recorded with ``bench/mobilesim_models.py record``).
 """
 
@@ -103,7 +104,7 @@ async def test_drive_forward_half_a_metre(simulator: int):
         assert abs(st.y) < 0.05 and abs(st.th) < 0.05
 
 
-# --- ARIA's own client on every model (the peers of ../shared/peers) ---------------------------------------------
+# --- ARIA's own client on every model (ariaprobe, built against AriaCoda) -------------------------------------
 
 GOLDEN_MODELS = json.loads((Path(__file__).resolve().parent / "golden" / "amrisim-models.json").read_text())
 PROBE_LINE = re.compile(r"final pose x=(-?[\d.]+) y=(-?[\d.]+) th=(-?[\d.]+)\s+sips_per_sec=([\d.]+)")

@@ -40,8 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 PAPER = sorted(p.stem for p in SCENARIOS.glob("paper-*.toml"))
 FAST = 10.0
-# The paper scenarios run at the speed of the measurements in scenarios/README.md ("Which succeed": seeds 0-19
-# through the real protocol, two at a time): at --speed 10 a cycle's compute (about 1 ms, several under load)
+# The paper scenarios' wall-clock runs here are at --speed 3 (through the real protocol, two at a time): at
+# --speed 10 a cycle's compute (about 1 ms, several under load)
 # is 10 simulated ms or more, a quarter of the 40 ms period, and fig5 failed often; at 3 it is a few ms.
 PAPER_SPEED = 3.0
 
@@ -76,8 +76,9 @@ def _run(scenario: Path, out: Path, *extra: str) -> Run:
 
 # The paper scenarios as a seeded statistic on virtual time (repeatable on one machine): seeds 0..SEEDS-1 of each,
 # and the fewest successes (every robot at its goal, no contact) accepted, set from the rates measured over
-# seeds 0-239 (scenarios/README.md, "Which succeed": 1839 of 1920 runs; fig6 85 %, fig5 91 %, fig3b 96 %, the
-# others 98-100 %). With those rates a scenario falls below its minimum in fewer than 1 run in 30.
+# seeds 0-239 with dcf2 when they were set (`controller sweep scenarios --seeds 0-239`: 1839 of 1920 runs;
+# fig6 85 %, fig5 91 %, fig3b 96 %, the others 98-100 %). With those rates a scenario falls below its minimum
+# in fewer than 1 run in 30.
 SEEDS = 5
 MIN_SUCCESSES = {"paper-fig5": 3, "paper-fig6": 3}  # of SEEDS; every other scenario: 4
 MIN_TOTAL = 36  # of 8 * SEEDS

@@ -1,4 +1,4 @@
-"""Scenario files: the SPEC example loads; every kind of bad input gives FILE: KEY: reason; every file under
+"""Scenario files: the example of the format loads; every kind of bad input gives FILE: KEY: reason; every file under
 ``scenarios/`` loads."""
 
 from __future__ import annotations

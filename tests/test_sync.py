@@ -1,4 +1,5 @@
-"""Both ends of the handshake wired together in memory, on a fake clock (reference §4)."""
+"""Both ends of the handshake wired together in memory, on a fake clock (the handshake of ARIA's
+ArRobot.cpp, asyncConnectHandler)."""
 
 from __future__ import annotations
 

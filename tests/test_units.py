@@ -1,4 +1,4 @@
-"""Units (reference §6): subtype-driven conversions and ARIA's 15-bit unwrapping."""
+"""Units (ARIA's params/<subtype>.p factors): subtype-driven conversions and ARIA's 15-bit unwrapping."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ def test_subtype_picks_distconv() -> None:
 
 
 def test_sip_example_in_si() -> None:
-    # Reference §5.1: raw x 2061 at 0.485 mm/unit is 999.6 mm; th 1023 units is 89.91 deg.
+    # The worked SIP example (tests/test_golden.py): raw x 2061 at 0.485 mm/unit is 999.6 mm; th 1023 units
+    # is 89.91 deg.
     u = PoseUnwrapper(P3DX)
     x, y = u.update(2061, 0xFE64)
     assert x == pytest.approx(2061 * 0.485 / 1000)
@@ -54,7 +55,7 @@ def test_unwrapped_pose_tracks_true_counter(deltas: list[int], start: int) -> No
 def test_emulator_side_inverse_conversions() -> None:
     units = Units(P3DX)
     assert units.position_raw(1.0) == 2062  # round(1000 / 0.485)
-    assert units.position_raw(-0.2) == 0xFE64  # the §5.1 example: -200 mm
+    assert units.position_raw(-0.2) == 0xFE64  # the worked SIP example: -200 mm
     left, right = units.wheels_raw(0.2, math.radians(10))
     assert (left + right) / 2 == pytest.approx(200, abs=1)
     assert units.rotvel_from_wheels(left, right) == pytest.approx(math.radians(10), rel=0.02)

@@ -39,7 +39,7 @@ def edge_point(pose: SonarPose, radius: float, min_range: float) -> tuple[float,
     the hit of a reading at the minimum range.
 
     A reading at the sonar's minimum range means something lies that close to the transducer or closer
-    (MobileSim clamps shorter ranges, reference §7 "MobileSim sonar model"). On the P3-DX the rear
+    (MobileSim clamps shorter ranges: its PioneerRobotModels.world.inc). On the P3-DX the rear
     transducers sit 0.24-0.26 m behind the centre, so a hit placed at the minimum range (0.1 m) lies 0.1 m
     behind the robot's 0.25 m disc while the obstacle may already touch it; the safety cap would let the
     robot back into it at 0.08 m/s for as long as the reading stays clamped (docs/planner.md, "Perception").

@@ -1,7 +1,8 @@
 """A sweep's summary: success rates with Wilson intervals, paired differences with bootstrap intervals, a figure.
 
 A *variant* is a planner with its preset and override set; a *run* is one cell (all robots of one scenario and
-seed). A run succeeds when every robot reached its goal without a contact (SPEC's ``success``).
+seed). A run succeeds when every robot reached its goal without a contact (``success`` of ``metrics.json``,
+docs/scenarios.md).
 
 * Success rates per scenario and variant, and over all scenarios, with 95 % Wilson score intervals
   (``scipy.stats.binomtest(...).proportion_ci(method="wilson")``).

@@ -131,7 +131,7 @@ def _move(art: Any, shape: dict[str, Any], x: float, y: float) -> None:
 def _sonar(rb: dict[str, Any], pose: tuple[float, float, float], ranges: list[float],
            segs: list[list[tuple[float, float]]], hits: list[tuple[float, float]]) -> None:
     """Robot ``rb``'s rays that hit something (an echo short of the maximum range), from the transducer
-    (reference §7) to the echo."""
+    (ARIA's params/<model>.p) to the echo."""
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)
     for (sx, sy, sth), d in zip(rb["sonar"], ranges, strict=True):

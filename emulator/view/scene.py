@@ -69,7 +69,8 @@ def _bounds(world: World) -> list[float]:
 def scene_of(world: World, *, name: str = "", time_limit_s: float | None = None,
              goal_tolerance_m: float | None = None) -> dict[str, Any]:
     """What does not move: bounds, map lines and points, obstacles, each robot's size, start, goal and sonar
-    ring (transducer poses in the robot frame, reference §7), the movers' shapes about their reference point."""
+    ring (transducer poses in the robot frame, from ARIA's params/<model>.p), the movers' shapes about their
+    reference point."""
     robots = [{"name": r.name, "radius": _r(r.params.radius), "start": [_r(v) for v in r.start],
                "goal": None if r.goal is None else [_r(v) for v in r.goal],
                "sonar": [[_r(p.x), _r(p.y), _r(p.th)] for p in r.params.sonar_poses],
