@@ -1,4 +1,4 @@
-"""Clocks: the one source of time for every client timer (STYLE habit 6).
+"""Clocks: the one source of time for every client timer.
 
 A ``Clock`` gives ``now()`` in seconds and sleeps to an absolute time on that clock. Everything in the client
 that waits (handshake timeouts, the 500 ms keep-alive, the lost-connection time, the task cycle) takes one,

@@ -7,7 +7,7 @@ so a packet may end wherever its bytes end (ARIA's ArRobot.cpp, processMotorPack
 left over. construct is slow for the 10 Hz x N robots SIP stream, so SIPs go through ``_decode_sip_fast`` /
 ``_encode_sip_fast`` (``struct``), which the tests check byte for byte against the construct definition. Nothing
 outside this module sees a construct ``Container``.
-Parsers that read network input are not ``.compile()``d (STYLE habit 4).
+Parsers that read network input are not ``.compile()``d.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Numbers and argument kinds follow ARIA's ArRobotPacketSender.h (argument types), ArCommands.h (command table)
 and Aria.cpp's getPacketTypeName (packet type names). Every wire code used anywhere in dcf2 is a member of one of
-these enums (STYLE habit 2).
+these enums.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""``TaskCycle``: a periodic callback at a fixed period on an injected clock (STYLE habit 6).
+"""``TaskCycle``: a periodic callback at a fixed period on an injected clock.
 
 The cycle sleeps to deadlines: slot k is due at ``start + k·period`` (``next += period``), never "sleep one
 period after the work", so compute time does not accumulate as drift. After a stall longer than a period

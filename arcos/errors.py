@@ -1,4 +1,4 @@
-"""Typed errors of the arcos package (STYLE habit 5)."""
+"""Typed errors of the arcos package."""
 
 from __future__ import annotations
 

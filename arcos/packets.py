@@ -41,7 +41,8 @@ def _check_positional(obj: object, names: tuple[str, ...]) -> None:
         if v is None:
             seen_none = True
         elif seen_none:
-            raise LocalProtocolError(f"{type(obj).__name__}.{n} is set after a missing field (pitfall 14)")
+            raise LocalProtocolError(f"{type(obj).__name__}.{n} is set after a missing field (the optional fields are "
+                                     "positional)")
 
 
 @dataclass(frozen=True, slots=True)

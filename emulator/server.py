@@ -67,7 +67,7 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class ServerConfig:
-    """Every behaviour switch of the server in one place (STYLE: h2's config object)."""
+    """Every behaviour switch of the server in one place (as h2's configuration object is)."""
 
     host: str = "127.0.0.1"
     port: int = 8101
@@ -397,7 +397,7 @@ class EmulatorServer:
     # --- the world loop --------------------------------------------------------------------------------
 
     async def _world_loop(self) -> None:
-        """Fixed-rate loop on the clock (STYLE habit 6): compute ahead, publish on the deadline.
+        """Fixed-rate loop on the clock: compute ahead, publish on the deadline.
 
         Each turn steps the world to the next slot time ``next_t`` *before* that time comes (and, when a SIP
         is due then, casts the sonar), sleeps to ``next_t`` and only then writes the SIPs. So SIPs leave on

@@ -1,5 +1,5 @@
 """Byte transports under the robot client: TCP (asyncio streams), serial (pyserial + a reader thread) and an
-in-memory pair for tests. A transport knows nothing about ARCOS frames (STYLE habit 1)."""
+in-memory pair for tests. A transport knows nothing about ARCOS frames."""
 
 from arcos.transport.base import Transport
 from arcos.transport.memory import MemoryTransport, memory_pair

@@ -1,4 +1,4 @@
-"""The transport interface: bytes in, bytes out, with timeouts (STYLE habit 7)."""
+"""The transport interface: bytes in, bytes out, with timeouts."""
 
 from __future__ import annotations
 
