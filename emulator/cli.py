@@ -175,6 +175,22 @@ def main(argv: list[str] | None = None) -> int:
     a bad scenario or map file (the message names the file and the key or line) or a port that cannot be had."""
     parser = build_parser(program_name(sys.argv[0]))
     args = parser.parse_args(argv)
+    _check_ranges(parser, args)
+    _check_world_options(parser, args)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        return asyncio.run(serve(args))
+    except (ScenarioError, MapError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"error: {e.strerror if e.errno == errno.EMFILE else e}", file=sys.stderr)
+        return 2
+
+
+def _check_ranges(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Every numeric option within its range (``parser.error``, exit 2, at the first one that is not)."""
     if args.robots is not None and args.robots < 1:
         parser.error("--robots must be at least 1")
     if not (args.speed > 0 and math.isfinite(args.speed)):
@@ -193,6 +209,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--view PORT must be 0..65535")
     if args.max_connections < 1:
         parser.error("--max-connections must be at least 1")
+
+
+def _check_world_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``-r`` models known and not combined with ``--robots`` or ``--scenario``, ``--no-error`` not against
+    ``--odom-error-mode`` (``parser.error``, exit 2, at the first problem)."""
     if args.robot_models and (args.robots is not None or args.scenario is not None):
         parser.error("-r/--robot cannot be combined with --robots or --scenario")
     for text in args.robot_models:
@@ -202,13 +223,3 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(str(e))
     if args.no_error and args.odom_error_mode not in (None, "none"):
         parser.error("--no-error contradicts --odom-error-mode " + args.odom_error_mode)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    try:
-        return asyncio.run(serve(args))
-    except (ScenarioError, MapError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"error: {e.strerror if e.errno == errno.EMFILE else e}", file=sys.stderr)
-        return 2

@@ -1,8 +1,9 @@
 """Drive state of every robot in SI units, vectorized across robots (the paper's unicycle, eq. 4).
 
 One :class:`Drive` holds N robots as numpy arrays: the true pose ``x, y, th`` and the wheel-level velocities
-``v`` (m/s) and ``w`` (rad/s), plus what each robot was last told to do. The motion commands of the
-reference §3 map onto methods (the session converts robot units to SI before calling them):
+``v`` (m/s) and ``w`` (rad/s), plus what each robot was last told to do. The motion commands (ARIA's
+ArCommands.h, as MobileSim's EmulatePioneer.cc takes them) map onto methods (the session converts robot units
+to SI before calling them):
 
 ==============  ====================================================================================
 VEL             ``set_vel(i, mps)``: translational velocity mode (cancels a MOVE)
@@ -11,10 +12,11 @@ HEAD            ``set_heading(i, rad)``: turn to an absolute heading and hold it
 DHEAD           ``delta_heading(i, rad)``: the same, relative to the current heading
 MOVE            ``move(i, m)``: move a distance along the heading and stop there
 VEL2            ``set_vel2(i, left_mps, right_mps)``: wheel velocities -> v = (R+L)/2,
-                w = (R-L)/2 [mm/s] x DiffConvFactor (rad/s per mm/s), reference §6; both velocity modes
+                w = (R-L)/2 [mm/s] x DiffConvFactor (rad/s per mm/s; ARIA's ArRobotTypes.cpp, and
+                docs/emulator.md, "Robot models"); both velocity modes
 STOP            ``stop(i)``: both velocities to 0 at the normal decelerations
 ESTOP           ``estop(i)``: stop at MobileSim's "fake top" deceleration 9999 mm/s^2 (and 9999 deg/s^2);
-                motion commands are ignored until the robot stands still (reference §8)
+                motion commands are ignored until the robot stands still (MobileSim's EmulatePioneer.cc)
 ENABLE          ``enable(i, on)``: disabled motors -> targets 0 (the robot decelerates), motion commands
                 ignored while disabled. Robots start enabled (the session may disable them)
 SETV, SETRV     ``set_max_vel``, ``set_max_rot_vel``: limits for VEL/RVEL and the MOVE/HEAD speeds
@@ -161,7 +163,8 @@ class Drive:
         return True
 
     def set_vel2(self, i: int, left_mps: float, right_mps: float) -> bool:
-        """VEL2: wheel velocities (m/s) -> v = (R+L)/2, w = (R-L)/2 x DiffConvFactor (per mm/s), §6."""
+        """VEL2: wheel velocities (m/s) -> v = (R+L)/2, w = (R-L)/2 x DiffConvFactor (per mm/s; the model's,
+        docs/emulator.md "Robot models")."""
         if not self._accepts(i):
             return False
         self.trans_mode[i] = _VEL
@@ -292,52 +295,11 @@ class Drive:
         any_est = bool(self.estopped.any())
         inactive = any_est or not bool(self.enabled.all())
         active = self.enabled & ~self.estopped if inactive else None
-        v_lim = np.minimum(self.v_max, self.v_cap)
-        w_lim = np.minimum(self.w_max, self.w_cap)
-        any_move = bool(self.trans_mode.any())  # _VEL is 0, _MOVE is 1
-        any_head = bool(self.rot_mode.any())  # _RVEL is 0, _HEAD is 1
-        v0, w0 = self.v, self.w
-
-        # translational target: velocity mode, or MOVE's deceleration profile sqrt(2 a d)
-        vt = _clip(self.v_cmd, -v_lim, v_lim)
-        left = self.move_left
-        move = self.trans_mode == _MOVE if any_move else None
-        if move is not None:
-            vt = np.where(move, np.sign(left) * np.minimum(v_lim, np.sqrt(2.0 * self.trans_decel * np.abs(left))),
-                          vt)
-        if active is not None:
-            vt = np.where(active, vt, 0.0)
-        # rotational target: velocity mode, or HEAD's profile on the heading error
-        wt = _clip(self.w_cmd, -w_lim, w_lim)
-        head = self.rot_mode == _HEAD if any_head else None
-        err = wrap_angle(self.heading_target - self.th) if head is not None else None
-        if head is not None and err is not None:
-            wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
-        if active is not None:
-            wt = np.where(active, wt, 0.0)
-
-        # a velocity at its target (so within its caps) stays there: that half of the update is skipped
-        if move is None and not any_est and bool((vt == v0).all()):
-            v = v0.copy()
-            v_step = v0
-        else:
-            v = self._ramp(v0, vt, self.trans_accel, self.trans_decel, ESTOP_TRANS_DECEL, any_est, dt,
-                           move, left, active, self.v_cap)
-            v_step = v.copy()
-        if head is None and not any_est and bool((wt == w0).all()):
-            w = w0.copy()
-        else:
-            w = self._ramp(w0, wt, self.rot_accel, self.rot_decel, ESTOP_ROT_DECEL, any_est, dt,
-                           head, err, active, self.w_cap)
-
-        self.move_left = left - v * dt
-        if move is not None:
-            done = move & (np.abs(self.move_left) < _DONE_M)
-            if done.any():
-                self.move_left[done] = 0.0
-                self.trans_mode[done] = _VEL
-                self.v_cmd[done] = 0.0
-                v[done] = 0.0
+        move = self.trans_mode == _MOVE if bool(self.trans_mode.any()) else None  # _VEL is 0, _MOVE is 1
+        head = self.rot_mode == _HEAD if bool(self.rot_mode.any()) else None  # _RVEL is 0, _HEAD is 1
+        v, v_step = self._next_v(dt, move, active, any_est)
+        w = self._next_w(dt, head, active, any_est)
+        self._end_moves(dt, move, v)
         self.v, self.w = v, w
         if any_est:
             self.estopped &= (v != 0.0) | (w != 0.0)
@@ -345,6 +307,56 @@ class Drive:
         c, s = np.cos(self.th), np.sin(self.th)
         self.th = wrap_angle(self.th + w * dt)
         return v_step * c * dt, v_step * s * dt
+
+    def _next_v(self, dt: float, move: npt.NDArray[np.bool_] | None, active: npt.NDArray[np.bool_] | None,
+                any_est: bool) -> tuple[FloatArray, FloatArray]:
+        """The translational velocities after ``dt`` (their target: velocity mode, or MOVE's deceleration
+        profile sqrt(2 a d) for the robots ``move``; 0 for the robots not ``active``), and a copy of them
+        taken before a finished MOVE zeroes its robot's (the velocity the translation uses)."""
+        v_lim = np.minimum(self.v_max, self.v_cap)
+        vt = _clip(self.v_cmd, -v_lim, v_lim)
+        left = self.move_left
+        if move is not None:
+            vt = np.where(move, np.sign(left) * np.minimum(v_lim, np.sqrt(2.0 * self.trans_decel * np.abs(left))),
+                          vt)
+        if active is not None:
+            vt = np.where(active, vt, 0.0)
+        v0 = self.v
+        # a velocity at its target (so within its caps) stays there: that half of the update is skipped
+        if move is None and not any_est and bool((vt == v0).all()):
+            return v0.copy(), v0
+        v = self._ramp(v0, vt, self.trans_accel, self.trans_decel, ESTOP_TRANS_DECEL, any_est, dt,
+                       move, left, active, self.v_cap)
+        return v, v.copy()
+
+    def _next_w(self, dt: float, head: npt.NDArray[np.bool_] | None, active: npt.NDArray[np.bool_] | None,
+                any_est: bool) -> FloatArray:
+        """The rotational velocities after ``dt``: their target is velocity mode, or HEAD's profile on the
+        heading error for the robots ``head``; 0 for the robots not ``active``."""
+        w_lim = np.minimum(self.w_max, self.w_cap)
+        wt = _clip(self.w_cmd, -w_lim, w_lim)
+        err = wrap_angle(self.heading_target - self.th) if head is not None else None
+        if head is not None and err is not None:
+            wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
+        if active is not None:
+            wt = np.where(active, wt, 0.0)
+        w0 = self.w
+        if head is None and not any_est and bool((wt == w0).all()):
+            return w0.copy()
+        return self._ramp(w0, wt, self.rot_accel, self.rot_decel, ESTOP_ROT_DECEL, any_est, dt,
+                          head, err, active, self.w_cap)
+
+    def _end_moves(self, dt: float, move: npt.NDArray[np.bool_] | None, v: FloatArray) -> None:
+        """Count the wheels' travel ``v * dt`` off every MOVE's distance; a MOVE within ``_DONE_M`` of its end
+        is done: back to velocity mode at 0, its velocity in ``v`` zeroed."""
+        self.move_left = self.move_left - v * dt
+        if move is not None:
+            done = move & (np.abs(self.move_left) < _DONE_M)
+            if done.any():
+                self.move_left[done] = 0.0
+                self.trans_mode[done] = _VEL
+                self.v_cmd[done] = 0.0
+                v[done] = 0.0
 
     def advance(self, dt: float) -> None:
         """Step with no obstacles: the translations are applied as they are (for tests and free space)."""

@@ -1,4 +1,4 @@
-"""Scenario files (SPEC "Scenario files (TOML)") parsed once into validated, typed configuration.
+"""Scenario files (docs/scenarios.md) parsed once into validated, typed configuration.
 
 ``load_scenario(path)`` reads the TOML with :mod:`tomllib` and returns a :class:`Scenario`, or raises
 :class:`ScenarioError` whose ``str`` is ``FILE: KEY: reason`` (``KEY`` like ``robots[1].start`` or
@@ -15,16 +15,16 @@ of the model's ``radius``) overlaps a static obstacle, the map, a mover at t = 0
 footprint, and a goal inside a static obstacle or the map's cells, or so close to one that the footprint
 cannot come within ``goal_tolerance_m`` of it (nearer than ``radius - goal_tolerance_m``).
 
-A ``[planner]`` table (SPEC "Planner settings") is kept as read (``Scenario.planner``); the controller checks
-its keys (``controller.planner.overrides``).
+A ``[planner]`` table (docs/scenarios.md, "[planner]") is kept as read (``Scenario.planner``); the controller
+checks its keys (``controller.planner.overrides``).
 
 ``odom_error_mode`` (optional, top level) chooses MobileSim's odometry error for every robot (``none``,
 ``constant``, ``random_init``, ``random_each_update``; :mod:`emulator.odometry`); the default is ``none``.
 
-Additions to the SPEC form, both optional: ``name`` on obstacles and movers (defaults ``obstacle1``...,
-``mover1``..., used in contact events and trajectories). A mover's shape is given around its reference
-point, which follows ``path``: ``radius`` (circle), ``size`` and ``angle`` (box, centred), or ``points``
-(polygon, offsets from the reference point); it has no ``center``.
+Obstacles and movers take an optional ``name`` (defaults ``obstacle1``..., ``mover1``..., used in contact
+events and trajectories). A mover's shape is given around its reference point, which follows ``path``:
+``radius`` (circle), ``size`` and ``angle`` (box, centred), or ``points`` (polygon, offsets from the reference
+point); it has no ``center`` (docs/scenarios.md, "[[obstacles]]" and "[[movers]]").
 """
 
 from __future__ import annotations
@@ -261,111 +261,142 @@ _SHAPE_KEYS = {
 }
 
 
+_TOP_KEYS = ("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles", "movers",
+             "odom_error_mode", "planner")
+
+
 def parse_scenario(data: dict[str, Any], source: Path) -> Scenario:
     """Validate a decoded TOML document (``source`` names the file and anchors the map path)."""
-    file = str(source)
-    top = _Reader(file, data, "")
-    top.check_keys(("name", "description", "time_limit_s", "goal_tolerance_m", "map", "robots", "obstacles",
-                    "movers", "odom_error_mode", "planner"))
+    top = _Reader(str(source), data, "")
+    top.check_keys(_TOP_KEYS)
     name = _name(top, "name", None)
     description = top.string("description", required=False)
-    time_limit = top.number("time_limit_s")
-    if time_limit <= 0.0:
-        raise top.fail("time_limit_s", f"must be > 0, got {time_limit}")
-    tol = top.number("goal_tolerance_m", required=False, default=DEFAULT_GOAL_TOLERANCE_M)
-    if tol <= 0.0:
-        raise top.fail("goal_tolerance_m", f"must be > 0, got {tol}")
-
-    odom_mode = top.string("odom_error_mode", required=False, default=OdomErrorMode.NONE.value)
-    if odom_mode not in {m.value for m in OdomErrorMode}:
-        known = ", ".join(m.value for m in OdomErrorMode)
-        raise top.fail("odom_error_mode", f"unknown mode {odom_mode!r} (known: {known})")
-
-    map_path: Path | None = None
-    the_map: MobileSimMap | None = None
-    if top.has("map"):
-        rel = top.string("map")
-        map_path = (source.parent / rel).resolve()
-        try:
-            the_map = load_map(map_path)
-        except MapError as exc:
-            raise top.fail("map", str(exc)) from None
-
-    def tables(key: str, required: bool) -> list[dict[str, Any]]:
-        v = data.get(key)
-        if v is None:
-            if required:
-                raise top.fail(key, "required: at least one [[" + key + "]] table")
-            return []
-        if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
-            raise top.fail(key, f"must be an array of tables ([[{key}]]), got {_tname(v)}")
-        if required and not v:
-            raise top.fail(key, "needs at least one entry")
-        return v
-
-    names: dict[str, str] = {}
-
-    def claim(r: _Reader, nm: str) -> None:
-        if nm in names:
-            raise r.fail("name", f"duplicate name {nm!r} (already used by {names[nm]})")
-        names[nm] = r.prefix
-
-    robots: list[RobotConfig] = []
-    for k, t in enumerate(tables("robots", True)):
-        r = _Reader(file, t, f"robots[{k}]")
-        r.check_keys(("name", "model", "start", "goal"))
-        rname = _name(r, "name", None)
-        claim(r, rname)
-        model = r.string("model", required=False, default="p3dx").lower()
-        if model not in ROBOT_PARAMS:
-            raise r.fail("model", f"unknown model {model!r} (known: {', '.join(sorted(ROBOT_PARAMS))})")
-        x, y, th = r.point("start", 3)
-        gx, gy = r.point("goal")
-        robots.append(RobotConfig(rname, model, (x, y, math.radians(th)), (gx, gy)))
-
-    obstacles: list[ObstacleConfig] = []
-    for k, t in enumerate(tables("obstacles", False)):
-        r = _Reader(file, t, f"obstacles[{k}]")
-        kind = r.string("shape")
-        if kind not in SHAPES:
-            raise r.fail("shape", f"must be one of {', '.join(SHAPES)}, got {kind!r}")
-        r.check_keys(("shape", "name", *_SHAPE_KEYS[kind]))
-        oname = _name(r, "name", f"obstacle{k + 1}")
-        claim(r, oname)
-        obstacles.append(ObstacleConfig(oname, kind, _shape(r, kind, mover=False)))
-
-    movers: list[MoverConfig] = []
-    for k, t in enumerate(tables("movers", False)):
-        r = _Reader(file, t, f"movers[{k}]")
-        kind = r.string("shape")
-        if kind == "segment":
-            raise r.fail("shape", "a mover cannot be a segment (use circle, box or polygon)")
-        if kind not in SHAPES:
-            raise r.fail("shape", f"must be one of circle, box, polygon, got {kind!r}")
-        shape_keys = tuple(s for s in _SHAPE_KEYS[kind] if s != "center")
-        r.check_keys(("shape", "name", "path", "speed", "mode", "start_delay_s", *shape_keys))
-        mname = _name(r, "name", f"mover{k + 1}")
-        claim(r, mname)
-        shape = _shape(r, kind, mover=True)
-        path = r.points("path", minimum=2)
-        speed = r.number("speed")
-        if speed < 0.0:
-            raise r.fail("speed", f"must be >= 0, got {speed}")
-        mode = r.string("mode", required=False, default="pingpong")
-        if mode not in MODES:
-            raise r.fail("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
-        delay = r.number("start_delay_s", required=False, default=0.0)
-        if delay < 0.0:
-            raise r.fail("start_delay_s", f"must be >= 0, got {delay}")
-        movers.append(MoverConfig(mname, kind, shape, path, speed, mode, delay))
-
-    planner = data.get("planner", {})
-    if not isinstance(planner, dict):
-        raise top.fail("planner", f"must be a table ([planner]), got {_tname(planner)}")
+    time_limit = _positive(top, "time_limit_s")
+    tol = _positive(top, "goal_tolerance_m", required=False, default=DEFAULT_GOAL_TOLERANCE_M)
+    odom_mode = _odom_error_mode(top)
+    map_path, the_map = _map(top, source)
+    names: dict[str, str] = {}  # every name given so far -> the key path of its table
+    robots = [_robot(r, names) for r in _tables(top, "robots", required=True)]
+    obstacles = [_obstacle(r, k, names) for k, r in enumerate(_tables(top, "obstacles", required=False))]
+    movers = [_mover(r, k, names) for k, r in enumerate(_tables(top, "movers", required=False))]
+    planner = _planner(top)
     scenario = Scenario(name, description, time_limit, tol, map_path, tuple(robots), tuple(obstacles),
                         tuple(movers), source, the_map, OdomErrorMode(odom_mode), planner)
     check_placement(scenario)
     return scenario
+
+
+def _positive(r: _Reader, k: str, *, required: bool = True, default: float = 0.0) -> float:
+    """The number at key ``k``, which must be > 0."""
+    v = r.number(k, required=required, default=default)
+    if v <= 0.0:
+        raise r.fail(k, f"must be > 0, got {v}")
+    return v
+
+
+def _non_negative(r: _Reader, k: str, *, required: bool = True, default: float = 0.0) -> float:
+    """The number at key ``k``, which must be >= 0."""
+    v = r.number(k, required=required, default=default)
+    if v < 0.0:
+        raise r.fail(k, f"must be >= 0, got {v}")
+    return v
+
+
+def _odom_error_mode(top: _Reader) -> str:
+    """The top level's ``odom_error_mode`` (default ``none``), one of :class:`OdomErrorMode`'s values."""
+    odom_mode = top.string("odom_error_mode", required=False, default=OdomErrorMode.NONE.value)
+    if odom_mode not in {m.value for m in OdomErrorMode}:
+        known = ", ".join(m.value for m in OdomErrorMode)
+        raise top.fail("odom_error_mode", f"unknown mode {odom_mode!r} (known: {known})")
+    return odom_mode
+
+
+def _map(top: _Reader, source: Path) -> tuple[Path | None, MobileSimMap | None]:
+    """The top level's ``map``: its path resolved against the scenario file and its content (None, None
+    without one); a map that cannot be loaded fails at ``map`` with the loader's message."""
+    if not top.has("map"):
+        return None, None
+    rel = top.string("map")
+    map_path = (source.parent / rel).resolve()
+    try:
+        return map_path, load_map(map_path)
+    except MapError as exc:
+        raise top.fail("map", str(exc)) from None
+
+
+def _tables(top: _Reader, key: str, required: bool) -> list[_Reader]:
+    """Readers of the array of tables ``[[key]]`` (prefixes ``key[0]``, ``key[1]``, ...); ``required``: at least
+    one entry."""
+    v = top.table.get(key)
+    if v is None:
+        if required:
+            raise top.fail(key, "required: at least one [[" + key + "]] table")
+        return []
+    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+        raise top.fail(key, f"must be an array of tables ([[{key}]]), got {_tname(v)}")
+    if required and not v:
+        raise top.fail(key, "needs at least one entry")
+    return [_Reader(top.file, t, f"{key}[{k}]") for k, t in enumerate(v)]
+
+
+def _claim(names: dict[str, str], r: _Reader, nm: str) -> None:
+    """Record the name ``nm`` of table ``r``; a name is unique across robots, obstacles and movers."""
+    if nm in names:
+        raise r.fail("name", f"duplicate name {nm!r} (already used by {names[nm]})")
+    names[nm] = r.prefix
+
+
+def _robot(r: _Reader, names: dict[str, str]) -> RobotConfig:
+    """One ``[[robots]]`` table."""
+    r.check_keys(("name", "model", "start", "goal"))
+    rname = _name(r, "name", None)
+    _claim(names, r, rname)
+    model = r.string("model", required=False, default="p3dx").lower()
+    if model not in ROBOT_PARAMS:
+        raise r.fail("model", f"unknown model {model!r} (known: {', '.join(sorted(ROBOT_PARAMS))})")
+    x, y, th = r.point("start", 3)
+    gx, gy = r.point("goal")
+    return RobotConfig(rname, model, (x, y, math.radians(th)), (gx, gy))
+
+
+def _obstacle(r: _Reader, k: int, names: dict[str, str]) -> ObstacleConfig:
+    """The ``[[obstacles]]`` table ``k`` (its default name ``obstacle<k + 1>``)."""
+    kind = r.string("shape")
+    if kind not in SHAPES:
+        raise r.fail("shape", f"must be one of {', '.join(SHAPES)}, got {kind!r}")
+    r.check_keys(("shape", "name", *_SHAPE_KEYS[kind]))
+    oname = _name(r, "name", f"obstacle{k + 1}")
+    _claim(names, r, oname)
+    return ObstacleConfig(oname, kind, _shape(r, kind, mover=False))
+
+
+def _mover(r: _Reader, k: int, names: dict[str, str]) -> MoverConfig:
+    """The ``[[movers]]`` table ``k`` (its default name ``mover<k + 1>``)."""
+    kind = r.string("shape")
+    if kind == "segment":
+        raise r.fail("shape", "a mover cannot be a segment (use circle, box or polygon)")
+    if kind not in SHAPES:
+        raise r.fail("shape", f"must be one of circle, box, polygon, got {kind!r}")
+    shape_keys = tuple(s for s in _SHAPE_KEYS[kind] if s != "center")
+    r.check_keys(("shape", "name", "path", "speed", "mode", "start_delay_s", *shape_keys))
+    mname = _name(r, "name", f"mover{k + 1}")
+    _claim(names, r, mname)
+    shape = _shape(r, kind, mover=True)
+    path = r.points("path", minimum=2)
+    speed = _non_negative(r, "speed")
+    mode = r.string("mode", required=False, default="pingpong")
+    if mode not in MODES:
+        raise r.fail("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
+    delay = _non_negative(r, "start_delay_s", required=False)
+    return MoverConfig(mname, kind, shape, path, speed, mode, delay)
+
+
+def _planner(top: _Reader) -> dict[str, Any]:
+    """The ``[planner]`` table as read (empty without one); the controller checks its keys."""
+    planner = top.table.get("planner", {})
+    if not isinstance(planner, dict):
+        raise top.fail("planner", f"must be a table ([planner]), got {_tname(planner)}")
+    return planner
 
 
 def check_placement(sc: Scenario) -> None:

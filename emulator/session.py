@@ -1,34 +1,34 @@
-"""One robot's protocol side: the ARCOS server end that MobileSim's EmulatePioneer plays (reference §3-§5, §8).
+"""One robot's protocol side: the ARCOS server end that MobileSim's EmulatePioneer plays (docs/emulator.md).
 
 A ``RobotSession`` is sans-IO like the protocol core: ``data_received(bytes)`` and ``tick()`` return the frames
 to send, and the server (``emulator.server``) writes them. It owns the handshake (``arcos.sync.RobotSync``),
 the command decoder, the odometry frame of the current client, the SIP contents, the SIM_STAT mode and the
 watchdog. The world (``emulator.world.World``) owns the physics; all times are the world's simulated time.
 
-Behaviour, as MobileSim unless said otherwise:
+Behaviour, as MobileSim (its EmulatePioneer.cc) unless said otherwise, for the commands of ARIA's ArCommands.h:
 
-* Every new client session starts with odometry at (0, 0, 0) while the true pose stays (§8), with the motors
-  disabled (as a real robot after OPEN; MobileSim's recording shows FLAGS 0x1E before ENABLE), the sonar on
-  and the laser off. The odometry carries the error of the server's mode (``emulator.odometry``); SIMSTAT
-  reports the true pose and that error.
+* Every new client session starts with odometry at (0, 0, 0) while the true pose stays (docs/emulator.md,
+  "Connections"), with the motors disabled (as a real robot after OPEN; MobileSim's recording shows FLAGS 0x1E
+  before ENABLE), the sonar on and the laser off. The odometry carries the error of the server's mode
+  (``emulator.odometry``); SIMSTAT reports the true pose and that error.
 * The model (``RobotParams``) sets the conversion factors, the sonar ring MobileSim casts (its fixed
   placeholders read the maximum range) and the laser: SIM_LRF_* and SRISim's 35-38 drive it, and each SIP is
   followed by a full sweep in 0x60 / 0x61 packets while it is on (``emulator.laser``).
 * SIPs are type 0x32 with every sonar reading of the model (16 for a P3-DX), positions as 16-bit counters
   of odometry ÷ DistConvFactor (the client keeps 15 bits), the stall bits 0 and 8 set while in contact,
   FLAGS bit 0 for the motors and bits 1-4 for the sonar, and MobileSim's trailing fields (DIGIN/DIGOUT 0xFF,
-  temperature -127) (§5.1).
+  temperature -127) (MobileSim's EmulatePioneer.cc; ARIA's ArRobot.cpp reads them).
 * SIM_STAT 1 sends one SIMSTAT after the next SIP (as the recording shows), SIM_STAT 2 one before every SIP.
-* Watchdog (§4.3, pitfall 12): by default like a real robot: no packet for the watchdog time (2 s) holds the
-  robot stopped and the next command releases it; ``watchdog="warn"`` only logs, like MobileSim.
-* Command 62 is BATTERYINFO and is ignored (pitfall 16); SIM_EXIT is honoured only when allowed; every other
-  command this emulator does not implement is ignored with one log line per command number.
+* Watchdog (docs/emulator.md, "The watchdog"): by default like a real robot: no packet for the watchdog time
+  (2 s) holds the robot stopped and the next command releases it; ``watchdog="warn"`` only logs, like MobileSim.
+* Command 62 is BATTERYINFO and is ignored (docs/emulator.md, "Connections"); SIM_EXIT is honoured only when
+  allowed; every other command this emulator does not implement is ignored with one log line per command number.
 * Frames the framer drops (garbage, bad checksums) and commands whose argument cannot be decoded or has the
   wrong type for the command (a string for VEL, an int for SIM_MESSAGE) are dropped and counted
   (``SessionStats.bad_commands``) without touching the robot; a missing int argument reads as 0, as MobileSim.
 * Packet size: the count byte may be at most 204 (MobileSim's receive limit); larger frames are dropped and
   counted by the framer (``framer.stats.bad_counts``).
-* Inter-byte timeout (ARIA's 100 ms, §4.4): a partial frame that gets no further byte for
+* Inter-byte timeout (ARIA's 100 ms, ArRobotPacketReceiver.cpp): a partial frame that gets no further byte for
   ``interbyte_timeout_s`` seconds of *wall* time (``wall()``; network time, not simulated time) is given up
   (``Framer.reset``, counted in ``SessionStats.partial_frames_dropped``), so a half-sent false header cannot
   swallow the next command's bytes. It is checked on every SIP tick, so the frame goes between the timeout and
@@ -47,7 +47,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -87,12 +87,16 @@ EMULATOR_VERSION = "0.1"
 RECEIVE_MAX_COUNT = 204  # MobileSim: 202 data bytes + 2 checksum (ClientPacketReceiver.h)
 _SIM_CTRL_SIMINFO = 6
 _SIM_CTRL_LOAD_MAPS = (1, 2)  # load map, master load map
-INTERBYTE_TIMEOUT = 0.1  # s, ARIA's inter-byte timeout inside a packet (§4.4)
-# SRISim's laser numbers, which MobileSim accepts by default and ARIA's ArSimulatedLaser sends (§3)
+INTERBYTE_TIMEOUT = 0.1  # s, ARIA's inter-byte timeout inside a packet (ArRobotPacketReceiver.cpp)
+# SRISim's laser numbers, which MobileSim accepts by default (EmulatePioneer.cc) and ARIA's ArSimulatedLaser sends
 _OLD_LRF_ENABLE, _OLD_LRF_CFG_START, _OLD_LRF_CFG_END, _OLD_LRF_CFG_INC = 35, 36, 37, 38
 _LASER_COMMANDS = frozenset((Command.SIM_LRF_ENABLE, Command.SIM_LRF_SET_FOV_START, Command.SIM_LRF_SET_FOV_END,
                              Command.SIM_LRF_SET_RES, _OLD_LRF_ENABLE, _OLD_LRF_CFG_START, _OLD_LRF_CFG_END,
                              _OLD_LRF_CFG_INC))
+
+# a command's handler (``RobotSession._COMMANDS``): the session, the command, its int argument (0 if none) ->
+# the frames that answer it, or None for none
+_Handler: TypeAlias = Callable[["RobotSession", CommandPacket, int], "list[bytes] | None"]
 
 
 def _i16(v: float) -> int:
@@ -102,7 +106,8 @@ def _i16(v: float) -> int:
 
 def config_packet(params: RobotParams, name: str, *, sip_ms: int, trans_vel_max: int, rot_vel_max: int,
                   trans_accel: int, trans_decel: int, rot_accel: int, rot_decel: int) -> ConfigPacket:
-    """CONFIG as MobileSim writes it (§5.2), serial number "SIM" so ARIA treats us as a simulator (§8)."""
+    """CONFIG as MobileSim writes it (EmulatePioneer.cc), serial number "SIM" so ARIA treats us as a simulator
+    (docs/emulator.md, "Connections")."""
     return ConfigPacket(
         robot_type=params.robot_class, subtype=params.subtype, serial_number="SIM", four_mots=0,
         rot_vel_top=9999, trans_vel_top=9999, rot_accel_top=9999, trans_accel_top=9999, pwm_max=400, name=name,
@@ -128,7 +133,8 @@ def _map_name(extra: bytes) -> str:
 
 
 def _argument_fits(cmd: CommandPacket) -> bool:
-    """Is the decoded argument of a kind the command takes (§3 "Arg")? Unknown numbers always fit."""
+    """Is the decoded argument of a kind the command takes (``arcos.constants.arg_kind``, after ARIA's
+    ArCommands.h)? Unknown numbers always fit."""
     try:
         kind = arg_kind(Command(cmd.command))
     except ValueError:
@@ -229,34 +235,49 @@ class RobotSession:
         if data:
             self._last_byte_wall = self.wall()
         for body in self.framer.feed(data):
-            try:
-                cmd = decode_command(body)
-            except ArcosError as e:
-                self.stats.bad_commands += 1
-                log.debug("robot %d: dropped command frame %s: %s", self.index, body.hex(" "), e)
-                continue
-            if not _argument_fits(cmd):
-                self.stats.bad_commands += 1
-                log.debug("robot %d: dropped command %d with a wrongly typed argument", self.index, cmd.command)
+            cmd = self._decode(body)
+            if cmd is None:
                 continue
             self._last_packet_t = now
             if self._watchdog_tripped:
                 self._watchdog_tripped = False
                 self.world.drive.release(self.index)
-            for ev in self.sync.receive(cmd, now):
-                if isinstance(ev, SessionStarted):
-                    self._start_session()
-                elif isinstance(ev, CommandReceived):
-                    out += self._command(ev.command)
-                elif isinstance(ev, Closed):
-                    self.closed = True
-                elif isinstance(ev, Opened):
-                    pass
-                elif isinstance(ev, HandshakeFailed):
-                    self.stats.handshake_failures += 1
+            out += self._receive(cmd, now)
             out += self.sync.data_to_send()
             if self.closed:
                 break
+        return out
+
+    def _decode(self, body: bytes) -> CommandPacket | None:
+        """The command of a frame body, or None (counted in ``stats.bad_commands``) when its argument cannot
+        be decoded or is of a kind the command does not take."""
+        try:
+            cmd = decode_command(body)
+        except ArcosError as e:
+            self.stats.bad_commands += 1
+            log.debug("robot %d: dropped command frame %s: %s", self.index, body.hex(" "), e)
+            return None
+        if not _argument_fits(cmd):
+            self.stats.bad_commands += 1
+            log.debug("robot %d: dropped command %d with a wrongly typed argument", self.index, cmd.command)
+            return None
+        return cmd
+
+    def _receive(self, cmd: CommandPacket, now: float) -> list[bytes]:
+        """Hand a command to the handshake (``arcos.sync.RobotSync``) and act on its events; returns the frames
+        the commands of an open session answer with."""
+        out: list[bytes] = []
+        for ev in self.sync.receive(cmd, now):
+            if isinstance(ev, SessionStarted):
+                self._start_session()
+            elif isinstance(ev, CommandReceived):
+                out += self._command(ev.command)
+            elif isinstance(ev, Closed):
+                self.closed = True
+            elif isinstance(ev, Opened):
+                pass
+            elif isinstance(ev, HandshakeFailed):
+                self.stats.handshake_failures += 1
         return out
 
     def _start_session(self) -> None:
@@ -370,83 +391,178 @@ class RobotSession:
     # --- commands --------------------------------------------------------------------------------------
 
     def _command(self, cmd: CommandPacket) -> list[bytes]:
+        """A command of the open session: the handler of its number in ``_COMMANDS`` (``_unimplemented`` for
+        every other number) with its int argument (0 when it has none); returns the frames that answer it."""
         self.stats.commands += 1
-        i, drive = self.index, self.world.drive
-        c = cmd.command
-        v = cmd.int_or(0)
-        if c == Command.PULSE:
-            return []
-        if c == Command.ENABLE:
-            drive.enable(i, v != 0)
-        elif c == Command.SONAR:
-            self._sonar_on = v != 0
-        elif c in (Command.VEL, ):
-            drive.set_vel(i, v / 1000.0)
-        elif c in (Command.RVEL, Command.ROTATE):
-            drive.set_rot_vel(i, math.radians(v))
-        elif c == Command.HEAD:
-            drive.set_heading(i, self.odom.true_heading(math.radians(v), self.world.pose(i)))
-        elif c == Command.DHEAD:
-            drive.delta_heading(i, math.radians(v))
-        elif c == Command.MOVE:
-            drive.move(i, v / 1000.0)
-        elif c == Command.VEL2:
-            left, right = cmd.bytes_pair if cmd.value is not None else (0, 0)
-            div = self.params.vel2_divisor / 1000.0
-            drive.set_vel2(i, left * div, right * div)
-        elif c == Command.STOP:
-            drive.stop(i)
-        elif c == Command.ESTOP:
-            drive.estop(i)
-        elif c == Command.SETV:
-            drive.set_max_vel(i, v / 1000.0)
-            self._config_limits["trans_vel_max"] = abs(v)
-        elif c == Command.SETRV:
-            drive.set_max_rot_vel(i, math.radians(v))
-            self._config_limits["rot_vel_max"] = abs(v)
-        elif c == Command.SETA:
-            self._set_accel(v, drive.set_trans_accel, drive.set_trans_decel, "trans", 1000.0)
-        elif c == Command.SETRA:
-            self._set_accel(v, drive.set_rot_accel, drive.set_rot_decel, "rot", 180.0 / math.pi)
-        elif c == Command.SETO:
-            self.odom.reset(self.world.pose(i))
-        elif c == Command.BUMPSTALL:
-            self._bump_stall = v
-        elif c == Command.CONFIG:
-            return [self._frame(config_packet(self.params, EMULATOR_NAME, sip_ms=self.sip_ms, **self._config_limits))]
-        elif c == Command.SIM_SET_POSE and cmd.pose is not None:
-            odom = self.odometry()
-            px, py, pth = cmd.pose
-            self.world.set_pose(i, px / 1000.0, py / 1000.0, math.radians(pth))
-            self.odom.keep_through_jump(odom, self.world.pose(i))
-        elif c == Command.SIM_RESET:
-            self.world.reset_robot(i)
-            self.odom.reset(self.world.pose(i))
-        elif c in _LASER_COMMANDS:
-            self._laser_command(c, v)
-        elif c == Command.SIM_STAT:
-            if v == 1:
-                self._sim_stat_once = True
-            self._sim_stat_mode = 2 if v == 2 else 0
-        elif c == Command.SIM_MESSAGE:
-            log.info("robot %d: SIM_MESSAGE %r", i, (cmd.text or b"").decode("latin-1"))
-        elif c == Command.SIM_EXIT:
-            if self.allow_sim_exit and self.on_sim_exit is not None:
-                log.info("robot %d: SIM_EXIT %d", i, v)
-                self.on_sim_exit(v)
-            else:
-                self._ignore(c, "SIM_EXIT is not allowed (start the emulator with --allow-sim-exit)")
-        elif c == Command.SIM_CTRL and cmd.value == _SIM_CTRL_SIMINFO:
-            return [self._frame(self._sim_info())]
-        elif c == Command.SIM_CTRL and cmd.value in _SIM_CTRL_LOAD_MAPS:
-            return self._map_load(cmd)
+        handler = self._COMMANDS.get(cmd.command, RobotSession._unimplemented)
+        reply = handler(self, cmd, cmd.int_or(0))
+        return [] if reply is None else reply
+
+    def _unimplemented(self, cmd: CommandPacket, v: int) -> None:
+        """A command this emulator does not carry out: ignored, with one log line per command number."""
+        self._ignore(cmd.command, "not implemented by this emulator")
+
+    def _pulse(self, cmd: CommandPacket, v: int) -> None:
+        """PULSE: nothing to do (every packet has already fed the watchdog)."""
+
+    def _enable(self, cmd: CommandPacket, v: int) -> None:
+        """ENABLE: motors on (non-zero) or off."""
+        self.world.drive.enable(self.index, v != 0)
+
+    def _sonar(self, cmd: CommandPacket, v: int) -> None:
+        """SONAR: sonar readings in the SIPs on (non-zero) or off."""
+        self._sonar_on = v != 0
+
+    def _vel(self, cmd: CommandPacket, v: int) -> None:
+        """VEL: translational velocity (mm/s)."""
+        self.world.drive.set_vel(self.index, v / 1000.0)
+
+    def _rot_vel(self, cmd: CommandPacket, v: int) -> None:
+        """RVEL, ROTATE: rotational velocity (deg/s)."""
+        self.world.drive.set_rot_vel(self.index, math.radians(v))
+
+    def _head(self, cmd: CommandPacket, v: int) -> None:
+        """HEAD: turn to a heading (deg) of the client's odometry frame."""
+        i = self.index
+        self.world.drive.set_heading(i, self.odom.true_heading(math.radians(v), self.world.pose(i)))
+
+    def _dhead(self, cmd: CommandPacket, v: int) -> None:
+        """DHEAD: turn by an angle (deg)."""
+        self.world.drive.delta_heading(self.index, math.radians(v))
+
+    def _move(self, cmd: CommandPacket, v: int) -> None:
+        """MOVE: travel a distance (mm)."""
+        self.world.drive.move(self.index, v / 1000.0)
+
+    def _vel2(self, cmd: CommandPacket, v: int) -> None:
+        """VEL2: the two wheel velocities (signed bytes in units of the model's Vel2Divisor mm/s); none reads 0."""
+        left, right = cmd.bytes_pair if cmd.value is not None else (0, 0)
+        div = self.params.vel2_divisor / 1000.0
+        self.world.drive.set_vel2(self.index, left * div, right * div)
+
+    def _stop(self, cmd: CommandPacket, v: int) -> None:
+        """STOP: both velocities to zero at the normal decelerations."""
+        self.world.drive.stop(self.index)
+
+    def _estop(self, cmd: CommandPacket, v: int) -> None:
+        """ESTOP: stop at the emergency deceleration."""
+        self.world.drive.estop(self.index)
+
+    def _setv(self, cmd: CommandPacket, v: int) -> None:
+        """SETV: maximum translational velocity (mm/s), also reported in CONFIG."""
+        self.world.drive.set_max_vel(self.index, v / 1000.0)
+        self._config_limits["trans_vel_max"] = abs(v)
+
+    def _setrv(self, cmd: CommandPacket, v: int) -> None:
+        """SETRV: maximum rotational velocity (deg/s), also reported in CONFIG."""
+        self.world.drive.set_max_rot_vel(self.index, math.radians(v))
+        self._config_limits["rot_vel_max"] = abs(v)
+
+    def _seta(self, cmd: CommandPacket, v: int) -> None:
+        """SETA: translational acceleration or deceleration (mm/s², :meth:`_set_accel`)."""
+        drive = self.world.drive
+        self._set_accel(v, drive.set_trans_accel, drive.set_trans_decel, "trans", 1000.0)
+
+    def _setra(self, cmd: CommandPacket, v: int) -> None:
+        """SETRA: rotational acceleration or deceleration (deg/s², :meth:`_set_accel`)."""
+        drive = self.world.drive
+        self._set_accel(v, drive.set_rot_accel, drive.set_rot_decel, "rot", 180.0 / math.pi)
+
+    def _seto(self, cmd: CommandPacket, v: int) -> None:
+        """SETO: the client's odometry back to (0, 0, 0) at the current pose."""
+        self.odom.reset(self.world.pose(self.index))
+
+    def _bumpstall(self, cmd: CommandPacket, v: int) -> None:
+        """BUMPSTALL: stored only."""
+        self._bump_stall = v
+
+    def _config(self, cmd: CommandPacket, v: int) -> list[bytes]:
+        """CONFIG: answered with the CONFIG packet."""
+        return [self._frame(config_packet(self.params, EMULATOR_NAME, sip_ms=self.sip_ms, **self._config_limits))]
+
+    def _sim_set_pose(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_SET_POSE: the true pose (mm, mm, deg), the odometry going on from where it was; without a pose
+        it is :meth:`_unimplemented`."""
+        if cmd.pose is None:
+            self._unimplemented(cmd, v)
+            return
+        i = self.index
+        odom = self.odometry()
+        px, py, pth = cmd.pose
+        self.world.set_pose(i, px / 1000.0, py / 1000.0, math.radians(pth))
+        self.odom.keep_through_jump(odom, self.world.pose(i))
+
+    def _sim_reset(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_RESET: back to the start pose, and the odometry to (0, 0, 0)."""
+        i = self.index
+        self.world.reset_robot(i)
+        self.odom.reset(self.world.pose(i))
+
+    def _laser(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_LRF_* and SRISim's 35-38 (:meth:`_laser_command`)."""
+        self._laser_command(cmd.command, v)
+
+    def _sim_stat(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_STAT: 1 sends one SIMSTAT after the next SIP, 2 one before every SIP, anything else stops them."""
+        if v == 1:
+            self._sim_stat_once = True
+        self._sim_stat_mode = 2 if v == 2 else 0
+
+    def _sim_message(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_MESSAGE: logged."""
+        log.info("robot %d: SIM_MESSAGE %r", self.index, (cmd.text or b"").decode("latin-1"))
+
+    def _sim_exit(self, cmd: CommandPacket, v: int) -> None:
+        """SIM_EXIT: the server is asked to exit with code ``v`` when allowed, else ignored."""
+        if self.allow_sim_exit and self.on_sim_exit is not None:
+            log.info("robot %d: SIM_EXIT %d", self.index, v)
+            self.on_sim_exit(v)
         else:
-            self._ignore(c, "not implemented by this emulator")
-        return []
+            self._ignore(cmd.command, "SIM_EXIT is not allowed (start the emulator with --allow-sim-exit)")
+
+    def _sim_ctrl(self, cmd: CommandPacket, v: int) -> list[bytes] | None:
+        """SIM_CTRL: op 6 answers with SIMINFO, ops 1 and 2 load a map (:meth:`_map_load`); every other op is
+        :meth:`_unimplemented`."""
+        if cmd.value == _SIM_CTRL_SIMINFO:
+            return [self._frame(self._sim_info())]
+        if cmd.value in _SIM_CTRL_LOAD_MAPS:
+            return self._map_load(cmd)
+        self._unimplemented(cmd, v)
+        return None
+
+    # the handler of each command number this emulator implements (``_command``)
+    _COMMANDS: ClassVar[dict[int, _Handler]] = {
+        Command.PULSE: _pulse,
+        Command.ENABLE: _enable,
+        Command.SONAR: _sonar,
+        Command.VEL: _vel,
+        Command.RVEL: _rot_vel,
+        Command.ROTATE: _rot_vel,
+        Command.HEAD: _head,
+        Command.DHEAD: _dhead,
+        Command.MOVE: _move,
+        Command.VEL2: _vel2,
+        Command.STOP: _stop,
+        Command.ESTOP: _estop,
+        Command.SETV: _setv,
+        Command.SETRV: _setrv,
+        Command.SETA: _seta,
+        Command.SETRA: _setra,
+        Command.SETO: _seto,
+        Command.BUMPSTALL: _bumpstall,
+        Command.CONFIG: _config,
+        Command.SIM_SET_POSE: _sim_set_pose,
+        Command.SIM_RESET: _sim_reset,
+        **dict.fromkeys(_LASER_COMMANDS, _laser),
+        Command.SIM_STAT: _sim_stat,
+        Command.SIM_MESSAGE: _sim_message,
+        Command.SIM_EXIT: _sim_exit,
+        Command.SIM_CTRL: _sim_ctrl,
+    }
 
     def _set_accel(self, v: int, accel: Callable[[int, float], None], decel: Callable[[int, float], None],
                    key: str, per_si: float) -> None:
-        """SETA / SETRA: the sign selects acceleration (+) or deceleration (−) (pitfall 17)."""
+        """SETA / SETRA: the sign selects acceleration (+) or deceleration (−) (ARIA's ArCommands.h)."""
         if v > 0:
             accel(self.index, v / per_si)
             self._config_limits[f"{key}_accel"] = v

@@ -12,8 +12,8 @@ compiled loops (``emulator.kernels``).
 4. contacts are tracked and counted.
 
 Robot footprint: a circle of ``params.radius`` (0.25 m, ARIA's RobotRadius for the P3-DX) around the robot's
-origin. MobileSim's octagon body is close to it (0.511 x 0.4 m) but a circle makes the clearance and
-separation metrics of the SPEC exact and the collision test cheap.
+origin. MobileSim's octagon body is close to it (0.511 x 0.4 m) but a circle makes the clearance and robot
+separation metrics of each run (the tables of docs/comparison.md) exact and the collision test cheap.
 
 Contacts. A robot never passes through anything (static obstacles, map cells, other robots, movers). A
 translation that would make the robot's clearance negative, and smaller than before, is cut back to the
@@ -122,6 +122,48 @@ class MoverPose:
     shape: Shape
 
 
+@dataclass(slots=True)
+class _Substep:
+    """A physics substep in which some robot's budget ran out (:meth:`World._substep`). Arrays are per robot."""
+
+    dt: float
+    t_old: float  # simulated time at the substep's start
+    tick: int  # substeps taken before this one
+    dx: FloatArray  # proposed translations (m)
+    dy: FloatArray
+    budget_old: FloatArray  # (3, N) budgets at the substep's start
+    budget: FloatArray  # (3, N) budgets lowered for this substep (and by a push), updated in place
+    x: FloatArray  # positions at the substep's start (after a push, the pushed ones)
+    y: FloatArray
+    pushed: bool = False  # did a mover push a robot
+    geom_old: Geometry | None = None  # the movers as they were at t_old, once known
+
+
+@dataclass(frozen=True, slots=True)
+class _RiskRows:
+    """The robots at risk of a substep and their clearance rows (row k is robot ``at[k]``'s)."""
+
+    at: npt.NDArray[np.intp]  # the robots at risk (sorted)
+    want: npt.NDArray[np.bool_]  # (2,) the static / mover groups computed (the others hold placeholders)
+    lo: FloatArray  # (2, rows) each row's placeholders: its static / mover budget + CONTACT_RELEASE
+    cx: FloatArray  # (N,) every robot's position after its translation (cut back in place)
+    cy: FloatArray
+    dist: FloatArray  # (rows, objects) the clearance rows at (cx, cy), updated in place
+    exact: npt.NDArray[np.bool_]  # (2, rows) which groups of each row hold true values
+    c1: FloatArray  # (rows,) each row's smallest clearance after the whole translation
+
+
+@dataclass(frozen=True, slots=True)
+class _Blocked:
+    """The robots at risk a move would block, and their clearance rows before the move."""
+
+    at: npt.NDArray[np.bool_]  # over _RiskRows.at: blocked
+    robots: npt.NDArray[np.intp]  # their robot indices
+    start_rows: FloatArray  # (blocked, objects) rows before the move (placeholders fixed in place)
+    start_exact: npt.NDArray[np.bool_]  # (2, blocked) which groups of those rows hold true values
+    start_min: FloatArray  # (blocked,) each start row's smallest entry
+
+
 class World:
     """Robots, obstacles, a map and movers; ``step(dt)`` advances the simulation (module docstring)."""
 
@@ -146,8 +188,18 @@ class World:
         self.n = n
         self.drive = Drive([r.params for r in self.robots], [r.start for r in self.robots])
         self.radius = np.array([r.params.radius for r in self.robots], dtype=np.float64)
+        static_names = self._init_static(obstacles, map)
+        self._init_movers(movers)
+        self._init_broad_phase(n)
+        self.object_names: tuple[str, ...] = (*static_names, *(m.name for m in movers),
+                                              *(r.name for r in self.robots))
+        self._robot_col0 = self._n_static + self._n_movers
+        self.sonar = SonarRing([r.params for r in self.robots], rays=sonar_rays, noise=sonar_noise, rng=rng)
+        self._init_contacts(n)
+        self._refresh()
 
-        # static objects: each obstacle, then the map as one object
+    def _init_static(self, obstacles: Sequence[tuple[str, Shape]], map: MobileSimMap | None) -> list[str]:
+        """The static objects: each obstacle, then the map as one object; returns their names."""
         shapes = [s for _, s in obstacles]
         owners = list(range(len(obstacles)))
         names = [nm for nm, _ in obstacles]
@@ -164,8 +216,10 @@ class World:
         self._static_lists = self._static_dist.lists()
         self._n_static = len(names)
         self._static_bounds = owner_bounds(self._static_arrays, self._static_lists, self._n_static)
+        return names
 
-        # movers: shapes built around the origin once, shifted every step
+    def _init_movers(self, movers: Sequence[Mover]) -> None:
+        """The movers: their shapes built around the origin once, shifted every step."""
         self.movers = MoverSet(movers)
         self._mover_template = build_geometry([m.shape for m in movers], None, len(movers))
         self._mover_items = (self._mover_template.seg_owner, self._mover_template.circ_owner,
@@ -176,6 +230,9 @@ class World:
         self._mover_t = 0.0
         self._n_movers = len(movers)
         self._mover_speed = self.movers.max_speed
+
+    def _init_broad_phase(self, n: int) -> None:
+        """The broad phase's state for ``n`` robots (:meth:`_substep`): budgets and cached rows."""
         # m each robot may still travel before a collision check is needed, kept apart for the static
         # objects, the movers and the other robots (rows; they close in at different speeds)
         self._budget = np.zeros((3, n))
@@ -184,16 +241,13 @@ class World:
         self._row_tick = np.full(n, -1, dtype=np.int64)  # _rows[i] is robot i's _D row at this tick
         self._exact = np.ones((2, n), dtype=bool)  # _rows[i]'s static / mover columns are true values
 
-        self.object_names: tuple[str, ...] = (*names, *(m.name for m in movers), *(r.name for r in self.robots))
-        self._robot_col0 = self._n_static + self._n_movers
-        self.sonar = SonarRing([r.params for r in self.robots], rays=sonar_rays, noise=sonar_noise, rng=rng)
-
+    def _init_contacts(self, n: int) -> None:
+        """No contacts yet for ``n`` robots: events, counts, contact and stall flags, ground speeds."""
         self.contact_events: list[ContactEvent] = []
         self._contact_counts = np.zeros(n, dtype=np.int64)
         self._in_contact = np.zeros((n, len(self.object_names)), dtype=bool)
         self._stalled: npt.NDArray[np.bool_] = np.zeros(n, dtype=bool)
         self.ground_v = np.zeros(n)  # m/s actually travelled along the heading in the last substep
-        self._refresh()
 
     # -- construction ---------------------------------------------------------------------------------
 
@@ -414,140 +468,215 @@ class World:
         only computed columns can have, and where a blocked robot's clearance before the move (the secant's
         start) would come from a placeholder, that group is computed (``_exact`` says which cached groups
         hold true values).
+
+        Phases: the drive's step and the lowered budgets; the free move when no budget ran out
+        (:meth:`_move_freely`); else the movers (:meth:`_move_movers`), the rows of the robots at risk
+        (:meth:`_risk_rows`), the robots a move would block (:meth:`_blocked`) cut back
+        (:meth:`_cut_back`), and the new positions, rows, contacts and budgets (:meth:`_commit`).
         """
         t_old, t_new = self.t, self.t + dt
         d = self.drive
         dx, dy = d.step(dt)  # turns the robots; x and y are left alone
         step = np.hypot(dx, dy)
         budget_old = self._budget
+        budget = self._lowered_budgets(budget_old, step, dt)
+        tick = self._tick
+        self._tick = tick + 1
+        budget_left = budget > 0.0
+        if budget_left.all():
+            self._move_freely(dx, dy, step, budget, dt, t_new)
+            return
+        self._fresh = False
+        sub = _Substep(dt, t_old, tick, dx, dy, budget_old, budget, d.x.copy(), d.y.copy())
+        self.t = t_new
+        budget_left = self._move_movers(sub, budget_left)
+        at_risk = np.flatnonzero(~budget_left.all(axis=0))
+        rows = self._risk_rows(sub, at_risk, budget_left)
+        blocked = self._blocked(sub, rows)
+        if blocked is not None:
+            self._cut_back(sub, rows, blocked)
+        self._commit(sub, rows)
+
+    def _lowered_budgets(self, budget_old: FloatArray, step: FloatArray, dt: float) -> FloatArray:
+        """The (3, N) budgets ``budget_old`` lowered by what can close each gap in a substep of ``dt`` in which
+        the robots travel ``step`` (m): their own step; the fastest mover's travel; the largest robot step."""
         budget = budget_old - step
         if self.n > 1 or self._n_movers:
             budget -= np.array([[0.0], [self._mover_speed * dt], [float(step.max())]])
-        tick = self._tick
-        self._tick = tick + 1
-        ok_b = budget > 0.0
-        if ok_b.all():
-            self._budget = budget
-            d.x, d.y = d.x + dx, d.y + dy
-            self.ground_v = np.where(d.v >= 0.0, step, -step) / dt
-            self.t = t_new
-            self._fresh = False
-            return
-        self._fresh = False
-        x, y = d.x.copy(), d.y.copy()
-        risk = ~ok_b.all(axis=0)
+        return budget
+
+    def _move_freely(self, dx: FloatArray, dy: FloatArray, step: FloatArray, budget: FloatArray, dt: float,
+                     t_new: float) -> None:
+        """A substep in which no budget ran out: every robot takes its whole translation (dx, dy)."""
+        d = self.drive
+        self._budget = budget
+        d.x, d.y = d.x + dx, d.y + dy
+        self.ground_v = np.where(d.v >= 0.0, step, -step) / dt
         self.t = t_new
-        pushed = False
-        geom_old: Geometry | None = None
-        if self._n_movers:
-            geom_old = self._mover_geom if self._mover_t == t_old else None
-            near = np.flatnonzero(~ok_b[1])  # only these can overlap a mover now
-            if len(near):
-                self._sync_movers()
-                pushed = self._push_by_movers(near, budget)
-            if pushed:
-                x, y = d.x.copy(), d.y.copy()
-                ok_b = budget > 0.0
-                risk = ~ok_b.all(axis=0)
-        at = np.flatnonzero(risk)
-        # the groups computed (some robot at risk has run out of that budget; all after a push, which moves
-        # robots without lowering their static budgets) and the placeholders
-        want = np.ones(2, dtype=bool) if pushed else np.asarray(~ok_b[:2, at].all(axis=1), dtype=bool)
+        self._fresh = False
+
+    def _move_movers(self, sub: _Substep, budget_left: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        """When some robot's mover budget ran out (only those robots can overlap a mover), the movers go to
+        their positions at the substep's end (``self.t``) and push out the robots they overlap; returns the
+        (3, N) flags "budget left", taken again after a push (which lowers the robot budgets and moves the
+        substep's start positions)."""
+        if not self._n_movers:
+            return budget_left
+        sub.geom_old = self._mover_geom if self._mover_t == sub.t_old else None
+        near = np.flatnonzero(~budget_left[1])  # only these can overlap a mover now
+        if len(near):
+            self._sync_movers()
+            sub.pushed = self._push_by_movers(near, sub.budget)
+        if not sub.pushed:
+            return budget_left
+        sub.x, sub.y = self.drive.x.copy(), self.drive.y.copy()
+        out: npt.NDArray[np.bool_] = sub.budget > 0.0
+        return out
+
+    def _risk_rows(self, sub: _Substep, at_risk: npt.NDArray[np.intp],
+                   budget_left: npt.NDArray[np.bool_]) -> _RiskRows:
+        """The clearance rows of the robots ``at_risk`` after their whole translation, with the groups some
+        of them have run out of computed (all after a push, which moves robots without lowering their static
+        budgets) and the others at their placeholders."""
+        want = (np.ones(2, dtype=bool) if sub.pushed
+                else np.asarray(~budget_left[:2, at_risk].all(axis=1), dtype=bool))
         if want[1]:
             self._sync_movers()
-        lo_new = budget[:2, at] + CONTACT_RELEASE
-        cx, cy = x + dx, y + dy
-        D = self._group_rows(cx[at], cy[at], cx, cy, at, want, lo_new)
-        exact = np.repeat(want[:, None], len(at), axis=1)
-        c1 = D.min(axis=1)
-        # only a robot that moves into a negative clearance can be blocked: its clearances before the move
-        # decide (at the substep's start with the movers where they were then: the last substep's rows, or,
-        # after a push, at the pushed positions with the movers where they are now)
-        cand = np.flatnonzero(((dx[at] != 0.0) | (dy[at] != 0.0)) & (c1 < 0.0))
+        lo = sub.budget[:2, at_risk] + CONTACT_RELEASE
+        cx, cy = sub.x + sub.dx, sub.y + sub.dy
+        dist = self._group_rows(cx[at_risk], cy[at_risk], cx, cy, at_risk, want, lo)
+        exact = np.repeat(want[:, None], len(at_risk), axis=1)
+        return _RiskRows(at_risk, want, lo, cx, cy, dist, exact, dist.min(axis=1))
+
+    def _blocked(self, sub: _Substep, rows: _RiskRows) -> _Blocked | None:
+        """The robots at risk whose move would lower a clearance below zero (None when there are none), with
+        their rows before the move (module docstring, "Contacts"); only a robot that moves into a negative
+        clearance can be blocked."""
+        at = rows.at
+        cand = np.flatnonzero(((sub.dx[at] != 0.0) | (sub.dy[at] != 0.0)) & (rows.c1 < 0.0))
+        if not len(cand):
+            return None
         blocked_at = np.zeros(len(at), dtype=bool)
-        if len(cand):
-            rc = at[cand]
-            if pushed:
-                rows0 = self._group_rows(x[rc], y[rc], x, y, rc, _ALL, np.zeros((2, len(rc))))
-                exact0 = np.ones((2, len(rc)), dtype=bool)
-            else:
-                rows0 = self._rows[rc]
-                exact0 = self._exact[:, rc]
-                need = self._row_tick[rc] != tick
-                if need.any():
-                    nr = rc[need]
-                    if want[1] and geom_old is None:
-                        geom_old = self._place_movers(t_old)
-                    rows0[need] = self._group_rows(x[nr], y[nr], x, y, nr, want,
-                                                   budget_old[:2, nr] + CONTACT_RELEASE, mover_geom=geom_old)
-                    exact0[:, need] = want[:, None]
-            c0 = rows0.min(axis=1)
-            hit = c1[cand] < c0
-            blocked_at[cand[hit]] = True
-        if blocked_at.any():
-            b = at[blocked_at]
-            blocked = np.zeros(self.n, dtype=bool)
-            blocked[b] = True
-            ox = np.where(blocked, x, cx)
-            oy = np.where(blocked, y, cy)
-            lo_b = lo_new[:, blocked_at]
-            # the secant starts from the true clearance before the move: placeholders below the smallest
-            # computed value are replaced by the true values
-            r0 = rows0[hit]
-            e0 = exact0[:, hit]
-            c0b = c0[hit]
-            if not e0.all():
-                c0_, c1_ = self._n_static, self._robot_col0
-                groups = ((0, slice(0, c0_)), (1, slice(c0_, c1_)))
-                known = r0[:, c1_:].min(axis=1) if r0.shape[1] > c1_ else np.full(len(b), np.inf)
-                for g, cols in groups:
-                    if cols.stop > cols.start:
-                        known = np.where(e0[g], np.minimum(known, r0[:, cols].min(axis=1)), known)
-                fix = np.zeros(len(b), dtype=bool)
-                for g, cols in groups:
-                    if cols.stop > cols.start:
-                        fix |= ~e0[g] & (r0[:, cols.start] < known)
-                if fix.any():
-                    fb = b[fix]
-                    if self._n_movers and geom_old is None:
-                        geom_old = self._place_movers(t_old)
-                    true0 = self._group_rows(x[fb], y[fb], x, y, fb, np.ones(2, dtype=bool), lo_b[:, fix],
-                                             mover_geom=geom_old)
-                    r0[fix] = true0
-                    e0[:, fix] = True
-                    c0b = r0.min(axis=1)
-            s, Db, took = secant_cut(x[b], y[b], dx[b], dy[b], b, ox, oy, self.radius, bool(want[0]),
-                                     bool(want[1]), np.ascontiguousarray(lo_b), c0b, c1[blocked_at],
-                                     self._static_arrays, self._mover_dist.arrays(self._mover_geom),
-                                     self._n_static, self._n_movers, self._static_lists, self._mover_lists,
-                                     self._static_bounds, CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
-            cx[b] = x[b] + s * dx[b]
-            cy[b] = y[b] + s * dy[b]
-            # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
-            # row at the cut-back position; a robot left where it was keeps its static columns
-            stay = ~took
-            if stay.any():
-                sb = b[stay]
-                Ds = self._group_rows(cx[sb], cy[sb], cx, cy, sb, np.array([False, bool(want[1])]),
-                                      lo_b[:, stay])
-                c0_ = self._n_static
-                Ds[:, :c0_] = r0[stay, :c0_]
-                Db[stay] = Ds
-                exact[0, np.flatnonzero(blocked_at)[stay]] = e0[0, stay]
-            D[blocked_at] = Db
-            D[:, self._robot_col0 :] = robot_rows(cx[at], cy[at], at, cx, cy, self.radius, CONTACT_RELEASE)
+        start_rows, start_exact = self._start_rows(sub, rows, at[cand])
+        c0 = start_rows.min(axis=1)
+        hit = rows.c1[cand] < c0
+        blocked_at[cand[hit]] = True
+        if not blocked_at.any():
+            return None
+        return _Blocked(blocked_at, at[blocked_at], start_rows[hit], start_exact[:, hit], c0[hit])
+
+    def _start_rows(self, sub: _Substep, rows: _RiskRows, cand: npt.NDArray[np.intp]
+                    ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        """The clearance rows of the robots ``cand`` before the move and which of their groups hold true
+        values: at the substep's start with the movers where they were then (the last substep's rows, or
+        computed when a robot has none of that tick), or, after a push, at the pushed positions with the
+        movers where they are now."""
+        x, y = sub.x, sub.y
+        if sub.pushed:
+            start_rows = self._group_rows(x[cand], y[cand], x, y, cand, _ALL, np.zeros((2, len(cand))))
+            return start_rows, np.ones((2, len(cand)), dtype=bool)
+        start_rows = self._rows[cand]
+        start_exact = self._exact[:, cand]
+        stale = self._row_tick[cand] != sub.tick
+        if stale.any():
+            redo = cand[stale]
+            if rows.want[1] and sub.geom_old is None:
+                sub.geom_old = self._place_movers(sub.t_old)
+            start_rows[stale] = self._group_rows(x[redo], y[redo], x, y, redo, rows.want,
+                                                 sub.budget_old[:2, redo] + CONTACT_RELEASE,
+                                                 mover_geom=sub.geom_old)
+            start_exact[:, stale] = rows.want[:, None]
+        return start_rows, start_exact
+
+    def _cut_back(self, sub: _Substep, rows: _RiskRows, blocked: _Blocked) -> None:
+        """Cut the blocked robots' translations back to where they just touch (``kernels.secant_cut``) and
+        update ``rows`` in place: their positions and rows, and every robot-robot column."""
+        b = blocked.robots
+        x, y, cx, cy = sub.x, sub.y, rows.cx, rows.cy
+        is_blocked = np.zeros(self.n, dtype=bool)
+        is_blocked[b] = True
+        ox = np.where(is_blocked, x, cx)  # the others where they go, a blocked robot where it was
+        oy = np.where(is_blocked, y, cy)
+        lo_blocked = rows.lo[:, blocked.at]
+        # the secant starts from the true clearance before the move: placeholders below the smallest
+        # computed value are replaced by the true values
+        start_clearance = blocked.start_min
+        if not blocked.start_exact.all():
+            start_clearance = self._true_start_clearance(sub, blocked, lo_blocked)
+        s, cut_rows, took = secant_cut(x[b], y[b], sub.dx[b], sub.dy[b], b, ox, oy, self.radius,
+                                       bool(rows.want[0]), bool(rows.want[1]), np.ascontiguousarray(lo_blocked),
+                                       start_clearance, rows.c1[blocked.at], self._static_arrays,
+                                       self._mover_dist.arrays(self._mover_geom), self._n_static, self._n_movers,
+                                       self._static_lists, self._mover_lists, self._static_bounds,
+                                       CONTACT_RELEASE, 1.0 - _CUT_MARGIN, _SECANT_TRIES)
+        cx[b] = x[b] + s * sub.dx[b]
+        cy[b] = y[b] + s * sub.dy[b]
+        # only the cut-back rows and the robot-robot block change: a row taken from the secant is the
+        # row at the cut-back position; a robot left where it was keeps its static columns
+        stay = ~took
+        if stay.any():
+            self._rows_left_in_place(rows, blocked, stay, cut_rows, lo_blocked)
+        rows.dist[blocked.at] = cut_rows
+        rows.dist[:, self._robot_col0 :] = robot_rows(cx[rows.at], cy[rows.at], rows.at, cx, cy, self.radius,
+                                                      CONTACT_RELEASE)
+
+    def _true_start_clearance(self, sub: _Substep, blocked: _Blocked, lo_blocked: FloatArray) -> FloatArray:
+        """The blocked robots' smallest clearances before the move, with every placeholder group whose
+        value is below the smallest true entry of its row computed (in place in ``blocked``)."""
+        b, start, exact = blocked.robots, blocked.start_rows, blocked.start_exact
+        static_end, robots_start = self._n_static, self._robot_col0
+        groups = ((0, slice(0, static_end)), (1, slice(static_end, robots_start)))
+        known = (start[:, robots_start:].min(axis=1) if start.shape[1] > robots_start
+                 else np.full(len(b), np.inf))
+        for g, cols in groups:
+            if cols.stop > cols.start:
+                known = np.where(exact[g], np.minimum(known, start[:, cols].min(axis=1)), known)
+        fix = np.zeros(len(b), dtype=bool)
+        for g, cols in groups:
+            if cols.stop > cols.start:
+                fix |= ~exact[g] & (start[:, cols.start] < known)
+        if not fix.any():
+            return blocked.start_min
+        redo = b[fix]
+        if self._n_movers and sub.geom_old is None:
+            sub.geom_old = self._place_movers(sub.t_old)
+        start[fix] = self._group_rows(sub.x[redo], sub.y[redo], sub.x, sub.y, redo, np.ones(2, dtype=bool),
+                                      lo_blocked[:, fix], mover_geom=sub.geom_old)
+        exact[:, fix] = True
+        out: FloatArray = start.min(axis=1)
+        return out
+
+    def _rows_left_in_place(self, rows: _RiskRows, blocked: _Blocked, stay: npt.NDArray[np.bool_],
+                            cut_rows: FloatArray, lo_blocked: FloatArray) -> None:
+        """The rows (in ``cut_rows``) of the blocked robots the secant left where they were (``stay``): the
+        movers' columns computed anew when wanted, the static columns kept from before the move."""
+        stayed = blocked.robots[stay]
+        cx, cy = rows.cx, rows.cy
+        stay_rows = self._group_rows(cx[stayed], cy[stayed], cx, cy, stayed, np.array([False, bool(rows.want[1])]),
+                                     lo_blocked[:, stay])
+        static_end = self._n_static
+        stay_rows[:, :static_end] = blocked.start_rows[stay, :static_end]
+        cut_rows[stay] = stay_rows
+        rows.exact[0, np.flatnonzero(blocked.at)[stay]] = blocked.start_exact[0, stay]
+
+    def _commit(self, sub: _Substep, rows: _RiskRows) -> None:
+        """The substep's end: the robots at their (cut-back) positions, the ground speeds, the cached rows,
+        the contacts of the robots at risk and their new budgets."""
+        d = self.drive
+        dt = sub.dt
         c = np.cos(d.th - d.w * dt)
         sn = np.sin(d.th - d.w * dt)
-        self.ground_v = ((cx - x) * c + (cy - y) * sn) / dt
-        d.x, d.y = cx, cy
-        self._rows[at] = D
-        self._exact[:, at] = exact
-        self._row_tick[at] = tick + 1
-        nb = self._track_rows(at, D)
+        self.ground_v = ((rows.cx - sub.x) * c + (rows.cy - sub.y) * sn) / dt
+        d.x, d.y = rows.cx, rows.cy
+        at, budget = rows.at, sub.budget
+        self._rows[at] = rows.dist
+        self._exact[:, at] = rows.exact
+        self._row_tick[at] = sub.tick + 1
+        new_budgets = self._track_rows(at, rows.dist)
         # a group left at its placeholder keeps its budget exactly (no rounding through the placeholder)
-        keep = ~exact
-        nb[:2][keep] = budget[:2, at][keep]
-        budget[:, at] = nb
+        keep = ~rows.exact
+        new_budgets[:2][keep] = budget[:2, at][keep]
+        budget[:, at] = new_budgets
         self._budget = budget
 
     def _budgets(self, D: FloatArray) -> FloatArray:
