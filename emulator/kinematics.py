@@ -47,8 +47,9 @@ import numpy as np
 import numpy.typing as npt
 
 from arcos.params import RobotParams
+from numerics.angles import wrap_angles
 
-__all__ = ["ESTOP_ROT_DECEL", "ESTOP_TRANS_DECEL", "Drive", "wrap_angle"]
+__all__ = ["ESTOP_ROT_DECEL", "ESTOP_TRANS_DECEL", "Drive"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -63,12 +64,6 @@ _DONE_M = 1e-6  # a MOVE closer than this to its end is done
 def _clip(a: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
     """``np.clip(a, lo, hi)`` for ``lo <= hi`` (the same values) without np.clip's Python-level overhead."""
     out: FloatArray = np.minimum(np.maximum(a, lo), hi)
-    return out
-
-
-def wrap_angle(a: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    out: FloatArray = (a + np.pi) % (2.0 * np.pi) - np.pi
     return out
 
 
@@ -92,7 +87,7 @@ class Drive:
         p = np.zeros((n, 3)) if poses is None else np.array(poses, dtype=np.float64).reshape(n, 3)
         self.x: FloatArray = p[:, 0].copy()
         self.y: FloatArray = p[:, 1].copy()
-        self.th: FloatArray = wrap_angle(p[:, 2].copy())
+        self.th: FloatArray = wrap_angles(p[:, 2].copy())
         self.v: FloatArray = np.zeros(n)
         self.w: FloatArray = np.zeros(n)
         self.v_cmd: FloatArray = np.zeros(n)
@@ -147,7 +142,7 @@ class Drive:
         if not self._accepts(i):
             return False
         self.rot_mode[i] = _HEAD
-        self.heading_target[i] = float(wrap_angle(np.array(rad)))
+        self.heading_target[i] = wrap_angles(float(rad))
         return True
 
     def delta_heading(self, i: int, rad: float) -> bool:
@@ -252,7 +247,7 @@ class Drive:
         self.estopped[i] = False
         self.v[i] = self.w[i] = 0.0
         self.move_left[i] = 0.0
-        self.x[i], self.y[i], self.th[i] = x, y, float(wrap_angle(np.array(th)))
+        self.x[i], self.y[i], self.th[i] = x, y, wrap_angles(float(th))
 
     @property
     def moving(self) -> npt.NDArray[np.bool_]:
@@ -305,7 +300,7 @@ class Drive:
             self.estopped &= (v != 0.0) | (w != 0.0)
 
         c, s = np.cos(self.th), np.sin(self.th)
-        self.th = wrap_angle(self.th + w * dt)
+        self.th = wrap_angles(self.th + w * dt)
         return v_step * c * dt, v_step * s * dt
 
     def _next_v(self, dt: float, move: npt.NDArray[np.bool_] | None, active: npt.NDArray[np.bool_] | None,
@@ -335,7 +330,7 @@ class Drive:
         heading error for the robots ``head``; 0 for the robots not ``active``."""
         w_lim = np.minimum(self.w_max, self.w_cap)
         wt = _clip(self.w_cmd, -w_lim, w_lim)
-        err = wrap_angle(self.heading_target - self.th) if head is not None else None
+        err = wrap_angles(self.heading_target - self.th) if head is not None else None
         if head is not None and err is not None:
             wt = np.where(head, np.sign(err) * np.minimum(w_lim, np.sqrt(2.0 * self.rot_decel * np.abs(err))), wt)
         if active is not None:

@@ -75,11 +75,12 @@ from emulator.kernels import (
     track_rows,
     warm_up,
 )
-from emulator.kinematics import Drive, wrap_angle
+from emulator.kinematics import Drive
 from emulator.mapfile import MobileSimMap
 from emulator.movers import Mover, MoverSet
 from emulator.scenario import Scenario
 from emulator.sonar import SonarRing
+from numerics.angles import wrap_angles
 
 __all__ = ["CONTACT_EPS", "CONTACT_RELEASE", "ContactEvent", "MoverPose", "RobotSpec", "World"]
 
@@ -287,7 +288,7 @@ class World:
         return self._stalled.copy()
 
     def pose(self, i: int) -> tuple[float, float, float]:
-        """Robot i's true pose (x m, y m, th rad in [-pi, pi))."""
+        """Robot i's true pose (x m, y m, th rad in (-pi, pi])."""
         d = self.drive
         return float(d.x[i]), float(d.y[i]), float(d.th[i])
 
@@ -371,7 +372,7 @@ class World:
     def set_pose(self, i: int, x: float, y: float, th: float) -> None:
         """SIM_SET_POSE: put robot i at a true pose; its velocities and command are kept. Overlaps allowed."""
         self.drive.x[i], self.drive.y[i] = x, y
-        self.drive.th[i] = float(wrap_angle(np.array(th)))
+        self.drive.th[i] = wrap_angles(float(th))
         self._refresh()
 
     def reset_robot(self, i: int) -> None:
