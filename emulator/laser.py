@@ -11,7 +11,9 @@ powerbot and patrolbot models) sends nothing until the client asks:
   so the field of view is ``| |end + 360| - |start + 360| |`` and the readings run right to left when
   ``end < start``;
 * ``SIM_LRF_SET_RES`` sets the step in hundredths of a degree; the scan then has
-  ``ceil(ceil(fov) / step) + 1`` readings (0 for a step of 0).
+  ``ceil(ceil(fov) / step) + 1`` readings (0 for a step of 0), at most ``MAX_SAMPLES`` = 1024, the most Stage's
+  laser model holds (``STG_LASER_SAMPLES_MAX`` in Stage's model_laser.c): a client that asks for a finer step or
+  a wider field gets 1024 readings over the field, not a sweep whose count overflows its packets' 16-bit fields.
 
 The scan (Stage's laser model): reading ``k`` of ``n`` is taken at ``-fov/2 + k·fov/n`` from the laser's axis
 (so a 181-reading 180° scan ends at +89.0°, not +90°), each with its own uniform angle error (±0.0007 rad), from
@@ -34,18 +36,21 @@ import numpy.typing as npt
 from arcos.packets import ExtendedLaserPacket, LaserPacket
 from arcos.params import LaserSpec
 
-__all__ = ["MAX_READINGS_PER_PACKET", "LaserConfig", "LaserStream", "laser_packets", "sample_count", "scan_mm"]
+__all__ = [
+    "MAX_READINGS_PER_PACKET", "MAX_SAMPLES", "LaserConfig", "LaserStream", "laser_packets", "sample_count", "scan_mm",
+]
 
 FloatArray = npt.NDArray[np.float64]
 RayCast = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]  # (ox, oy, angle) -> distance, m
 MAX_READINGS_PER_PACKET = 32
+MAX_SAMPLES = 1024  # readings per sweep at most (Stage's laser model)
 
 
 def sample_count(fov_deg: float, resolution_deg: float) -> int:
     """MobileSim's reading count for a field of view and a step (module docstring)."""
     if resolution_deg <= 0.0:
         return 0
-    return math.ceil(math.ceil(fov_deg) / resolution_deg) + 1
+    return min(math.ceil(math.ceil(fov_deg) / resolution_deg) + 1, MAX_SAMPLES)
 
 
 @dataclass(frozen=True, slots=True)

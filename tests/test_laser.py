@@ -14,7 +14,7 @@ from arcos.codec import decode_robot_packet, encode_robot_packet
 from arcos.laser import ScanAssembler
 from arcos.packets import ExtendedLaserPacket, LaserPacket
 from arcos.params import ROBOT_PARAMS, LaserSpec
-from emulator.laser import LaserConfig, laser_packets, sample_count, scan_mm
+from emulator.laser import MAX_SAMPLES, LaserConfig, laser_packets, sample_count, scan_mm
 from emulator.mapfile import load_map
 from emulator.world import RobotSpec, World
 from tests.emulator_helpers import running
@@ -33,6 +33,20 @@ def test_sample_count_as_mobilesim() -> None:
     assert sample_count(180, 0.5) == 361
     assert sample_count(180, 0.0) == 0
     assert LaserConfig().with_resolution(0.5).samples == 361
+    assert sample_count(720, 0.01) == sample_count(180, 0.1) == MAX_SAMPLES  # Stage's cap, not 72001 or 1801
+
+
+async def test_a_sweep_past_the_cap_keeps_the_session_serving() -> None:
+    # limits -1999/1999 and a step of 0.01 deg would be 72001 readings: more than a packet's 16-bit count holds
+    world = box_world()
+    async with running(world, speed=4.0) as srv, connect_tcp("127.0.0.1", srv.endpoints[0].port) as c:
+        await c.laser_on(start_deg=-1999, end_deg=1999, resolution_deg=0.01)
+        scan = await c.wait_scan(5.0)
+        assert len(scan.ranges) == MAX_SAMPLES
+        n = c.state.sip_count
+        await c.wait_sip()
+        await c.wait_sip()
+        assert c.state.sip_count >= n + 2 and not c.is_lost
 
 
 def test_exact_scan_of_box_map_from_the_origin() -> None:
