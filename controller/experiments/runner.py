@@ -1,4 +1,4 @@
-"""``python -m controller run``: a scenario end to end through the real protocol.
+"""A scenario end to end through the real protocol (what ``controller run`` runs).
 
 The runner is the one place that starts an emulator. It builds the world from the scenario, serves every
 robot on its own free loopback port (``emulator.server``), and starts one independent controller per robot:

@@ -1,5 +1,5 @@
-"""``python -m controller suite``: every scenario of a folder with each planner (and preset), and
-``OUT/README.md``.
+"""Every scenario of a folder with each planner (and preset), and ``OUT/README.md`` (what ``controller suite``
+runs).
 
 Layout: the run of variant ``V`` and scenario ``S`` writes what ``run`` writes under ``OUT/V/S/`` (``run`` alone
 writes ``results/S/``: one variant, no variant level); ``V`` is the planner's name, with ``--preset`` the

@@ -1,4 +1,4 @@
-"""``python -m controller sweep``: a grid of scenario runs on virtual time, on a process pool or a Dask cluster.
+"""A grid of scenario runs on virtual time, on a process pool or a Dask cluster (what ``controller sweep`` runs).
 
 The grid is scenarios × planners × presets × setting overrides × seeds (``Grid``), from a TOML file
 (``--grid``, ``load_grid``) or the command line. Every cell is one ``controller.experiments.runner.run_scenario`` on
