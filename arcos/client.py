@@ -659,7 +659,7 @@ class RobotClient:
         await self._int(Command.SETRV, _clamp(round(math.degrees(abs(w))), 0, _I16))
 
     async def reset_odometry(self) -> None:
-        """SETO: the robot zeroes its odometry. The unwrapper re-anchors on the next two SIPs (one may have
+        """SETO: the robot zeroes its odometry. The odometry re-anchors on the next two SIPs (one may have
         been in flight), so the pose reads (0, 0, 0) from the first SIP after the robot acted on SETO."""
         await self.send(CommandPacket(Command.SETO))
         self._session = after_seto(self._session)

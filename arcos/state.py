@@ -153,7 +153,7 @@ class StateSnapshot(StallBumperBits):
 class SessionState:
     """Everything the client derives from the robot's packets in one session; replaced, never mutated.
 
-    ``odometry`` is the unwrapper's memory, ``reanchor`` how many more SIPs restart it (after SETO), ``sonar``
+    ``odometry`` is ``unwrap_pose``'s memory, ``reanchor`` how many more SIPs restart it (after SETO), ``sonar``
     the latest echo per transducer, ``sip_times`` the clock times of the last SIPs (the rate window),
     ``sip_count`` and ``sonar_ignored`` (readings of transducers the model does not have) running counts,
     ``sim`` the last SIMSTAT's true pose and ``snapshot`` the state after the last SIP (``None`` before one).
@@ -247,6 +247,7 @@ def apply_sip(prev: SessionState, sip: Sip, now: float, units: Units, params: Ro
     battery = (sip.battery_x10 if sip.battery_x10 else sip.battery) / 10.0
     snapshot = StateSnapshot(x, y, th, (left + right) / 2.0, w, left, right, battery, sip.stall_bumpers,
                              sip.motors_enabled, sip.sonar_enabled, sonar, count, now, measured_rate(times),
-                             replace(stats, sonar_ignored=ignored), prev.sim, sip)
+                             stats if stats.sonar_ignored == ignored else replace(stats, sonar_ignored=ignored),
+                             prev.sim, sip)
     return replace(prev, odometry=odometry, reanchor=reanchor, sonar=sonar, sip_times=times, sip_count=count,
                    sonar_ignored=ignored, snapshot=snapshot)

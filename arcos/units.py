@@ -10,11 +10,11 @@ RangeConvFactor mm, battery in decivolts.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from arcos.params import RobotParams
 
-__all__ = ["PoseUnwrapper", "Units", "UnwrappedPose", "unwrap_pose", "wrap_angle"]
+__all__ = ["Units", "UnwrappedPose", "unwrap_pose", "wrap_angle"]
 
 _WRAP = 0x8000  # 15-bit counters
 _WRAP_MASK = 0x7FFF
@@ -99,7 +99,13 @@ def _delta(new: int, old: int) -> int:
 
 
 def unwrap_pose(prev: UnwrappedPose, x_raw: int, y_raw: int, params: RobotParams) -> UnwrappedPose:
-    """One SIP's XPOS/YPOS counters applied to ``prev``: the new unbounded pose (pure; see ``PoseUnwrapper``)."""
+    """ARIA's odometry from one SIP's 15-bit XPOS/YPOS counters, applied to ``prev`` (pure).
+
+    The low 15 bits are differenced against the previous SIP's, a delta beyond ±0x1000 units is a wrap
+    (±0x8000), and delta × DistConvFactor is added to the unbounded pose. The first SIP (``prev.last_x`` None)
+    sets the starting point, its counters read as signed 15-bit values so that a session that starts at the
+    origin and backs up does not begin 15.9 m away (a choice: ARIA reads them unsigned, which gives the same
+    pose whenever the session starts at 0, as MobileSim's do)."""
     xr, yr = x_raw & _WRAP_MASK, y_raw & _WRAP_MASK
     mm = params.dist_conv / 1000.0
     if prev.last_x is None:
@@ -107,30 +113,3 @@ def unwrap_pose(prev: UnwrappedPose, x_raw: int, y_raw: int, params: RobotParams
         sy = yr - _WRAP if yr >= 0x4000 else yr
         return UnwrappedPose(sx * mm, sy * mm, xr, yr)
     return UnwrappedPose(prev.x + _delta(xr, prev.last_x) * mm, prev.y + _delta(yr, prev.last_y) * mm, xr, yr)
-
-
-class PoseUnwrapper:
-    """ARIA's odometry from the 15-bit XPOS/YPOS counters (ARIA's ArRobot.cpp, processMotorPacket).
-
-    Each update keeps the low 15 bits, differences them against the previous SIP, takes a delta beyond
-    ±0x1000 units as a wrap (±0x8000), and adds delta × DistConvFactor to an unbounded pose. The first SIP
-    sets the starting point; its counters are read as signed 15-bit values so that a session that starts at
-    the origin and backs up does not begin 15.9 m away (a choice: ARIA reads them unsigned, which gives the
-    same pose whenever the session starts at 0, as MobileSim's do). A mutable holder of ``unwrap_pose``'s
-    ``UnwrappedPose``.
-    """
-
-    __slots__ = ("_pose", "params")
-
-    def __init__(self, params: RobotParams) -> None:
-        self.params = params
-        self._pose = UnwrappedPose()
-
-    def reset(self) -> None:
-        """Re-anchor: the next update starts the pose afresh from its counters."""
-        self._pose = replace(self._pose, last_x=None)
-
-    def update(self, x_raw: int, y_raw: int) -> tuple[float, float]:
-        """Feed one SIP's counters; returns the unbounded (x, y) in metres."""
-        self._pose = unwrap_pose(self._pose, x_raw, y_raw, self.params)
-        return self._pose.x, self._pose.y

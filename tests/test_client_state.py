@@ -29,7 +29,7 @@ from arcos.state import (
     truth_from_simstat,
     with_params,
 )
-from arcos.units import PoseUnwrapper, Units
+from arcos.units import Units
 
 from .vectors import load
 
@@ -130,11 +130,23 @@ def test_recorded_simstat_lands_in_the_next_snapshots(data_dir: Path) -> None:
     assert snap(states[-1]).sim is states[-1].sim
 
 
-def test_apply_sip_matches_the_stateful_unwrapper(data_dir: Path) -> None:
-    unwrapper = PoseUnwrapper(P3DX)
+def test_apply_sip_pose_is_arias_unwrapping(data_dir: Path) -> None:
+    # the oracle, written out: a signed 15-bit start, then each counter delta, a jump beyond ±0x1000 read as a
+    # wrap of ±0x8000, times DistConvFactor, summed as the client sums them (the replay applies no SETO)
+    mm = P3DX.dist_conv / 1000.0
+    last: tuple[int, int] | None = None
+    x = y = 0.0
     for state in replay(data_dir):
         st = snap(state)
-        assert (st.x, st.y) == unwrapper.update(raw(st).x, raw(st).y)  # the same floats, bit for bit
+        xr, yr = raw(st).x & 0x7FFF, raw(st).y & 0x7FFF
+        if last is None:
+            x, y = (xr - 0x8000 if xr >= 0x4000 else xr) * mm, (yr - 0x8000 if yr >= 0x4000 else yr) * mm
+        else:
+            dx, dy = (d - 0x8000 if d > 0x1000 else d + 0x8000 if d < -0x1000 else d
+                      for d in (xr - last[0], yr - last[1]))
+            x, y = x + dx * mm, y + dy * mm
+        last = (xr, yr)
+        assert (st.x, st.y) == (x, y)  # the same floats, bit for bit
 
 
 # --- synthetic decoded SIPs ------------------------------------------------------------------------------------

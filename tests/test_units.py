@@ -9,8 +9,19 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from arcos.errors import ArcosError
-from arcos.params import P3DX, P3DX_SH, params_for
-from arcos.units import PoseUnwrapper, Units, wrap_angle
+from arcos.params import P3DX, P3DX_SH, RobotParams, params_for
+from arcos.units import Units, UnwrappedPose, unwrap_pose, wrap_angle
+
+
+class _Unwrapper:
+    """``unwrap_pose`` folded over the SIPs fed to ``update``."""
+
+    def __init__(self, params: RobotParams) -> None:
+        self.params, self.pose = params, UnwrappedPose()
+
+    def update(self, x_raw: int, y_raw: int) -> tuple[float, float]:
+        self.pose = unwrap_pose(self.pose, x_raw, y_raw, self.params)
+        return self.pose.x, self.pose.y
 
 
 def test_subtype_picks_distconv() -> None:
@@ -23,7 +34,7 @@ def test_subtype_picks_distconv() -> None:
 def test_sip_example_in_si() -> None:
     # The worked SIP example (tests/test_golden.py): raw x 2061 at 0.485 mm/unit is 999.6 mm; th 1023 units
     # is 89.91 deg.
-    u = PoseUnwrapper(P3DX)
+    u = _Unwrapper(P3DX)
     x, y = u.update(2061, 0xFE64)
     assert x == pytest.approx(2061 * 0.485 / 1000)
     assert y == pytest.approx(-412 * 0.485 / 1000)  # 0xFE64 & 0x7FFF = 0x7E64 -> -412 as signed 15-bit
@@ -35,7 +46,7 @@ def test_sip_example_in_si() -> None:
 
 
 def test_unwrap_across_the_15_bit_boundary() -> None:
-    u = PoseUnwrapper(P3DX_SH)
+    u = _Unwrapper(P3DX_SH)
     u.update(0x7FF0, 0)
     x, _ = u.update(0x0010, 0)  # +32 units across the wrap
     assert x == pytest.approx((0x7FF0 - 0x8000 + 0x20) / 1000)
@@ -43,7 +54,7 @@ def test_unwrap_across_the_15_bit_boundary() -> None:
 
 @given(st.lists(st.integers(-4000, 4000), min_size=1, max_size=50), st.integers(0, 0x7FFF))
 def test_unwrapped_pose_tracks_true_counter(deltas: list[int], start: int) -> None:
-    u = PoseUnwrapper(P3DX_SH)
+    u = _Unwrapper(P3DX_SH)
     true = start - 0x8000 if start >= 0x4000 else start
     u.update(start, 0)
     for d in deltas:

@@ -12,7 +12,7 @@ from arcos.constants import Command
 from arcos.framing import Framer, encode_frame
 from arcos.packets import ConfigPacket, RawPacket, SimStat, Sip, SyncReply
 from arcos.params import P3DX
-from arcos.units import PoseUnwrapper
+from arcos.units import UnwrappedPose, unwrap_pose
 
 from .vectors import load
 
@@ -62,8 +62,10 @@ def test_recorded_simstat_true_pose(data_dir: Path) -> None:
 def test_recorded_odometry_unwraps_backwards_motion(data_dir: Path) -> None:
     # VEL -150 with RVEL 20: the x counter goes 0 -> 65530 -> ...; unwrapped it is a few cm behind the start.
     frames = load(data_dir / "vectors" / "simcommands-to-mobilesim-boxmap.jsonl")
-    u = PoseUnwrapper(P3DX)
     sips = [p for f in frames if f.direction == "r2c" and isinstance(p := decode_robot_packet(f.body), Sip)]
-    xs = [u.update(p.x, p.y)[0] for p in sips]
+    pose, xs = UnwrappedPose(), []
+    for p in sips:
+        pose = unwrap_pose(pose, p.x, p.y, P3DX)
+        xs.append(pose.x)
     assert min(xs) == pytest.approx((65097 - 65536) * 0.485 / 1000, abs=1e-9)
     assert all(abs(x) < 0.25 for x in xs)
