@@ -202,7 +202,7 @@ def _run(scenario: Scenario, seed: int, config: PlannerConfig, tally: Tally, ora
                 pts, rate, vel = super().points_and_motion(t, x, y, **kw)
                 if not worlds or pts.shape[0] == 0:
                     return pts, rate, vel
-                keep = (self._t >= t - self.memory_s) & (self._t <= t)
+                keep = (self._t >= t - self.settings.memory_s) & (self._t <= t)
                 ts = self._t[keep]
                 truth = _truth(worlds[0], x, y, pts)
                 _score(tally, truth, worlds[0], rate, vel, ts >= ts.max() - 0.05)

@@ -119,7 +119,7 @@ class ControlLoop:
             c, sn = math.cos(s.th), math.sin(s.th)
             ends[near] = np.stack((s.x + c * edges[:, 0] - sn * edges[:, 1],
                                    s.y + sn * edges[:, 0] + c * edges[:, 1]), axis=1)
-        if hit.any() or not self.memory.history:  # without history this scan replaces the last, even empty
+        if hit.any() or not self.memory.settings.history:  # without history this scan replaces the last, even empty
             self.memory.add(s.sip_time, ends[hit])
         # every reading's ray (max range too) is free space up to its end (ObstacleMemory.add_rays)
         self.memory.add_rays(s.sip_time, origins, ends)

@@ -89,32 +89,11 @@ class ObstacleMemory:
         "_scans",
         "_t",
         "_xy",
-        "capacity",
-        "free_margin",
-        "free_space_s",
-        "history",
-        "memory_s",
-        "moving_confirm_s",
         "settings",
-        "static_age",
-        "static_history",
-        "static_support",
-        "thin",
     )
 
     def __init__(self, settings: PerceptionSettings | None = None) -> None:
-        s = PerceptionSettings() if settings is None else settings
-        self.settings = s
-        self.memory_s = s.memory_s
-        self.thin = s.thin
-        self.capacity = s.capacity
-        self.free_space_s = s.free_space_s
-        self.free_margin = s.free_margin
-        self.static_support = s.static_support
-        self.static_age = s.static_age
-        self.static_history = s.static_history
-        self.moving_confirm_s = s.moving_confirm_s
-        self.history = s.history
+        self.settings = s = PerceptionSettings() if settings is None else settings
         capacity = s.capacity
         n = 2 * int(GRID_HALF / GRID_CELL)
         self._free_t = np.full((n, n), -np.inf)  # per 5 cm cell within ±GRID_HALF m: last time a ray crossed it
@@ -156,11 +135,11 @@ class ObstacleMemory:
         """
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
         e = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
-        if o.shape[0] == 0 or not self.history:
+        if o.shape[0] == 0 or not self.settings.history:
             return
         self._has_rays = True
         self._mark_free(t, o, e)
-        live = np.flatnonzero((self._t >= t - self.memory_s) & (self._t < t))
+        live = np.flatnonzero((self._t >= t - self.settings.memory_s) & (self._t < t))
         if live.size:
             crossed = _through(self._xy[live], o, e, width, margin)
             self._t[live[crossed]] = -np.inf
@@ -168,18 +147,18 @@ class ObstacleMemory:
     def add(self, t: float, points: FloatArray) -> None:
         """Remember the hits ``points`` (K, 2) seen at time ``t`` (s)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        if not self.history:
+        if not self.settings.history:
             self._replace(t, pts)
             return
         if pts.shape[0] == 0:
             return
         flags = self._classify(t, pts)
-        if self.thin > 0.0 and self._count:
-            live = self._t >= t - self.memory_s
+        if self.settings.thin > 0.0 and self._count:
+            live = self._t >= t - self.settings.memory_s
             d2 = (pts[:, None, 0] - self._xy[:, 0]) ** 2 + (pts[:, None, 1] - self._xy[:, 1]) ** 2
             d2[:, ~live] = np.inf
             j = np.argmin(d2, axis=1)
-            close = d2[np.arange(pts.shape[0]), j] < self.thin * self.thin
+            close = d2[np.arange(pts.shape[0]), j] < self.settings.thin * self.settings.thin
             if close.any():
                 self._xy[j[close]] = pts[close]
                 self._t[j[close]] = t
@@ -189,46 +168,46 @@ class ObstacleMemory:
         k = pts.shape[0]
         if k == 0:
             return
-        if k > self.capacity:
-            pts = pts[-self.capacity :]
-            flags = flags[-self.capacity :]
-            k = self.capacity
-        slots = (self._next + np.arange(k)) % self.capacity
+        if k > self.settings.capacity:
+            pts = pts[-self.settings.capacity :]
+            flags = flags[-self.settings.capacity :]
+            k = self.settings.capacity
+        slots = (self._next + np.arange(k)) % self.settings.capacity
         self._xy[slots] = pts
         self._t[slots] = t
         self._moving[slots] = flags
-        self._next = int((self._next + k) % self.capacity)
-        self._count = min(self._count + k, self.capacity)
+        self._next = int((self._next + k) % self.settings.capacity)
+        self._count = min(self._count + k, self.settings.capacity)
 
     def _replace(self, t: float, pts: FloatArray) -> None:
         """Without ``history``: the scan's points (the last ``capacity`` of them) replace every remembered one; none is
         moving (no rays, no history)."""
-        pts = pts[-self.capacity :]
+        pts = pts[-self.settings.capacity :]
         k = pts.shape[0]
         self._t.fill(-np.inf)
         self._xy[:k] = pts
         self._t[:k] = t
         self._moving[:k] = False
-        self._next = k % self.capacity
+        self._next = k % self.settings.capacity
         self._count = k
 
     def _classify(self, t: float, pts: FloatArray) -> NDArray[np.bool_]:
         """Which hits of a scan at ``t`` are moving (and confirmed); the scan joins the hit history."""
         n = pts.shape[0]
-        recent = self._hist_t >= t - self.static_history
+        recent = self._hist_t >= t - self.settings.static_history
         self._hist_t, self._hist_xy = self._hist_t[recent], self._hist_xy[recent]
         self._hist_moving = self._hist_moving[recent]
         age = t - self._hist_t
         d2 = (pts[:, None, 0] - self._hist_xy[:, 0]) ** 2 + (pts[:, None, 1] - self._hist_xy[:, 1]) ** 2
-        close = d2 < self.static_support * self.static_support
-        support = close & (age >= self.static_age)
+        close = d2 < self.settings.static_support * self.settings.static_support
+        support = close & (age >= self.settings.static_age)
         supported = support.any(axis=1)
         i, j, inside = self._cells(pts)
         free = self._free_t[i, j]
-        seen_free = inside & (free >= t - self.free_space_s) & (free <= t - 0.1)
+        seen_free = inside & (free >= t - self.settings.free_space_s) & (free <= t - 0.1)
         linked = (d2 < MOVING_LINK * MOVING_LINK) & self._hist_moving & (age > 0.0)
         moving: NDArray[np.bool_] = ~supported & (seen_free | (linked & (age <= MOVING_CHAIN_S)).any(axis=1))
-        confirm_s = self.moving_confirm_s
+        confirm_s = self.settings.moving_confirm_s
         counted = moving & (linked & (age <= confirm_s)).any(axis=1) if confirm_s > 0.0 else moving
         self._hist_t = np.concatenate((self._hist_t, np.full(n, t)))
         self._hist_xy = np.concatenate((self._hist_xy, pts))
@@ -246,7 +225,7 @@ class ObstacleMemory:
         """Mark the cells along each ray, up to ``free_margin`` before its end, free at ``t``."""
         u = ends - origins
         full = np.hypot(u[:, 0], u[:, 1])
-        free = full - self.free_margin
+        free = full - self.settings.free_margin
         steps = np.arange(0.0, float(max(free.max(), 0.0)) + 1e-9, 0.5 * GRID_CELL)
         frac = steps[None, :] / np.maximum(full, 1e-9)[:, None]
         inside = steps[None, :] < free[:, None]
@@ -256,7 +235,7 @@ class ObstacleMemory:
 
     def points(self, t: float) -> FloatArray:
         """The points seen within the last ``memory_s`` seconds before ``t``: (M, 2)."""
-        keep = (self._t >= t - self.memory_s) & (self._t <= t)
+        keep = (self._t >= t - self.settings.memory_s) & (self._t <= t)
         out: FloatArray = self._xy[keep]
         return out
 
@@ -287,7 +266,7 @@ class ObstacleMemory:
         With rays (``add_rays``) only the newest scan's moving hits (the class docstring) count, and each
         approaches at least at ``arrival`` m/s (towards the robot when no older partner gives a velocity).
         """
-        keep = (self._t >= t - self.memory_s) & (self._t <= t)
+        keep = (self._t >= t - self.settings.memory_s) & (self._t <= t)
         pts: FloatArray = self._xy[keep]
         ts = self._t[keep]
         approach = np.zeros(pts.shape[0])
