@@ -19,7 +19,7 @@ from arcos.errors import ConnectError
 from controller.experiments.metrics import RobotMetrics, RunMetrics
 from controller.experiments.suite import results_table
 from emulator.world import World
-from tests.emulator_helpers import running
+from tests.emulator_helpers import running, until
 from tests.leaks import no_leaked_tasks  # noqa: F401  (autouse: no task left behind)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,6 +175,36 @@ async def _interrupt_after_a_second(sig: signal.Signals, *args: str,
             await proc.wait()
     assert proc.returncode is not None
     return proc.returncode, (seen + rest).decode()
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+async def test_drive_on_a_signal_stops_the_robot_and_exits_0(signals: int) -> None:
+    # one signal stops the running loop (the robot is told to stop, the drive reports it); a second cancels
+    world = World.empty(1)
+    async with running(world) as srv:
+        port = srv.endpoints[0].port
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "controller", "drive", "--port", str(port), "--goal", "20,0", "-v", cwd=ROOT,
+            stdout=asyncio.subprocess.DEVNULL, stderr=asyncio.subprocess.PIPE)
+        assert proc.stderr is not None
+        seen = b""
+        try:
+            while re.search(rb"t = +[1-9]\d*\.\d s", seen) is None:  # a second of driving
+                chunk = await asyncio.wait_for(proc.stderr.read(256), WAIT)
+                assert chunk, seen
+                seen += chunk
+            for _ in range(signals):
+                proc.send_signal(signal.SIGINT)
+            rest = await asyncio.wait_for(proc.stderr.read(), WAIT)
+            await asyncio.wait_for(proc.wait(), WAIT)
+        finally:
+            if proc.returncode is None:
+                proc.kill()
+                await proc.wait()
+        err = (seen + rest).decode()
+        assert proc.returncode == 0 and "Traceback" not in err, err
+        assert [ln for ln in err.splitlines() if ln.strip()][-1] == "interrupted: robot stopped"
+        await until(lambda: float(world.drive.v[0]) == 0.0, 5.0, "the robot at rest")  # it decelerates to 0
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

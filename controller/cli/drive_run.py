@@ -62,15 +62,12 @@ async def run_drive(args: argparse.Namespace) -> int:
     session = _make_drive(args, clock, params)
     task = asyncio.current_task()
     loop = asyncio.get_running_loop()
-    signalled = False
 
     def on_signal() -> None:
         # Stop the loop gracefully while it runs (the robot is stopped, the statistics are kept); cancel when
         # no loop runs (not started yet, or reconnecting) or a second signal comes.
-        nonlocal signalled
-        if (signalled or not session.request_stop()) and task is not None:
+        if not session.request_stop() and task is not None:
             task.cancel()
-        signalled = True
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
@@ -93,7 +90,7 @@ async def run_drive(args: argparse.Namespace) -> int:
     if outcome.gave_up:
         print(f"error: connection lost; no reconnection within {args.reconnect_timeout:.0f} s", file=sys.stderr)
         return EXIT_NO_LINK
-    return _report(outcome.result, args.timeout, signalled, outcome.reconnects)
+    return _report(outcome.result, args.timeout, session.stop_requested, outcome.reconnects)
 
 
 def _report(result: LoopResult, timeout: float, signalled: bool, reconnects: int) -> int:

@@ -131,15 +131,20 @@ class ReconnectingDrive:
         self._loop: ControlLoop | None = None
         self._stopped = False
 
+    @property
+    def stop_requested(self) -> bool:
+        """Whether ``request_stop`` was called."""
+        return self._stopped
+
     def request_stop(self) -> bool:
         """Stop the running control loop (the robot is stopped, the statistics kept); False when no loop runs
-        (not started yet, or reconnecting), where the caller cancels instead."""
-        running = self._loop is not None and not self._stopped
+        (not started yet, or reconnecting) or a stop was asked before, where the caller cancels instead."""
+        loop, again = self._loop, self._stopped
         self._stopped = True
-        if running:
-            assert self._loop is not None
-            self._loop.request_stop()
-        return running
+        if loop is None or again:
+            return False
+        loop.request_stop()
+        return True
 
     def _started(self, loop: ControlLoop) -> None:
         self._loop = loop
