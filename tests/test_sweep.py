@@ -5,8 +5,10 @@ resumed without re-running what is done."""
 from __future__ import annotations
 
 import csv
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -172,3 +174,46 @@ def test_a_fault_is_a_factor_of_the_grid(tmp_path: Path) -> None:
 def test_a_bad_fault_override_is_named_before_any_run(sets: list[str], message: str) -> None:
     with pytest.raises(SweepError, match=message):
         Grid((FIG2A,), overrides=(tuple(sets),), seeds=(0,)).cells()
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    kids = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.add(int(stat.parent.name))
+    return kids
+
+
+def _alive(pids: set[int]) -> set[int]:
+    return {p for p in pids if Path(f"/proc/{p}").exists() and "Z" not in Path(f"/proc/{p}/stat").read_text()
+            .rsplit(")", 1)[1].split()[0]}
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_stopped_sweep_leaves_no_worker_behind(tmp_path: Path, sig: signal.Signals) -> None:
+    cmd = [sys.executable, "-m", "controller", "sweep", str(FIG2A), "--planner", "dcf2", "--seeds", "0-39",
+           "--jobs", "2", "--out", str(tmp_path), "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not (tmp_path / "runs.csv").exists() or len((tmp_path / "runs.csv").read_text().splitlines()) < 2:
+            assert time.monotonic() < deadline and proc.poll() is None, "the sweep did not start"
+            time.sleep(0.2)
+        workers = _children(proc.pid)
+        assert len(workers) >= 2  # the two workers (and the pool's resource tracker)
+        proc.send_signal(sig)  # to the sweep alone, not to its process group
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 5
+        while _alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _alive(workers), f"workers left running after {sig.name}"
+    finally:
+        proc.kill()
+        proc.wait()

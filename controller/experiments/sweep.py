@@ -10,7 +10,9 @@ single-threaded worker processes on 127.0.0.1, ``--dask tcp://HOST:PORT`` uses a
 ``OUT/runs.csv`` has one row per robot per run (``COLUMNS``; ``OUT/runs.parquet`` too where pyarrow is
 installed). Rows are appended as cells finish, so an interrupted sweep keeps what it has done, and cells
 already in the table are skipped when the sweep is run again; at the end the table is rewritten in grid
-order. ``OUT/summary.md`` and ``OUT/summary.png`` come from ``controller.experiments.sweep_stats``.
+order. ``OUT/summary.md`` and ``OUT/summary.png`` come from ``controller.experiments.sweep_stats``. The pool's
+workers end with the sweep: killed with it (SIGTERM, SIGKILL) they notice within ``PARENT_POLL_S`` and exit, and an
+interrupted sweep (Ctrl-C, an error) terminates them, so no worker runs on with a cell whose rows go nowhere.
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ import contextlib
 import csv
 import logging
 import multiprocessing
+import os
+import threading
+import time
 import tomllib
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
@@ -246,11 +251,43 @@ def cell_key(row: dict[str, str]) -> tuple[str, ...]:
     return tuple(row[k] for k in KEY)
 
 
+#: how often a pool worker checks that the sweep that started it is still there
+PARENT_POLL_S = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """A pool worker's initializer: a daemon thread ends the worker once its parent ``parent`` is gone (the
+    worker is then re-parented, so ``os.getppid`` changes), whatever cell it is running."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _local_pool(jobs: int) -> Iterator[Executor]:
+    """``jobs`` spawned workers that die with this process; on an exception the running cells are abandoned:
+    the workers are terminated rather than waited for."""
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        workers = list(getattr(pool, "_processes", {}).values())  # the pool has no public terminate before 3.14
+        pool.shutdown(wait=False, cancel_futures=True)
+        for w in workers:
+            w.terminate()
+        raise
+    pool.shutdown(wait=True)
+
+
 @contextlib.contextmanager
 def executor(jobs: int, dask: str | None) -> Iterator[Executor]:
     """A process pool of ``jobs`` workers, or a Dask cluster's executor (``local:N`` or a scheduler address)."""
     if dask is None:
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with _local_pool(jobs) as pool:
             yield pool
         return
     try:
