@@ -41,7 +41,6 @@ class PerceptionSettings:
     moving_confirm_s: float = 0.3  # s, a moving hit counts once one of an earlier scan this recent confirms it
     tracker: bool = True  # with the laser: what moves from the tracker's objects (controller.planner.tracking)
     laser_cell: float = 0.1  # m, the memory keeps one hit of a laser sweep per square cell this wide (0: all)
-    blank_keep: float = 0.0  # m, a ray that saw nothing forgets no remembered point this near its sensor
 
     def __post_init__(self) -> None:
         if not self.memory_s > 0.0:
@@ -132,7 +131,7 @@ class ObstacleMemory:
         self._hist_moving = np.zeros(0, dtype=bool)
 
     def add_rays(self, t: float, origins: FloatArray, ends: FloatArray, *, width: float = 0.04,
-                 margin: float = 0.08, hit: NDArray[np.bool_] | None = None) -> None:
+                 margin: float = 0.08) -> None:
         """Remember the free space of one scan: each reading's ray from its transducer ``origins`` (K, 2) to its
         endpoint ``ends`` (K, 2) (the echo, or the point at maximum range when nothing was seen).
 
@@ -149,10 +148,7 @@ class ObstacleMemory:
         self._mark_free(t, o, e)
         live = np.flatnonzero((self._t >= t - self.settings.memory_s) & (self._t < t))
         if live.size:
-            start = None
-            if hit is not None and self.settings.blank_keep > 0.0:
-                start = np.where(np.asarray(hit, dtype=bool), 0.0, self.settings.blank_keep)
-            crossed = _through(self._xy[live], o, e, width, margin, start)
+            crossed = _through(self._xy[live], o, e, width, margin)
             self._t[live[crossed]] = -np.inf
 
     def add(self, t: float, points: FloatArray, tracks: NDArray[np.intp] | None = None,
@@ -370,8 +366,7 @@ class ObstacleMemory:
 
 
 def _through(
-    points: FloatArray, origins: FloatArray, ends: FloatArray, width: float, margin: float,
-    start: FloatArray | None = None,
+    points: FloatArray, origins: FloatArray, ends: FloatArray, width: float, margin: float
 ) -> NDArray[np.bool_]:
     """For each point (N, 2): does a ray origin → end (R rays) pass within ``width`` of it, more than ``margin``
     before the ray's end (so the reading saw past the point)? ``(N,)``."""
@@ -384,7 +379,7 @@ def _through(
     ry = points[:, None, 1] - origins[:, 1]
     along = rx * ux + ry * uy
     lateral = np.abs(rx * uy - ry * ux)
-    hit = ok & (along > (0.0 if start is None else start)) & (along < length - margin) & (lateral < width)
+    hit = ok & (along > 0.0) & (along < length - margin) & (lateral < width)
     out: NDArray[np.bool_] = np.asarray(hit.any(axis=1), dtype=bool)
     return out
 

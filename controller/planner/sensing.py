@@ -53,7 +53,7 @@ class Perception:
             self.memory.add(t, hits[keep], ids[keep], evidence[keep])
         elif hit.any() or not self.memory.settings.history:
             self.memory.add(t, hits[keep])
-        self.memory.add_rays(t, origins, ends, hit=hit)
+        self.memory.add_rays(t, origins, ends)
 
     def scene(self, t: float, x: float, y: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The points seen within the memory's time before ``t`` (M, 2), with the robot at (x, y): each one's
