@@ -11,13 +11,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from arcos.age import SipAge, WindowMin
+from arcos.age import DataAge, SipAge, WindowMin
 from arcos.client import connect_serial, connect_tcp
 from arcos.clock import Clock
 from arcos.params import P3DX
+from arcos.state import ClientStats, StateSnapshot
 from arcos.virtual import VirtualTimeLoop, run_virtual
 from controller.control.drive import drive
-from controller.control.loop import ControlLoop, LoopResult
+from controller.control.loop import ControlLoop, LoopResult, at_actuation, predict_pose
 from controller.planner import PlannerOutput, preset
 from controller.planner.age import AgeSettings, age_speed_cap
 from emulator.faults import Faults, Window
@@ -200,3 +201,31 @@ def test_the_age_cap_falls_from_full_to_zero() -> None:
     with pytest.raises(ValueError):
         AgeSettings(fresh_s=0.5, limit_s=0.5)
     assert preset("paper").age.enabled is False and preset("mppi").age.enabled is True
+
+
+# --- planning for the moment the command lands ---------------------------------------------------------------
+
+
+def _snapshot(v: float, w: float) -> StateSnapshot:
+    return StateSnapshot(x=1.0, y=2.0, th=0.0, v=v, w=w, left_vel=v, right_vel=v, battery=12.5, stall_bumpers=0,
+                         motors_enabled=True, sonar_enabled=True, sonar=(), sip_count=1, sip_time=0.0,
+                         sip_rate=10.0, stats=ClientStats())
+
+
+def test_over_loopback_the_pose_is_the_age_ahead_and_nothing_moves() -> None:
+    s = _snapshot(0.4, 0.0)
+    pts = np.array([[2.0, 2.0], [3.0, 2.0]])
+    vel = np.array([[0.0, 0.0], [-0.5, 0.0]])
+    pose, out = at_actuation(s, DataAge(since=0.08, lateness=0.0, floor=0.0, total=0.08), pts, vel)
+    assert pose == predict_pose(s, 0.08) and out is pts
+
+
+def test_over_a_delaying_link_pose_and_movers_go_on_to_the_command_landing() -> None:
+    s = _snapshot(0.4, 0.5)
+    pts = np.array([[2.0, 2.0], [3.0, 2.0]])
+    vel = np.array([[0.0, 0.0], [-0.5, 0.0]])
+    age = DataAge(since=0.05, lateness=0.04, floor=0.1, total=0.19)  # the link's share 0.14 s
+    pose, out = at_actuation(s, age, pts, vel)
+    assert pose == pytest.approx(predict_pose(s, 0.19 + 0.14))
+    assert out[0] == pytest.approx([2.0, 2.0])  # static: where it was seen
+    assert out[1] == pytest.approx([3.0 - 0.5 * 0.28, 2.0])  # moving: on over the way up and the way down

@@ -14,6 +14,10 @@ Every cycle (``arcos.cycle.TaskCycle``, 40 ms on the client's clock, as the auth
    SIP grid, half the smallest CONFIG round trip; the loop sends a CONFIG request every ``age.probe_s``) and
    extrapolate the odometric pose over it with the unicycle model (eq. 4) using the measured v and ω, so a
    cycle 80 ms after a SIP, or on a SIP that took 100 ms to come, does not plan from where the robot was then;
+   over a link that delays (the age's lateness and floor, its ``link`` share, above the estimator's
+   resolution) the loop plans for the moment its command lands rather than now: the pose goes on by the
+   link's delay once more (the way back taken as long as the way in), and the points of moving things by
+   their velocity over both ways (``at_actuation``); over loopback the share is 0 and nothing moves;
 3. ``planner.step`` gives (v, ω); the data-age stage (``controller.planner.age``) caps |v| as the age grows and
    commands a stop (v = ω = 0) at ``age.limit_s``; the loop sends them as VEL and RVEL in one write;
 4. when the planner reports the goal reached, the loop stops the robot and ends.
@@ -32,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from arcos.age import SIP_PERIOD, SipAge
+from arcos.age import SIP_PERIOD, DataAge, SipAge
 from arcos.client import RobotClient, StateSnapshot
 from arcos.commands import CommandPacket
 from arcos.constants import Command
@@ -102,6 +106,21 @@ def predict_pose(s: StateSnapshot, age: float) -> tuple[float, float, float]:
         y += s.v * math.sin(th) * age
         th += s.w * age
     return x, y, th
+
+
+def at_actuation(s: StateSnapshot, age: DataAge, points: FloatArray, velocity: FloatArray
+                 ) -> tuple[tuple[float, float, float], FloatArray]:
+    """The pose and the obstacle points as they will be when a command sent now reaches the robot.
+
+    ``age.total − age.since`` is the link's share of the age (lateness + floor, 0 under the resolution): the
+    pose is moved on by the whole age and that share once more (the command's way down taken as long as the
+    SIP's way up), each moving point (``velocity`` ≠ 0) by its velocity over the share twice (its echo came up
+    the link, the command goes down it; the perception already treats a point as of its SIP's arrival)."""
+    link = age.total - age.since
+    pose = predict_pose(s, age.total + link)
+    if link <= 0.0 or not points.shape[0]:
+        return pose, points
+    return pose, points + velocity * (2.0 * link)
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,9 +310,11 @@ class ControlLoop:
         if s is None:
             return
         self.observe(s, client.laser_scan)
-        age = self.sip_age.age(tick.now).total
+        est = self.sip_age.age(tick.now)
+        age = est.total
         x, y, th = predict_pose(s, age)  # eq. 4 over the state's age
         pts, approach, velocity = self.perception.scene(tick.now, x, y)
+        (x, y, th), pts = at_actuation(s, est, pts, velocity)
         out = self.planner.step(x, y, th, s.v, pts, approach, velocity, w_measured=s.w)
         out = self._limit(self._blind(out, (x, y, th)), age)
         self.last_output = out
