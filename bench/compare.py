@@ -3,6 +3,7 @@
     python bench/compare.py [--seeds 80-119] [--jobs 2] [--out results/compare] [--doc docs/comparison.md]
     python bench/compare.py --sensors sonar laser [--seeds 80-99]   # -> docs/comparison-sensors.md
     python bench/compare.py --crowds [--seeds 80-99]                # -> docs/comparison-crowds.md
+    python bench/compare.py --faults [--seeds 80-87]                # -> docs/comparison-faults.md
 
 Every planner runs every paper scenario with every seed on virtual time, in a world the seed perturbs
 (``emulator.perturb``: start pose, sonar noise, odometry error), so that planners with no random choice of
@@ -29,7 +30,10 @@ with ``docs/img/comparison-tradeoff.png`` (success against time). With ``--senso
 instead (``bench/compare_sensors.py``): dcf2 and dvsf2 with each sensor on the paper scenarios and on mover scenes
 of ``scenarios/extra/``, into ``results/compare-sensors`` and ``docs/comparison-sensors.md``; with ``--crowds``
 dcf2, mppi and ORCA on the circle swaps, the doorway, the corridor and the mover floors of ``scenarios/extra/``
-(``bench/compare_crowds.py``), into ``results/compare-crowds`` and ``docs/comparison-crowds.md``. The last output line
+(``bench/compare_crowds.py``), into ``results/compare-crowds`` and ``docs/comparison-crowds.md``; with ``--faults``
+dcf2, dvsf2 and mppi with every fault off and under each of the link delays, dead front transducers and wheel slip,
+each paired with the fault-free runs (``bench/compare_faults.py``), into ``results/compare-faults`` and
+``docs/comparison-faults.md``. The last output line
 is one JSON object: per planner the successes and runs, and the wall time.
 """
 
@@ -334,6 +338,19 @@ def compare_sensors(sensors: list[str], seeds: str, out: Path, doc: Path, jobs: 
     return write_sensor_doc(doc, table, seeds, command), ran
 
 
+def compare_faults(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[str, list[int]], int]:
+    """dcf2, dvsf2 and mppi with and without each fault on the paper scenarios; the table into ``doc``."""
+    from bench.compare_faults import fault_grids, write_fault_doc
+
+    asked = tuple(parse_seeds(seeds))
+    ran = 0
+    for grid in fault_grids(asked):
+        _, now = run_sweep(grid, out, jobs=jobs, progress=True)
+        ran += now
+    table = [r for r in read_table(out / "runs.csv") if int(r["seed"]) in asked]
+    return write_fault_doc(doc, table, seeds, f"python bench/compare.py --faults --seeds {seeds}"), ran
+
+
 def compare_crowds(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[str, list[int]], int]:
     """dcf2 and mppi on the sonar and (with pyrvo) ORCA on the crowds and harder scenes; the tables into ``doc``."""
     from bench.compare_crowds import SCENES, crowd_grids, scene_seeds, write_crowd_doc
@@ -358,6 +375,9 @@ def main() -> None:
     ap.add_argument("--crowds", action="store_true",
                     help="dcf2, mppi and ORCA on the crowds and harder scenes of scenarios/extra (default out and "
                          "doc: results/compare-crowds, docs/comparison-crowds.md)")
+    ap.add_argument("--faults", action="store_true",
+                    help="dcf2, dvsf2 and mppi under link delays, dead transducers and wheel slip, paired with the "
+                         "fault-free runs (default out and doc: results/compare-faults, docs/comparison-faults.md)")
     ap.add_argument("--out", type=Path)
     ap.add_argument("--doc", type=Path)
     args = ap.parse_args()
@@ -365,6 +385,9 @@ def main() -> None:
     if args.crowds:
         totals, ran = compare_crowds(args.seeds, args.out or ROOT / "results" / "compare-crowds",
                                      args.doc or ROOT / "docs" / "comparison-crowds.md", args.jobs)
+    elif args.faults:
+        totals, ran = compare_faults(args.seeds, args.out or ROOT / "results" / "compare-faults",
+                                     args.doc or ROOT / "docs" / "comparison-faults.md", args.jobs)
     elif args.sensors:
         totals, ran = compare_sensors(args.sensors, args.seeds, args.out or ROOT / "results" / "compare-sensors",
                                       args.doc or ROOT / "docs" / "comparison-sensors.md", args.jobs)

@@ -133,7 +133,7 @@ def _mean_interval(d: NDArray[np.float64]) -> tuple[float, float]:
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def paired_difference(a: dict[int, bool], b: dict[int, bool]) -> Paired | None:
+def paired_difference(a: dict[Any, bool], b: dict[Any, bool]) -> Paired | None:
     """Mean of a's minus b's success over the keys both have, with a seeded bootstrap interval."""
     keys = sorted(set(a) & set(b))
     if not keys:
@@ -196,7 +196,7 @@ def _paired_section(runs: dict[tuple[str, str], dict[int, dict[str, object]]], s
     for a, b, pick, name in _pair_cells(variants, scenarios):
         sa = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, a), {}).items()}
         sb = {(s, seed): bool(r["success"]) for s in pick for seed, r in runs.get((s, b), {}).items()}
-        p = paired_difference(sa, sb)  # type: ignore[arg-type]
+        p = paired_difference(sa, sb)
         if p is not None:
             lines.append(f"| {a} | {b} | {name} | {p.pairs} | {100 * p.mean:+.1f} pp | {100 * p.low:+.1f} – "
                          f"{100 * p.high:+.1f} pp | {p.a_only} | {p.b_only} |")
