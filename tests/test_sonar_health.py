@@ -4,7 +4,6 @@ with its sonar faults on, over real loopback TCP on virtual time; and the blind 
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import math
 
 import numpy as np
@@ -14,16 +13,8 @@ from arcos.params import P3DX
 from arcos.virtual import VirtualTimeLoop, run_virtual
 from controller.control.drive import drive
 from controller.control.loop import ControlLoop, LoopResult
-from controller.planner import PlannerOutput, SafetySettings, preset, safe_speed
-from controller.planner.config import Sensors
-from controller.planner.sonar_health import (
-    SonarFault,
-    SonarHealth,
-    SonarHealthSettings,
-    blind_points,
-    laser_witnesses,
-    ring_neighbours,
-)
+from controller.planner import PlannerOutput, SafetySettings, safe_speed
+from controller.planner.sonar_health import SonarFault, SonarHealth, SonarHealthSettings, blind_points, ring_neighbours
 from emulator.faults import Faults
 from emulator.geometry import Segment
 from emulator.server import EmulatorServer, ServerConfig
@@ -119,71 +110,3 @@ def test_a_flag_is_lifted_by_the_reading_that_breaks_it() -> None:
         ranges[[2, 4]] = 1.0 - 0.02 * k
         still.update(0.1 * k, ranges, np.arange(16) != 2, 0.0, 0.0)
     assert not still.events
-
-
-def test_a_laser_echo_on_a_transducers_axis_witnesses_that_transducer_alone() -> None:
-    axis3 = MOUNTS[3, 2]
-    on3 = MOUNTS[3, :2] + 1.0 * np.array([math.cos(axis3), math.sin(axis3)])  # 1 m out along 3's axis
-    seen = laser_witnesses(MOUNTS, on3[None, :], 3.0, 0.05)
-    assert np.flatnonzero(seen).tolist() == [3]
-    far = MOUNTS[3, :2] + 3.5 * np.array([math.cos(axis3), math.sin(axis3)])
-    beside = on3 + 0.08 * np.array([-math.sin(axis3), math.cos(axis3)])
-    assert not laser_witnesses(MOUNTS, np.array([far, beside]), 3.0, 0.05).any()
-    assert not laser_witnesses(MOUNTS, np.zeros((0, 2)), 3.0, 0.05).any()
-
-
-def test_witnessed_readings_in_a_row_flag_a_dead_transducer_before_flag_s() -> None:
-    ranges, at_max = np.full(16, 5.0), np.ones(16, dtype=bool)  # open floor: the neighbours see nothing
-    seen = np.zeros(16, dtype=bool)
-    seen[3] = True
-    h = SonarHealth(SonarHealthSettings(), ANGLES)
-    for k in range(12):  # 0.1 m per SIP: the streak's 0.3 m from the fourth on
-        h.update(0.1 * k, ranges, at_max, 0.1, 0.0, seen)
-    assert h.events == [(3, SonarFault.DEAD, 0.4)]  # the fifth witnessed reading in a row, 0.4 s in
-    broken = SonarHealth(SonarHealthSettings(), ANGLES)
-    for k in range(12):  # every third reading not witnessed: never five in a row
-        broken.update(0.1 * k, ranges, at_max, 0.1, 0.0, seen if k % 3 else None)
-    assert not broken.events
-    still = SonarHealth(SonarHealthSettings(), ANGLES)
-    for k in range(30):  # witnessed, but the robot stands: a surface met at a grazing angle reads the same
-        still.update(0.1 * k, ranges, at_max, 0.0, 0.0, seen)
-    assert not still.events
-
-
-async def _drive_both(faults: Faults, run_s: float) -> tuple[ControlLoop, float]:
-    """A p3dx reading sonar and laser towards a plank 0.8 m wide across its path at 1.6 m; its loop and first
-    cycle's time."""
-    world = World([RobotSpec("r1", P3DX)], np.random.default_rng(0),
-                  obstacles=[("plank", Segment(1.6, -0.4, 1.6, 0.4))], faults=faults)
-    loop = asyncio.get_running_loop()
-    assert isinstance(loop, VirtualTimeLoop)
-    held: list[ControlLoop] = []
-    times: list[float] = []
-
-    def on_loop(lp: ControlLoop) -> None:
-        held.append(lp)
-        lp.on_cycle = lambda now, _out: times.append(now)
-
-    config = preset("dvsf2")
-    config = dataclasses.replace(config, robot=dataclasses.replace(config.robot, sensors=Sensors.BOTH))
-    async with EmulatorServer(world, ServerConfig(port=0, seed=1), clock=loop.clock) as srv, \
-            connect_tcp("127.0.0.1", srv.endpoints[0].port, clock=loop.clock, lost_after=3.0) as client:
-        await drive(client, (1.0, 0.0), planner="dvsf2", config=config, timeout=run_s, on_loop=on_loop)
-    return held[0], times[0]
-
-
-def test_with_the_laser_two_dead_front_transducers_are_flagged_within_2_s() -> None:
-    loop, t0 = run_virtual(_drive_both(Faults(sonar_dead=(3, 4)), 4.0))
-    flags = {i: t - t0 for i, _f, t in loop.health.events}
-    print("flagged after the first cycle: " + ", ".join(f"{i} {t:.2f} s" for i, t in flags.items()))
-    assert set(flags) == {3, 4} and all(t <= 2.0 for t in flags.values())
-    s = loop.client.last_state
-    assert s is not None
-    ahead = PlannerOutput(v=0.4, w=0.0, reached=False, params=(3.0, 1.1, 10.0, 5.0, 0.3), fitness=0.0,
-                          nearest=math.inf, n_points=0, goal_distance=3.0, v_field=0.4, w_field=0.0, limited=False,
-                          evaluations=0)
-    assert loop._blind(ahead, (s.x, s.y, s.th)).v == 0.4  # the laser sees where 3 and 4 do not: not blind
-    loop._laser_view = None  # as without a laser: the sector ahead is blind
-    assert loop._blind(ahead, (s.x, s.y, s.th)).v < 0.3
-    healthy, _ = run_virtual(_drive_both(Faults(), 4.0))
-    assert not healthy.health.events

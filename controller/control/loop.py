@@ -49,11 +49,9 @@ from controller.planner import Planner, PlannerOutput, make_planner
 from controller.planner.age import age_speed_cap
 from controller.planner.safety import safe_speed
 from controller.planner.sensing import Perception
-from controller.planner.sonar_health import SonarFault, SonarHealth, blind_points, laser_witnesses
+from controller.planner.sonar_health import SonarFault, SonarHealth, blind_points
 
 FloatArray = NDArray[np.float64]
-#: s, a laser sweep older than this at a SIP witnesses none of its sonar readings
-WITNESS_AGE = 0.25
 
 __all__ = ["LASER_REACH", "ControlLoop", "LoopResult", "edge_point", "laser_rays", "make_planner", "predict_pose"]
 
@@ -187,8 +185,6 @@ class ControlLoop:
         self._damage = 0  # the client's dropped frames and garbage bytes at the last SIP
         self._mounts = np.array([(q.x, q.y, q.th) for q in p.sonar_poses], dtype=np.float64).reshape(-1, 3)
         self.health = SonarHealth(planner.config.sonar_health, self._mounts[:, 2])
-        self._laser_echoes: tuple[float, FloatArray] | None = None  # the newest sweep's time and echoes (odometry)
-        self._laser_view: tuple[float, float] | None = None  # the laser's field of view, robot frame (rad)
 
     def _make_sip_age(self) -> SipAge:
         """The estimator on the robot's SIP cycle (CONFIG's SipCycle, else 100 ms), seeded with the newest SIP."""
@@ -225,15 +221,8 @@ class ControlLoop:
         return dataclasses.replace(out, age_s=age)
 
     def _blind(self, out: PlannerOutput, pose: tuple[float, float, float]) -> PlannerOutput:
-        """The safety cap against the blind sectors of flagged transducers (``sonar_health.blind_points``); a
-        sector inside the field of view of a laser the planner reads, with a sweep at most ``WITNESS_AGE`` old, is
-        not blind."""
+        """The safety cap against the blind sectors of flagged transducers (``sonar_health.blind_points``)."""
         flagged = self.health.flagged != SonarFault.NONE
-        if self._laser_view is not None and self._laser_echoes is not None and self.client.last_state is not None \
-                and self.client.last_state.sip_time - self._laser_echoes[0] <= WITNESS_AGE:
-            low, high = self._laser_view
-            axis = np.angle(np.exp(1j * self._mounts[:, 2]))
-            flagged &= ~((axis > low) & (axis < high))  # strictly inside: a side transducer at ±90° stays blind
         if out.reached or out.v == 0.0 or not flagged.any():
             return out
         cfg = self.planner.config
@@ -275,10 +264,6 @@ class ControlLoop:
             return
         origins, ends, hit = laser_rays(scan, s.pose)
         self.perception.add_scan(s.sip_time, origins, ends, hit, cell=self._laser_cell)
-        self._laser_echoes = (s.sip_time, ends[hit])
-        if scan.angles:
-            th = scan.mount.th if scan.mount is not None else 0.0
-            self._laser_view = (th + min(scan.angles), th + max(scan.angles))
 
     def _check_sonar(self, s: StateSnapshot, before: StateSnapshot | None) -> None:
         """A SIP's readings to the transducers' health (``controller.planner.sonar_health``), with the odometric
@@ -291,19 +276,7 @@ class ControlLoop:
                 ranges[e.index], at_max[e.index] = e.range, e.is_max_range
         moved = 0.0 if before is None else math.hypot(s.x - before.x, s.y - before.y)
         turned = 0.0 if before is None else math.remainder(s.th - before.th, math.tau)
-        self.health.update(s.sip_time, ranges, at_max, moved, turned, self._witnesses(s))
-
-    def _witnesses(self, s: StateSnapshot) -> NDArray[np.bool_] | None:
-        """Per transducer, whether the newest laser sweep (of the SIP before, at most ``WITNESS_AGE`` old, its
-        echoes taken into the frame of the robot at ``s``) saw something on its axis
-        (``sonar_health.laser_witnesses``); ``None`` without one."""
-        if self._laser_echoes is None or s.sip_time - self._laser_echoes[0] > WITNESS_AGE:
-            return None
-        h = self.planner.config.sonar_health
-        c, sn = math.cos(s.th), math.sin(s.th)
-        dx, dy = self._laser_echoes[1][:, 0] - s.x, self._laser_echoes[1][:, 1] - s.y
-        echoes = np.stack((c * dx + sn * dy, -sn * dx + c * dy), axis=1)
-        return laser_witnesses(self._mounts, echoes, h.witness_reach, h.witness_width)
+        self.health.update(s.sip_time, ranges, at_max, moved, turned)
 
     def _observe_sonar(self, s: StateSnapshot) -> None:
         """A SIP's sonar readings: the echoes that are real hits, and every reading's ray (a flagged transducer's

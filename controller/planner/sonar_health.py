@@ -13,15 +13,6 @@ odometric motion since the previous SIP. A transducer is flagged
   neighbour test keeps a wall parallel to the robot's path from flagging: every transducer that sees such a wall
   reads a constant range, its neighbours too.
 
-Where the robot reads a laser too, a dead transducer is also flagged by what the laser sees on its axis: a
-maximum-range reading is *witnessed* when the laser's newest sweep has an echo within ``witness_width`` of the
-transducer's axis, ahead of it and within ``witness_reach`` (``laser_witnesses``), and a transducer with
-``witness_readings`` witnessed readings in a row is flagged dead once the robot travelled ``move_m`` or
-turned ``turn_rad`` in it, without waiting ``flag_s``: the laser says there is something a working transducer
-would echo from. (A real transducer also reads its maximum range off a surface met at a grazing angle, which
-MobileSim's and the emulator's sonar do not model; the motion the test asks for keeps a robot standing before
-such a surface from flagging it.)
-
 A flag is lifted by the first reading that breaks it (an echo from a dead-flagged one, another range from a
 stuck-flagged one). The control loop drops a flagged transducer's readings (its echoes and its free-space ray,
 which would otherwise wipe real obstacles from the memory) and the safety cap (``blind_points``) sees an
@@ -44,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SonarFault", "SonarHealth", "SonarHealthSettings", "blind_points", "laser_witnesses", "ring_neighbours"]
+__all__ = ["SonarFault", "SonarHealth", "SonarHealthSettings", "blind_points", "ring_neighbours"]
 
 FloatArray = NDArray[np.float64]
 
@@ -70,12 +61,9 @@ class SonarHealthSettings:
     stuck_tolerance: float = 0.002  # m, a reading this close to the streak's first is the same (stuck)
     neighbour_change: float = 0.05  # m, a stuck one's neighbour's readings spread at least this much
     blind_range: float = 0.3  # m from a flagged transducer, the safety cap sees an obstacle across its sector
-    witness_reach: float = 3.0  # m, a laser echo on a transducer's axis this near it witnesses a dead reading ...
-    witness_width: float = 0.05  # m, ... within this of the axis
-    witness_readings: int = 5  # witnessed readings in a row that flag it dead (with the streak's motion)
 
     def __post_init__(self) -> None:
-        for name in ("flag_s", "neighbour_range", "blind_range", "witness_reach", "witness_width", "witness_readings"):
+        for name in ("flag_s", "neighbour_range", "blind_range"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"sonar_health.{name} must be positive, got {getattr(self, name)}")
         if self.move_m < 0.0 or self.turn_rad < 0.0 or self.stuck_tolerance < 0.0 or self.neighbour_change < 0.0:
@@ -109,22 +97,19 @@ class SonarHealth:
         self._count = np.zeros(n, dtype=np.int64)
         self._hits = np.zeros((n, 2), dtype=np.int64)  # readings in which each neighbour had a near echo
         self._spread = np.zeros((n, 2, 2))  # each neighbour's lowest and highest reading in the streak
-        self._witnessed = np.zeros(n, dtype=np.int64)  # the last maximum-range readings in a row the laser contradicted
 
     def update(self, t: float, ranges: FloatArray, at_max: NDArray[np.bool_], travelled: float,
-               turned: float, witnessed: NDArray[np.bool_] | None = None) -> None:
+               turned: float) -> None:
         """One SIP's readings at ``t`` (m, nan where none came; ``at_max``: a reading at the maximum range) after
-        the robot travelled ``travelled`` m and turned ``turned`` rad since the previous one; ``witnessed``: per
-        transducer, the laser saw something on its axis (``laser_witnesses``), none without a laser."""
+        the robot travelled ``travelled`` m and turned ``turned`` rad since the previous one."""
         if not self.settings.enabled:
             return
         for i in range(len(ranges)):
             if not math.isnan(ranges[i]):
-                seen = witnessed is not None and bool(witnessed[i])
-                self._reading(i, t, ranges, at_max, travelled, abs(turned), seen)
+                self._reading(i, t, ranges, at_max, travelled, abs(turned))
 
     def _reading(self, i: int, t: float, ranges: FloatArray, at_max: NDArray[np.bool_], travelled: float,
-                 turned: float, witnessed: bool) -> None:
+                 turned: float) -> None:
         s = self.settings
         r = float(ranges[i])
         kind = SonarFault.DEAD if at_max[i] else SonarFault.STUCK
@@ -135,12 +120,10 @@ class SonarHealth:
             self._motion[i] = 0.0
             self._count[i] = 0
             self._hits[i] = 0
-            self._witnessed[i] = 0
             self._spread[i, :, 0], self._spread[i, :, 1] = np.inf, -np.inf
         else:
             self._motion[i] += (travelled, turned)
         self._count[i] += 1
-        self._witnessed[i] = self._witnessed[i] + 1 if witnessed and kind is SonarFault.DEAD else 0
         for k, j in enumerate(self.neighbours[i]):
             rj = float(ranges[j])
             if math.isnan(rj):
@@ -156,30 +139,12 @@ class SonarHealth:
     def _suspect(self, i: int, t: float, kind: SonarFault) -> bool:
         s = self.settings
         moved, turned = self._motion[i]
-        if not (moved >= s.move_m or turned >= s.turn_rad):
-            return False
-        if kind is SonarFault.DEAD and self._witnessed[i] >= s.witness_readings:
-            return True
-        if t - self._start[i] < s.flag_s:
+        if t - self._start[i] < s.flag_s or not (moved >= s.move_m or turned >= s.turn_rad):
             return False
         if kind is SonarFault.DEAD:
             return bool((self._hits[i] >= s.neighbour_share * self._count[i]).all())
         spread = self._spread[i, :, 1] - self._spread[i, :, 0]
         return bool((spread >= s.neighbour_change).any())
-
-
-def laser_witnesses(mounts: FloatArray, echoes: FloatArray, reach: float, width: float) -> NDArray[np.bool_]:
-    """(S,): for each transducer (``mounts`` (S, 3): x, y, axis, robot frame), whether a laser echo of ``echoes``
-    (K, 2, robot frame) lies within ``width`` of its axis, ahead of it and within ``reach``."""
-    if not echoes.shape[0]:
-        return np.zeros(mounts.shape[0], dtype=bool)
-    ux, uy = np.cos(mounts[:, 2]), np.sin(mounts[:, 2])
-    rx = echoes[None, :, 0] - mounts[:, 0, None]
-    ry = echoes[None, :, 1] - mounts[:, 1, None]
-    along = rx * ux[:, None] + ry * uy[:, None]
-    lateral = np.abs(rx * uy[:, None] - ry * ux[:, None])
-    out: NDArray[np.bool_] = np.asarray(((along > 0.0) & (along < reach) & (lateral < width)).any(axis=1))
-    return out
 
 
 def blind_points(pose: tuple[float, float, float], mounts: FloatArray, flagged: NDArray[np.bool_],
