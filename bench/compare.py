@@ -338,16 +338,23 @@ def compare_sensors(sensors: list[str], seeds: str, out: Path, doc: Path, jobs: 
     return write_sensor_doc(doc, table, seeds, command), ran
 
 
+def run_grids(grids: Iterable[Grid], out: Path, jobs: int) -> int:
+    """Every grid's cells not yet in ``out/runs.csv``, one sweep after another; how many were run now."""
+    return sum(run_sweep(grid, out, jobs=jobs, progress=True)[1] for grid in grids)
+
+
+def rows_of_seeds(out: Path, seeds: tuple[int, ...]) -> list[dict[str, str]]:
+    """The rows of ``out/runs.csv`` whose seed is one of ``seeds`` (the folder may hold more)."""
+    return [r for r in read_table(out / "runs.csv") if int(r["seed"]) in seeds]
+
+
 def compare_faults(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[str, list[int]], int]:
     """dcf2, dvsf2 and mppi with and without each fault on the paper scenarios; the table into ``doc``."""
     from bench.compare_faults import fault_grids, write_fault_doc
 
     asked = tuple(parse_seeds(seeds))
-    ran = 0
-    for grid in fault_grids(asked):
-        _, now = run_sweep(grid, out, jobs=jobs, progress=True)
-        ran += now
-    table = [r for r in read_table(out / "runs.csv") if int(r["seed"]) in asked]
+    ran = run_grids(fault_grids(asked), out, jobs)
+    table = rows_of_seeds(out, asked)
     return write_fault_doc(doc, table, seeds, f"python bench/compare.py --faults --seeds {seeds}"), ran
 
 
@@ -356,12 +363,9 @@ def compare_crowds(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[st
     from bench.compare_crowds import SCENES, crowd_grids, scene_seeds, write_crowd_doc
 
     asked = tuple(parse_seeds(seeds))
-    ran = 0
-    for grid in crowd_grids(SCENES, asked):
-        _, now = run_sweep(grid, out, jobs=jobs, progress=True)
-        ran += now
+    ran = run_grids(crowd_grids(SCENES, asked), out, jobs)
     run_orca(((path, scene_seeds(path, asked)) for path in SCENES), out)
-    table = [r for r in read_table(out / "runs.csv") if int(r["seed"]) in asked]
+    table = rows_of_seeds(out, asked)
     return write_crowd_doc(doc, table, seeds, f"python bench/compare.py --crowds --seeds {seeds}"), ran
 
 
