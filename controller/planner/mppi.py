@@ -71,7 +71,6 @@ class MppiSettings:
     stop_far: float = 0.5  # m
     stop_speed: float = 0.05  # m/s
     brake_turn: float = 0.5  # rad/s, the escape sequences' turn rate
-    cap_seen: bool = False  # the safety cap against the points as seen, movers left to the rollouts
 
     def __post_init__(self) -> None:
         if self.samples < len(ESCAPES) + 2:
@@ -208,8 +207,7 @@ class MppiPlanner:
         w0 = w_measured if w_measured is not None else self._last[1]
         solution = self._optimise(x, y, theta, v_measured, w0, static, moving)
         v_opt, w_opt = float(solution.controls[0, 0]), float(solution.controls[0, 1])
-        v = (capped_speed(cfg, self.robot, v_opt, x, y, theta, d_goal, pts, None) if self.settings.cap_seen
-             else self._capped(v_opt, x, y, theta, d_goal, scene))
+        v = self._capped(v_opt, x, y, theta, d_goal, scene)
         self._last = (v, w_opt)
         return PlannerOutput(
             v=v, w=w_opt, reached=False, params=cfg.fixed_params, fitness=solution.cost, nearest=nearest,
