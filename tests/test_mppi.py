@@ -22,7 +22,7 @@ from controller.experiments.runner import PERTURBED, RunOptions, run_blocking
 from controller.planner import PlannerConfig, PlannerOutput, SettingsError, apply_overrides, preset
 from controller.planner import mppi_kernel as mk
 from controller.planner.config import RobotModel, Sensors
-from controller.planner.mppi import ESCAPES, MppiPlanner, MppiSettings, moving_points, shifted, with_objects
+from controller.planner.mppi import ESCAPES, MppiPlanner, MppiSettings, moving_points, shifted
 from controller.planner.registry import default_preset, make_planner, planner_factory
 from emulator.scenario import load_scenario
 
@@ -172,26 +172,6 @@ def test_moving_points_and_reach() -> None:
     # (3.5 - 0.5·2.8 = 2.1 m > 1.62 m) are out
     out = planner.step(0.0, 0.0, 0.0, 0.0, pts, None, np.array([[0, 0], [0, -0.5], [0, 0], [-0.5, 0]]))
     assert out.n_points == 2 and out.nearest == pytest.approx(0.75) and out.evaluations == CONFIG.mppi.samples
-
-
-def test_echoes_near_a_moving_one_move_with_it() -> None:
-    # a box seen as four echoes, one of them moving at (-0.3, 0); an echo 0.9 m away stays where it is
-    pts = np.array([[1.0, 0.5], [1.2, 0.5], [1.4, 0.45], [1.0, 0.2], [1.0, -0.4]])
-    vel = np.array([[-0.3, 0.0], [0, 0], [0, 0], [0, 0], [0, 0]])
-    moving = np.array([True, False, False, False, False])
-    out_vel, out_moving = with_objects(pts, vel, moving, 0.5)
-    assert out_moving.tolist() == [True, True, True, True, False]
-    np.testing.assert_allclose(out_vel[:4], [[-0.3, 0.0]] * 4)
-    np.testing.assert_array_equal(out_vel[4], [0.0, 0.0])
-    # each takes the velocity of the nearest moving echo; nothing moves without a moving echo or with radius 0
-    vel[3] = [0.0, 0.2]
-    moving[3] = True
-    out_vel, _ = with_objects(pts, vel, moving, 0.5)
-    np.testing.assert_allclose(out_vel[1], [-0.3, 0.0])
-    np.testing.assert_allclose(out_vel[4], [0.0, 0.0])  # 0.6 m from the nearest
-    for radius, m in ((0.0, moving), (0.5, np.zeros(5, dtype=bool))):
-        same_vel, same = with_objects(pts, vel * m[:, None], m, radius)
-        assert same.tolist() == m.tolist() and not same_vel[~m].any()
 
 
 def _all_collide(planner: MppiPlanner, *args: object, **kw: object) -> tuple[PlannerOutput, np.ndarray]:

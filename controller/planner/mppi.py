@@ -17,10 +17,8 @@ away). When the weighted mean collides but a sample does not, the cheapest sampl
 
 Moving points (a nonzero velocity from the tracker or the memory, capped at ``prediction.approach_max``; with
 an approach rate and no velocity, that rate towards the robot) are moved along their velocity in the rollouts
-with a radius that grows by ``moving_growth`` per second; a point within ``object_radius`` of a moving one is
-taken for part of the same object and moves with the nearest (``with_objects``: the sonar sees only a few of a
-box's echoes move); the rest are static. With ``prediction.enabled`` false every point is static. Only points
-within reach of the rollouts enter them (``reach``).
+with a radius that grows by ``moving_growth`` per second; the rest are static. With ``prediction.enabled``
+false every point is static. Only points within reach of the rollouts enter them (``reach``).
 """
 
 from __future__ import annotations
@@ -40,7 +38,7 @@ from controller.planner.safety import capped_speed
 if TYPE_CHECKING:
     from controller.planner.config import PlannerConfig
 
-__all__ = ["ESCAPES", "MppiPlanner", "MppiSettings", "compiled_kernel", "moving_points", "shifted", "with_objects"]
+__all__ = ["ESCAPES", "MppiPlanner", "MppiSettings", "compiled_kernel", "moving_points", "shifted"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -73,7 +71,6 @@ class MppiSettings:
     stop_far: float = 0.5  # m
     stop_speed: float = 0.05  # m/s
     brake_turn: float = 0.5  # rad/s, the escape sequences' turn rate
-    object_radius: float = 0.5  # m, a static point this near a moving one moves with it (the same object)
 
     def __post_init__(self) -> None:
         if self.samples < len(ESCAPES) + 2:
@@ -137,22 +134,6 @@ def moving_points(
         return np.zeros((m, 2)), np.zeros(m, dtype=bool)
     moving = np.hypot(vel[:, 0], vel[:, 1]) > 0.0
     return capped_velocity(vel, moving, speed_max), moving
-
-
-def with_objects(points: FloatArray, velocity: FloatArray, moving: BoolArray,
-                 radius: float) -> tuple[FloatArray, BoolArray]:
-    """``velocity`` and ``moving`` (from ``moving_points``) with every static point within ``radius`` of a moving
-    one given the velocity of the nearest moving one: it is taken for another echo of the same object."""
-    if radius <= 0.0 or not moving.any() or moving.all():
-        return velocity, moving
-    mover, still = np.flatnonzero(moving), np.flatnonzero(~moving)
-    d = np.hypot(points[still, None, 0] - points[None, mover, 0], points[still, None, 1] - points[None, mover, 1])
-    nearest = d.argmin(axis=1)
-    joins = d[np.arange(still.size), nearest] < radius
-    vel, out = velocity.copy(), moving.copy()
-    vel[still[joins]] = velocity[mover[nearest[joins]]]
-    out[still[joins]] = True
-    return vel, out
 
 
 def ramp(start: float, target: FloatArray, change: FloatArray) -> FloatArray:
@@ -246,7 +227,6 @@ class MppiPlanner:
         if not pred.enabled:
             return pts[d < self.reach], np.zeros((0, 4))
         vel, moving = moving_points(x, y, pts, approach, velocity, pred.approach_max, pred.approach_min)
-        vel, moving = with_objects(pts, vel, moving, self.settings.object_radius)
         travel = np.hypot(vel[:, 0], vel[:, 1]) * self.settings.horizon
         static = pts[~moving & (d < self.reach)]
         near = moving & (d - travel < self.reach)
