@@ -360,11 +360,11 @@ def compare_faults(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[st
 
 def compare_crowds(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[str, list[int]], int]:
     """dcf2 and mppi on the sonar and (with pyrvo) ORCA on the crowds and harder scenes; the tables into ``doc``."""
-    from bench.compare_crowds import SCENES, crowd_grids, scene_seeds, write_crowd_doc
+    from bench.compare_crowds import SCENES, crowd_grids, write_crowd_doc
 
     asked = tuple(parse_seeds(seeds))
     ran = run_grids(crowd_grids(SCENES, asked), out, jobs)
-    run_orca(((path, scene_seeds(path, asked)) for path in SCENES), out)
+    run_orca(((path, asked) for path in SCENES), out)
     table = rows_of_seeds(out, asked)
     return write_crowd_doc(doc, table, seeds, f"python bench/compare.py --crowds --seeds {seeds}"), ran
 

@@ -6,7 +6,7 @@ with two, four and six movers crossing) into ``results/compare-crowds/runs.csv``
 extra's pyrvo is installed, and writes ``docs/comparison-crowds.md`` with ``write_crowd_doc``: per scene and
 planner the clean runs and those with every robot at its goal; the successes, contacts and medians of time,
 path, turning, jerk, time stopped and clearance; and dcf2 against each other planner, paired by seed. A run of
-the 32-robot swap costs minutes of one core, so that scene runs the first ``FEW_SEEDS`` of the seeds asked.
+the 32-robot swap costs about three minutes of one core.
 """
 
 from __future__ import annotations
@@ -20,22 +20,15 @@ from controller.experiments.sweep_stats import robots_of, runs_of, variant_of
 SCENES = tuple(ROOT / "scenarios" / "extra" / f"{n}.toml" for n in (
     "eight-robot-circle", "circle-swap-16", "circle-swap-32", "doorway-4", "corridor-mover", "movers-2",
     "movers-4", "movers-6"))
-#: scenes run on only the first few seeds asked: (scene, how many)
-FEW_SEEDS = {"circle-swap-32": 3}
 #: (planner, preset) compared, every robot on its sonar alone
 PLANNERS = (("dcf2", "dcf2"), ("mppi", "mppi"))
 SONAR = ("robot.sensors=sonar",)
 
 
-def scene_seeds(path: Path, seeds: tuple[int, ...]) -> tuple[int, ...]:
-    """The seeds a scene runs: all those asked, or the first ``FEW_SEEDS`` of them."""
-    return seeds[:FEW_SEEDS.get(path.stem, len(seeds))]
-
-
 def crowd_grids(scenes: tuple[Path, ...], seeds: tuple[int, ...]) -> list[Grid]:
     """One grid per scene and planner: the planner's preset on the sonar, perturbed worlds, the scene's seeds."""
     return [Grid((path,), planners=(planner,), presets=(preset,), overrides=(SONAR,), worlds=("perturbed",),
-                 seeds=scene_seeds(path, seeds)) for path in scenes for planner, preset in PLANNERS]
+                 seeds=seeds) for path in scenes for planner, preset in PLANNERS]
 
 
 def _order(variant: str) -> int:
@@ -68,11 +61,10 @@ def write_crowd_doc(doc: Path, table: list[dict[str, str]], seeds: str, command:
     totals = {label(v): [sum(bool(r["success"]) for sc in scenes for r in runs.get((sc, v), {}).values()),
                          sum(len(runs.get((sc, v), {})) for sc in scenes)] for v in variants}
     ours = next((v for v in variants if label(v) == "dcf2, sonar"), None)
-    few = ", ".join(f"{name} on the first {n}" for name, n in FEW_SEEDS.items())
     text = ["# Crowds and harder scenes", "",
             f"dcf2 and mppi reading their sonar alone, and {ORCA_LABEL}, on scenes of `scenarios/extra/` "
-            f"(scenarios/extra/README.md describes each); seeds {seeds} ({few}, a run of 32 robots costing "
-            "minutes), each world perturbed by its seed, on virtual time; produced by", "",
+            f"(scenarios/extra/README.md describes each); seeds {seeds}, each world perturbed by its seed, on "
+            "virtual time; produced by", "",
             f"```sh\n{command}\n```", "",
             "A run is clean when every robot reached its goal with no contact. Medians are over the robots that "
             "reached their goals; jerk and time stopped are counted until each robot's goal "

@@ -22,14 +22,14 @@ def _row(planner: str, seed: int, robot: str, time_s: float | None, contact: str
     return row
 
 
-def test_every_scene_runs_both_planners_on_the_sonar_and_the_big_swap_few_seeds() -> None:
+def test_every_scene_runs_both_planners_on_the_sonar_and_every_seed() -> None:
     seeds = tuple(range(80, 90))
     grids = crowd_grids(SCENES, seeds)
     assert len(grids) == 2 * len(SCENES) == 16
     assert all(g.overrides == (("robot.sensors=sonar",),) and g.worlds == ("perturbed",) for g in grids)
     big = [g for g in grids if g.scenarios[0].stem == "circle-swap-32"]
-    assert {g.planners[0] for g in big} == {"dcf2", "mppi"} and all(g.seeds == (80, 81, 82) for g in big)
-    assert all(g.seeds == seeds for g in grids if g not in big)
+    assert {g.planners[0] for g in big} == {"dcf2", "mppi"}
+    assert all(g.seeds == seeds for g in grids)
     assert all(p.exists() for p in SCENES)
 
 
