@@ -216,7 +216,8 @@ def test_over_loopback_the_pose_is_the_age_ahead_and_nothing_moves() -> None:
     s = _snapshot(0.4, 0.0)
     pts = np.array([[2.0, 2.0], [3.0, 2.0]])
     vel = np.array([[0.0, 0.0], [-0.5, 0.0]])
-    pose, out = at_actuation(s, DataAge(since=0.08, lateness=0.0, floor=0.0, total=0.08), pts, vel)
+    pose, out = at_actuation(s, DataAge(since=0.08, lateness=0.0, floor=0.0, total=0.08), predict_pose(s, 0.08),
+                             pts, vel)
     assert pose == predict_pose(s, 0.08) and out is pts
 
 
@@ -225,7 +226,7 @@ def test_over_a_delaying_link_pose_and_movers_go_on_to_the_command_landing() -> 
     pts = np.array([[2.0, 2.0], [3.0, 2.0]])
     vel = np.array([[0.0, 0.0], [-0.5, 0.0]])
     age = DataAge(since=0.05, lateness=0.04, floor=0.1, total=0.19)  # the link's share 0.14 s
-    pose, out = at_actuation(s, age, pts, vel)
+    pose, out = at_actuation(s, age, predict_pose(s, 0.19), pts, vel)
     assert pose == pytest.approx(predict_pose(s, 0.19 + 0.14))
     assert out[0] == pytest.approx([2.0, 2.0])  # static: where it was seen
     assert out[1] == pytest.approx([3.0 - 0.5 * 0.28, 2.0])  # moving: on over the way up and the way down

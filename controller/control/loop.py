@@ -108,17 +108,20 @@ def predict_pose(s: StateSnapshot, age: float) -> tuple[float, float, float]:
     return x, y, th
 
 
-def at_actuation(s: StateSnapshot, age: DataAge, points: FloatArray, velocity: FloatArray
-                 ) -> tuple[tuple[float, float, float], FloatArray]:
+def at_actuation(s: StateSnapshot, age: DataAge, pose: tuple[float, float, float], points: FloatArray,
+                 velocity: FloatArray) -> tuple[tuple[float, float, float], FloatArray]:
     """The pose and the obstacle points as they will be when a command sent now reaches the robot.
 
-    ``age.total − age.since`` is the link's share of the age (lateness + floor, 0 under the resolution): the
-    pose is moved on by the whole age and that share once more (the command's way down taken as long as the
-    SIP's way up), each moving point (``velocity`` ≠ 0) by its velocity over the share twice (its echo came up
-    the link, the command goes down it; the perception already treats a point as of its SIP's arrival)."""
+    ``pose`` is ``predict_pose(s, age.total)``, returned as it is when the link's share of the age
+    (``age.total − age.since``: lateness + floor, 0 under the resolution) is 0. Otherwise the pose is moved on by
+    the whole age and that share once more (the command's way down taken as long as the SIP's way up), each
+    moving point (``velocity`` ≠ 0) by its velocity over the share twice (its echo came up the link, the command
+    goes down it; the perception already treats a point as of its SIP's arrival)."""
     link = age.total - age.since
+    if link <= 0.0:
+        return pose, points
     pose = predict_pose(s, age.total + link)
-    if link <= 0.0 or not points.shape[0]:
+    if not points.shape[0]:
         return pose, points
     return pose, points + velocity * (2.0 * link)
 
@@ -314,7 +317,7 @@ class ControlLoop:
         age = est.total
         x, y, th = predict_pose(s, age)  # eq. 4 over the state's age
         pts, approach, velocity = self.perception.scene(tick.now, x, y)
-        (x, y, th), pts = at_actuation(s, est, pts, velocity)
+        (x, y, th), pts = at_actuation(s, est, (x, y, th), pts, velocity)
         out = self.planner.step(x, y, th, s.v, pts, approach, velocity, w_measured=s.w)
         out = self._limit(self._blind(out, (x, y, th)), age)
         self.last_output = out
