@@ -326,18 +326,6 @@ def compare_planners(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[
     return write_doc(doc, table, seeds, f"python bench/compare.py --seeds {seeds}"), ran
 
 
-def compare_sensors(sensors: list[str], seeds: str, out: Path, doc: Path, jobs: int
-                    ) -> tuple[dict[str, list[int]], int]:
-    """dcf2 and dvsf2 with each sensor on the paper scenarios and the mover scenes; the tables into ``doc``."""
-    from bench.compare_sensors import SCENES, sensor_grid, write_sensor_doc
-
-    grid = sensor_grid((*PAPER, *SCENES), tuple(sensors), tuple(parse_seeds(seeds)))
-    table, ran = run_sweep(grid, out, jobs=jobs, progress=True)
-    table = [r for r in table if int(r["seed"]) in grid.seeds]  # the folder may hold more seeds
-    command = f"python bench/compare.py --sensors {' '.join(sensors)} --seeds {seeds}"
-    return write_sensor_doc(doc, table, seeds, command), ran
-
-
 def run_grids(grids: Iterable[Grid], out: Path, jobs: int) -> int:
     """Every grid's cells not yet in ``out/runs.csv``, one sweep after another; how many were run now."""
     return sum(run_sweep(grid, out, jobs=jobs, progress=True)[1] for grid in grids)
@@ -346,6 +334,18 @@ def run_grids(grids: Iterable[Grid], out: Path, jobs: int) -> int:
 def rows_of_seeds(out: Path, seeds: tuple[int, ...]) -> list[dict[str, str]]:
     """The rows of ``out/runs.csv`` whose seed is one of ``seeds`` (the folder may hold more)."""
     return [r for r in read_table(out / "runs.csv") if int(r["seed"]) in seeds]
+
+
+def compare_sensors(sensors: list[str], seeds: str, out: Path, doc: Path, jobs: int
+                    ) -> tuple[dict[str, list[int]], int]:
+    """dcf2 and dvsf2 with each sensor on the paper scenarios and the mover scenes; the tables into ``doc``."""
+    from bench.compare_sensors import SCENES, sensor_grid, write_sensor_doc
+
+    grid = sensor_grid((*PAPER, *SCENES), tuple(sensors), tuple(parse_seeds(seeds)))
+    ran = run_grids((grid,), out, jobs)
+    table = rows_of_seeds(out, grid.seeds)
+    command = f"python bench/compare.py --sensors {' '.join(sensors)} --seeds {seeds}"
+    return write_sensor_doc(doc, table, seeds, command), ran
 
 
 def compare_faults(seeds: str, out: Path, doc: Path, jobs: int) -> tuple[dict[str, list[int]], int]:
